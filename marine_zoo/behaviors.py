@@ -1,0 +1,48 @@
+"""Scripted target-ship behaviours, keyed by name.
+
+A behaviour turns the world's state into a (v, omega) command for one ship each step. Add one by
+subclassing :class:`Behavior` and registering it in :data:`BEHAVIORS`.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from marine_zoo.spec import check_choice
+
+if TYPE_CHECKING:
+    from marine_zoo.world import Ship, World
+
+
+class Behavior:
+    """Base class: keep the ship's start speed and heading."""
+
+    #: mirror the ship back inside when it crosses the boundary
+    reflects = True
+
+    def reset(self, world: World, ship: Ship) -> None:
+        self.speed = ship.speed
+
+    def command(self, world: World, ship: Ship) -> tuple[float, float]:
+        return self.speed, 0.0
+
+
+class Constant(Behavior):
+    """Constant velocity, reflecting off the boundary (the paper's moving obstacles)."""
+
+
+class RandomWalk(Behavior):
+    """Constant speed with a turn rate drawn uniformly from [-max_turn, max_turn] each step."""
+
+    max_turn = 0.1
+
+    def command(self, world: World, ship: Ship) -> tuple[float, float]:
+        return self.speed, float(world.np_random.uniform(-self.max_turn, self.max_turn))
+
+
+BEHAVIORS: dict[str, type[Behavior]] = {"constant": Constant, "random_walk": RandomWalk}
+
+
+def make_behavior(name: str) -> Behavior:
+    check_choice("behavior", name, tuple(BEHAVIORS))
+    return BEHAVIORS[name]()

@@ -1,0 +1,305 @@
+"""The PettingZoo ParallelEnv: an own ship crossing a water area past obstacles and target ships.
+
+## Description
+
+The own ship starts at the bottom centre heading north and must reach the goal band at the upper edge
+without touching a static obstacle or a target ship, and without leaving the area through the left,
+right or bottom edge. Target ships are scripted traffic or, with ``learning_targets=k``, the first k of
+them are agents with their own goal edge.
+
+## Agents
+
+``own_ship``, then ``target_0`` ... ``target_{k-1}`` for k learning targets (``possible_agents``).
+A learning target that finishes leaves ``agents``; when the own ship finishes, the episode ends for all
+(``end_on_own_done=True``; the others are truncated).
+
+## Action space
+
+| action_type | space | meaning |
+|---|---|---|
+| ``discrete`` (default) | ``Discrete(7)`` | Table 1: index i is a(i+1) = (v, omega); 3 is a4, (10, 0) |
+| ``continuous`` | ``Box([0, -0.35], [10, 0.35])`` | commanded (v px/step, omega rad/step) |
+
+``dynamics="small"`` ships follow the command at once; ``"large"`` ones through a first-order lag.
+
+## Observation space
+
+Chosen by ``obs_type`` from :data:`marine_zoo.observations.OBSERVATIONS` (``kinematics`` by default);
+the same space for every task with the same ``obs_options``.
+
+## Rewards
+
+| reward | goal | collision / out of bounds | otherwise |
+|---|---|---|---|
+| ``typical`` (Eq. 8) | +200 | -200 | -1 |
+| ``enhanced`` (Eqs. 9-10) | +200 | -200 | -(w_g r_g + w_dev r_dev) |
+
+Truncation gives no terminal reward.
+
+## Starting state
+
+Sampled from the task (:data:`marine_zoo.TASKS`) with the env's seed, or placed exactly by
+``reset(options={"scenario": {...}})``; ``reset(options={"task": name})`` switches task for this and
+later episodes.
+
+## Episode end
+
+| event | when | terminated / truncated |
+|---|---|---|
+| ``goal`` | the ship's centre enters the goal band | terminated |
+| ``collision`` | it touches an obstacle or ship at any moment of the step | terminated |
+| ``out_of_bounds`` | its centre leaves the area by a non-goal edge | terminated |
+| ``truncated`` | ``max_cycles`` steps | truncated |
+
+## Info (per agent, every step)
+
+``reward_components`` (dict), ``event``, ``hit`` (``"obstacle_j"``, ``"own_ship"``, ``"target_j"`` or
+None), ``steps``, ``min_distance`` (closest approach so far, edge to edge, px) and, at the end,
+``efficiency`` (straight-line steps at top speed over steps taken; 0 unless the goal was reached).
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+import warnings
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from pettingzoo import ParallelEnv
+
+from marine_zoo.actions import make_actions
+from marine_zoo.observations import make_observation
+from marine_zoo.rewards import make_reward
+from marine_zoo.scenario import parse_scenario, sample_placement
+from marine_zoo.spec import MAX_OBSTACLES, MAX_SHIPS, MAX_SPEED, MAX_TURN, TaskSpec, get_task
+from marine_zoo.world import Obstacle, World
+
+OWN = "own_ship"
+RESET_OPTIONS = ("scenario", "task")
+# Per ship slot of the global state: present, x, y, cos, sin, speed, turn, radius; per obstacle: present, x, y, r.
+_SHIP_STATE, _OBSTACLE_STATE = 8, 4
+_STATE_SPEED_SCALE, _STATE_RADIUS_SCALE = 40.0, 50.0
+
+
+class MarineZooEnv(ParallelEnv):
+    metadata = {"name": "marine_zoo_v0", "render_modes": ["rgb_array"], "render_fps": 20, "is_parallelizable": True}
+
+    def __init__(
+        self,
+        task: str | TaskSpec = "D",
+        obs_type: str = "kinematics",
+        obs_options: dict | None = None,
+        reward: str = "typical",
+        reward_options: dict | None = None,
+        action_type: str = "discrete",
+        learning_targets: int = 0,
+        render_mode: str | None = None,
+        max_cycles: int | None = None,
+        end_on_own_done: bool = True,
+    ) -> None:
+        self.task = get_task(task)
+        if int(learning_targets) != learning_targets or learning_targets < 0:
+            raise ValueError(f"learning_targets must be a non-negative integer, got {learning_targets!r}")
+        self.learning_targets = int(learning_targets)
+        self._check_task(self.task)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"unknown render_mode {render_mode!r}; allowed: None, 'rgb_array'")
+        if max_cycles is not None and (int(max_cycles) != max_cycles or max_cycles < 1):
+            raise ValueError(f"max_cycles must be a positive integer or None, got {max_cycles!r}")
+        self.render_mode = render_mode
+        self.max_cycles_override = max_cycles
+        self.end_on_own_done = bool(end_on_own_done)
+        self.reward_fn = make_reward(reward, **(reward_options or {}))
+        self.obs_type = make_observation(obs_type, self.task.width, self.task.height, obs_options)
+        self.actions_type = make_actions(action_type)
+
+        self.possible_agents = [OWN] + [f"target_{j}" for j in range(self.learning_targets)]
+        self.agent_index = {a: i for i, a in enumerate(self.possible_agents)}  # ship index in the world
+        self.observation_spaces = {a: self.obs_type.space for a in self.possible_agents}
+        self.action_spaces = {a: self.actions_type.space for a in self.possible_agents}
+        n_state = MAX_SHIPS * _SHIP_STATE + MAX_OBSTACLES * _OBSTACLE_STATE
+        self.state_space = spaces.Box(-1.0, 1.0, shape=(n_state,), dtype=np.float32)
+        self.np_random, _ = seeding.np_random(None)
+        self.world: World | None = None
+        self.agents: list[str] = []
+
+    # PettingZoo looks spaces up through these; they return the cached objects.
+    def observation_space(self, agent: str) -> spaces.Space:
+        return self.observation_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Space:
+        return self.action_spaces[agent]
+
+    @property
+    def max_cycles(self) -> int:
+        """The step limit: the one given to the constructor, else the current task's."""
+        return self.max_cycles_override or self.task.max_cycles
+
+    @max_cycles.setter
+    def max_cycles(self, value: int) -> None:  # PettingZoo's test harness sets it
+        self.max_cycles_override = int(value)
+
+    def _check_task(self, task: TaskSpec) -> None:
+        if self.learning_targets > task.n_targets:
+            raise ValueError(
+                f"learning_targets={self.learning_targets} but task {task.name!r} has {task.n_targets} "
+                f"target ships; allowed: 0..{task.n_targets}"
+            )
+
+    # ------------------------------------------------------------------ episode
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            self.np_random, _ = seeding.np_random(seed)
+        options = options or {}
+        bad = sorted(set(options) - set(RESET_OPTIONS))
+        if bad:  # a warning, not an error: PettingZoo's API test passes options no env knows
+            warnings.warn(f"ignoring unknown reset option(s) {bad}; known: {list(RESET_OPTIONS)}", stacklevel=2)
+        if "task" in options:
+            task = get_task(options["task"])
+            self._check_task(task)
+            self.task = task
+        if "scenario" in options:
+            placement = parse_scenario(options["scenario"], self.task, self.learning_targets)
+        else:
+            placement = sample_placement(self.task, self.learning_targets, self.np_random)
+
+        t = self.task
+        self.world = World(t.width, t.height, t.goal_band)
+        self.world.load(placement, self.np_random)
+        self.agents = list(self.possible_agents)
+        self.steps = 0
+        n = len(self.possible_agents)
+        self.min_distance = [math.inf] * n
+        # Steps a straight run at top speed needs from the start to the goal band: the efficiency yardstick.
+        self.straight_steps = [
+            max(1, math.ceil(self.world.goal_distance(self.world.ships[i]) / MAX_SPEED)) for i in range(n)
+        ]
+        self.obs_type.reset(self.world)
+        self._ships = {a: self.world.ships[i] for a, i in self.agent_index.items()}
+        observations = {a: self.obs_type.observe(self.world, self._ships[a]) for a in self.agents}
+        return observations, {a: {} for a in self.agents}
+
+    def step(self, actions: dict):
+        if not self.agents:
+            raise ValueError("step() called with no live agents; call reset() first")
+        w = self.world
+        for agent in self.agents:
+            if agent not in actions:
+                raise ValueError(f"no action for live agent {agent!r}; actions are needed for {self.agents}")
+            ship = self._ships[agent]
+            ship.cmd_v, ship.cmd_w = self.actions_type.command(actions[agent], agent)
+        extra = set(actions) - set(self.agents)
+        if extra:
+            raise ValueError(f"actions for agent(s) {sorted(extra)} that are not live; live: {self.agents}")
+
+        w.step()
+        self.steps += 1
+        truncate_all = self.steps >= self.max_cycles
+        observations, rewards, terminations, truncations, infos = {}, {}, {}, {}, {}
+        for agent in self.agents:
+            ship = self._ships[agent]
+            i = ship.index
+            gap, hit = w.closest_approach(ship)
+            if gap < self.min_distance[i]:
+                self.min_distance[i] = gap
+            if gap <= 0.0:
+                event = "collision"
+            elif w.goal_distance(ship) <= 0.0:
+                event = "goal"
+            elif w.out_of_bounds(ship):
+                event = "out_of_bounds"
+            else:
+                event = None
+            reward, components = self.reward_fn(event, w.remaining(ship), w.deviation(ship))
+            rewards[agent] = reward
+            terminations[agent] = event is not None
+            truncations[agent] = event is None and truncate_all
+            infos[agent] = {
+                "reward_components": components,
+                "event": "truncated" if truncations[agent] else event,
+                "hit": self._name(hit) if event == "collision" else None,
+                "steps": self.steps,
+                "min_distance": self.min_distance[i],
+            }
+        if self.end_on_own_done and OWN in terminations and (terminations[OWN] or truncations[OWN]):
+            for agent in self.agents:
+                if not (terminations[agent] or truncations[agent]):
+                    truncations[agent] = True
+                    infos[agent]["event"] = "truncated"
+        for agent in self.agents:
+            observations[agent] = self.obs_type.observe(w, self._ships[agent])
+        for agent in self.agents:  # after observing, so every agent sees the same world
+            if terminations[agent] or truncations[agent]:
+                ship = self._ships[agent]
+                goal = infos[agent]["event"] == "goal"
+                infos[agent]["efficiency"] = self.straight_steps[ship.index] / self.steps if goal else 0.0
+                w.remove(ship)
+        self.agents = [a for a in self.agents if not (terminations[a] or truncations[a])]
+        return observations, rewards, terminations, truncations, infos
+
+    @staticmethod
+    def _name(what) -> str:
+        if isinstance(what, Obstacle):
+            return f"obstacle_{what.index}"
+        return OWN if what.index == 0 else f"target_{what.index - 1}"
+
+    # ------------------------------------------------------------------ views
+    def state(self) -> np.ndarray:
+        """Every object in the water, in fixed slots: ships then obstacles, each scaled into [-1, 1]."""
+        w = self.world
+        out = np.zeros(self.state_space.shape, dtype=np.float32)
+        ships = out[: MAX_SHIPS * _SHIP_STATE].reshape(MAX_SHIPS, _SHIP_STATE)
+        for row, s in zip(ships, w.ships):
+            row[:] = (
+                s.alive,
+                min(max(s.x / w.width, 0.0), 1.0),
+                min(max(s.y / w.height, 0.0), 1.0),
+                math.cos(s.heading),
+                math.sin(s.heading),
+                min(s.speed / _STATE_SPEED_SCALE, 1.0),
+                min(max(s.turn / MAX_TURN, -1.0), 1.0),
+                min(s.radius / _STATE_RADIUS_SCALE, 1.0),
+            )
+        obstacles = out[MAX_SHIPS * _SHIP_STATE :].reshape(MAX_OBSTACLES, _OBSTACLE_STATE)
+        for row, o in zip(obstacles, w.obstacles):
+            row[:] = (1.0, o.x / w.width, o.y / w.height, min(o.radius / _STATE_RADIUS_SCALE, 1.0))
+        return out
+
+    def render(self):
+        if self.render_mode is None:
+            return None
+        if self.world is None:
+            raise ValueError("render() called before reset()")
+        from marine_zoo.rendering import render_rgb  # imported lazily: cv2 is only needed to render
+
+        return render_rgb(self.world)
+
+    def close(self) -> None:
+        self.world = None
+
+
+_ENV_KWARGS = tuple(inspect.signature(MarineZooEnv.__init__).parameters)[1:]
+
+
+def _check_kwargs(kwargs: dict) -> None:
+    bad = sorted(set(kwargs) - set(_ENV_KWARGS))
+    if bad:
+        raise ValueError(f"unknown keyword(s) {bad}; allowed: {list(_ENV_KWARGS)}")
+
+
+def parallel_env(**kwargs) -> MarineZooEnv:
+    """The ParallelEnv. Keywords: see :class:`MarineZooEnv`; unknown ones raise ValueError."""
+    _check_kwargs(kwargs)
+    return MarineZooEnv(**kwargs)
+
+
+def env(**kwargs):
+    """The AEC form of :func:`parallel_env` (PettingZoo's ``parallel_to_aec``)."""
+    from pettingzoo.utils.conversions import parallel_to_aec
+
+    return parallel_to_aec(parallel_env(**kwargs))
+
+
+raw_env = MarineZooEnv

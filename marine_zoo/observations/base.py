@@ -1,0 +1,72 @@
+"""Observation types: small classes behind a name-keyed factory (HighwayEnv style).
+
+An observation type is built once per env with its options, owns its cached ``space``, and turns the
+world's numpy state into one agent's observation with ``observe(world, ship)``. Every task gets the same
+space for the same options, so a network trained on one task fits every other.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from gymnasium import spaces
+
+from marine_zoo.spec import MAX_SPEED, MAX_TURN, check_choice
+
+#: own-state features shared by the vector observations
+OWN_FEATURES = ("x", "y", "cos_heading", "sin_heading", "speed", "turn_rate", "goal_distance", "x_dev")
+
+
+class ObservationType:
+    """Base class. Subclasses set ``space`` in ``__init__`` and implement ``observe``."""
+
+    space: spaces.Space
+
+    def __init__(self, width: float, height: float) -> None:
+        self.width, self.height = float(width), float(height)
+
+    def observe(self, world, ship) -> np.ndarray:
+        raise NotImplementedError
+
+    def reset(self, world) -> None:
+        """Called after every reset, before the first observe (for stateful or cached types)."""
+
+
+def own_state(world, ship) -> list[float]:
+    """The ship's own-state features (OWN_FEATURES), each in [-1, 1]."""
+    return [
+        min(max(ship.x / world.width, 0.0), 1.0),
+        min(max(ship.y / world.height, 0.0), 1.0),
+        math.cos(ship.heading),
+        math.sin(ship.heading),
+        min(ship.speed / MAX_SPEED, 1.0),
+        min(max(ship.turn / MAX_TURN, -1.0), 1.0),
+        min(max(world.remaining(ship), -1.0), 1.0),
+        min(world.deviation(ship), 1.0),
+    ]
+
+
+OBSERVATIONS: dict[str, type[ObservationType]] = {}
+
+
+def register(name: str):
+    """Class decorator adding an observation type to the factory."""
+
+    def deco(cls):
+        OBSERVATIONS[name] = cls
+        return cls
+
+    return deco
+
+
+def make_observation(name: str, width: float, height: float, options: dict | None = None) -> ObservationType:
+    """Build observation type ``name``; unknown names or options raise ValueError naming them."""
+    check_choice("obs_type", name, tuple(OBSERVATIONS))
+    cls = OBSERVATIONS[name]
+    options = dict(options or {})
+    allowed = getattr(cls, "OPTIONS", ())
+    bad = sorted(set(options) - set(allowed))
+    if bad:
+        raise ValueError(f"unknown option(s) {bad} for obs_type {name!r}; allowed: {sorted(allowed)}")
+    return cls(width, height, **options)

@@ -1,0 +1,101 @@
+"""``OwnShipEnv``: the own ship alone, as a ``gymnasium.Env`` over the ParallelEnv.
+
+Scripted targets stay scripted; learning targets, if any, are driven by ``target_policy``: a callable
+``obs -> action`` or any object with ``predict(obs)`` (for example ``agents.DQNAgent.load(path)``).
+With ``obs_type="pixels"`` the last ``frame_stack`` frames (default 4) are stacked on a new first axis,
+so the observation is ``(4, 84, 84)`` uint8; vector observations are not stacked unless asked.
+
+| | |
+|---|---|
+| Action space | the own ship's (``Discrete(7)`` by default) |
+| Observation space | the own ship's, stacked ``frame_stack`` times on axis 0 when ``frame_stack > 1`` |
+| Reward, termination, truncation | the own ship's, from the ParallelEnv |
+| Info | the own ship's info (``event``, ``reward_components``, ``min_distance``, ``efficiency``...) |
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from marine_zoo.env import OWN, _check_kwargs, parallel_env
+
+
+class OwnShipEnv(gym.Env):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+
+    def __init__(self, target_policy=None, frame_stack: int | None = None, **env_kwargs) -> None:
+        _check_kwargs(env_kwargs)
+        self.par = parallel_env(**env_kwargs)
+        self.render_mode = self.par.render_mode
+        self.targets = self.par.possible_agents[1:]
+        if self.targets and target_policy is None:
+            raise ValueError(
+                f"learning_targets={len(self.targets)} needs a target_policy (a callable obs -> action "
+                "or an object with predict(obs)); None was given"
+            )
+        self._target_act = getattr(target_policy, "predict", target_policy)
+        pixels = len(self.par.observation_space(OWN).shape) == 2
+        self.frame_stack = (4 if pixels else 1) if frame_stack is None else int(frame_stack)
+        if self.frame_stack < 1:
+            raise ValueError(f"frame_stack must be >= 1, got {frame_stack!r}")
+        self.action_space = self.par.action_space(OWN)
+        inner = self.par.observation_space(OWN)
+        if self.frame_stack == 1:
+            self.observation_space = inner
+        else:
+            self.observation_space = spaces.Box(
+                np.repeat(inner.low[None], self.frame_stack, axis=0),
+                np.repeat(inner.high[None], self.frame_stack, axis=0),
+                dtype=inner.dtype,
+            )
+            self._stack = np.zeros(self.observation_space.shape, dtype=inner.dtype)
+        self._target_obs: dict = {}
+
+    def _stacked(self, obs: np.ndarray, fresh: bool) -> np.ndarray:
+        if self.frame_stack == 1:
+            return obs
+        if fresh:
+            self._stack[:] = obs  # an episode starts with its first frame repeated
+        else:
+            self._stack[:-1] = self._stack[1:]
+            self._stack[-1] = obs
+        return self._stack.copy()
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        observations, infos = self.par.reset(seed=seed, options=options)
+        self._target_obs = {a: observations[a] for a in self.targets}
+        return self._stacked(observations[OWN], fresh=True), infos[OWN]
+
+    def step(self, action):
+        actions = {OWN: action}
+        for agent in self.par.agents:
+            if agent != OWN:
+                actions[agent] = self._target_act(self._target_obs[agent])
+        observations, rewards, terms, truncs, infos = self.par.step(actions)
+        self._target_obs = {a: observations[a] for a in self.par.agents if a != OWN}
+        return (
+            self._stacked(observations[OWN], fresh=False),
+            float(rewards[OWN]),
+            bool(terms[OWN]),
+            bool(truncs[OWN]),
+            infos[OWN],
+        )
+
+    def render(self):
+        return self.par.render()
+
+    def close(self) -> None:
+        self.par.close()
+
+
+def register_envs() -> None:
+    """Register ``marine_zoo/Task{A..D}-v0`` and ``marine_zoo/Task{A..D}Large-v0`` with Gymnasium."""
+    from marine_zoo.spec import TASKS
+
+    for name in TASKS:
+        env_id = f"marine_zoo/Task{name}-v0"
+        if env_id not in gym.registry:
+            gym.register(env_id, entry_point="marine_zoo.own_ship:OwnShipEnv", kwargs={"task": name})

@@ -1,0 +1,76 @@
+"""Reward functions of the paper, keyed by name: ``typical`` (Eq. 8) and ``enhanced`` (Eqs. 9-10).
+
+Both give +goal_reward on reaching the goal and -collision_penalty on a collision or leaving the area.
+Truncation at ``max_cycles`` gives no terminal reward, only the step's interim reward.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from marine_zoo.spec import check_choice
+
+TERMINAL_EVENTS = ("goal", "collision", "out_of_bounds")
+
+
+@dataclass(frozen=True)
+class TypicalReward:
+    """Eq. 8: +200 goal, -200 collision or out of bounds, ``step_reward`` (-1) otherwise."""
+
+    goal_reward: float = 200.0
+    collision_penalty: float = 200.0
+    step_reward: float = -1.0
+
+    def terminal(self, event: str | None) -> float | None:
+        if event == "goal":
+            return self.goal_reward
+        if event in ("collision", "out_of_bounds"):
+            return -self.collision_penalty
+        return None
+
+    def __call__(self, event: str | None, remaining: float, deviation: float) -> tuple[float, dict]:
+        """(reward, components) for one agent's step. ``remaining``/``deviation`` as in Eq. 10."""
+        t = self.terminal(event)
+        if t is not None:
+            return t, {"terminal": t}
+        return self.step_reward, {"step": self.step_reward}
+
+
+@dataclass(frozen=True)
+class EnhancedReward(TypicalReward):
+    """Eqs. 9-10: the interim reward is -(w_g * r_g + w_dev * r_dev).
+
+    r_g = clip(k_g * y + b_g, -1, 1) with y the remaining distance to the goal edge over the area's
+    size (about 1 at the start, 0 at the goal), so the penalty shrinks as the ship nears the goal;
+    r_dev = clip(k_dev * x_dev + b_dev, 0, 0.5) with x_dev = |x / W - 1/2|.
+    """
+
+    w_g: float = 1.0
+    w_dev: float = 1.0
+    k_g: float = 2.0
+    b_g: float = -1.0
+    k_dev: float = 1.0
+    b_dev: float = 0.0
+
+    def __call__(self, event: str | None, remaining: float, deviation: float) -> tuple[float, dict]:
+        t = self.terminal(event)
+        if t is not None:
+            return t, {"terminal": t}
+        r_g = min(max(self.k_g * remaining + self.b_g, -1.0), 1.0)
+        r_dev = min(max(self.k_dev * deviation + self.b_dev, 0.0), 0.5)
+        g, dev = -self.w_g * r_g, -self.w_dev * r_dev
+        return g + dev, {"goal": g, "deviation": dev}
+
+
+REWARDS = {"typical": TypicalReward, "enhanced": EnhancedReward}
+
+
+def make_reward(name: str, **params) -> TypicalReward:
+    """Build a reward function by name; unknown names or parameters raise ValueError."""
+    check_choice("reward", name, tuple(REWARDS))
+    cls = REWARDS[name]
+    known = set(cls.__dataclass_fields__)
+    bad = sorted(set(params) - known)
+    if bad:
+        raise ValueError(f"unknown parameter(s) {bad} for reward {name!r}; allowed: {sorted(known)}")
+    return cls(**params)

@@ -1,0 +1,207 @@
+"""Placements: random ones sampled from a TaskSpec, and explicit scenarios parsed and validated.
+
+A scenario is a dict in the DESIGN format::
+
+    {"own_ship":  {"position": [200, 30], "heading": 1.5708, "radius": 10, "dynamics": "small"},
+     "obstacles": [{"position": [200, 200], "radius": 20}],
+     "targets":   [{"position": [20, 250], "heading": 0.0, "speed": 20, "radius": 10,
+                    "behavior": "constant"}]}
+
+The first ``learning_targets`` targets become agents: their ``behavior`` is ignored and their ``goal``
+edge defaults to the edge opposite the one they start nearest to.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from marine_zoo.behaviors import BEHAVIORS
+from marine_zoo.spec import DYNAMICS, EDGES, Placement, ShipPlacement, TaskSpec, check_choice
+
+OPPOSITE = {"top": "bottom", "bottom": "top", "left": "right", "right": "left"}
+#: learning targets spawn this far inside their start edge, in the middle 60% of it
+LEARNING_SPAWN_INSET = 15.0
+_MAX_TRIES = 10_000
+
+_FIELDS = {
+    "own_ship": ({"position"}, {"heading", "radius", "dynamics", "speed"}),
+    "obstacles": ({"position", "radius"}, set()),
+    "targets": ({"position", "heading", "speed", "radius"}, {"behavior", "goal", "dynamics"}),
+}
+
+
+def sample_placement(task: TaskSpec, learning_targets: int, rng: np.random.Generator) -> Placement:
+    """A random placement of the task: obstacles and scripted targets rejection-sampled, no overlaps."""
+    own = ShipPlacement(
+        task.own_start, task.own_heading, task.own_speed, task.own_radius, task.dynamics, None, "top"
+    )
+    circles = [(np.asarray(own.position), own.radius)]
+
+    def free(p: np.ndarray, r: float, clearance: float = 0.0) -> bool:
+        return all(np.hypot(*(p - q)) > r + rq + clearance for q, rq in circles)
+
+    obstacles = []
+    x0, x1, y0, y1 = task.obstacle_region
+    r = task.obstacle_radius
+    for _ in range(task.n_obstacles):
+        p = _rejection(
+            lambda: rng.uniform((x0, y0), (x1, y1)),
+            lambda p: free(p, r, task.spawn_clearance)
+            and p[1] + r + task.spawn_clearance <= task.height - task.goal_band,
+            "obstacle",
+            task,
+        )
+        circles.append((p, r))
+        obstacles.append(((float(p[0]), float(p[1])), r))
+
+    targets = []
+    rt = task.target_radius
+    start = np.asarray(task.own_start)
+    for i in range(task.n_targets):
+        if i < learning_targets:
+            edge = ("left", "right", "top")[rng.integers(3)]
+            p = _rejection(lambda e=edge: _edge_spawn(task, e, rng), lambda p: free(p, rt), "target", task)
+            heading = _inward_heading(edge)
+            ship = ShipPlacement((float(p[0]), float(p[1])), heading, 0.0, rt, "small", None, OPPOSITE[edge])
+        else:
+            p = _rejection(
+                lambda: rng.uniform((rt, rt), (task.width - rt, task.height - rt)),
+                lambda p: free(p, rt) and np.hypot(*(p - start)) >= task.target_min_start_distance,
+                "target",
+                task,
+            )
+            heading = float(rng.uniform(0.0, 2 * math.pi))
+            ship = ShipPlacement(
+                (float(p[0]), float(p[1])), heading, task.target_speed, rt, "small", task.target_behavior
+            )
+        circles.append((p, rt))
+        targets.append(ship)
+    return Placement(own, targets, obstacles)
+
+
+def _rejection(draw, ok, what: str, task: TaskSpec) -> np.ndarray:
+    for _ in range(_MAX_TRIES):
+        p = np.asarray(draw(), dtype=np.float64)
+        if ok(p):
+            return p
+    raise ValueError(f"could not place a {what} in task {task.name!r} without overlap; enlarge its region")
+
+
+def _edge_spawn(task: TaskSpec, edge: str, rng: np.random.Generator) -> np.ndarray:
+    along = rng.uniform(0.2, 0.8)
+    inset = LEARNING_SPAWN_INSET
+    return {
+        "left": np.array([inset, along * task.height]),
+        "right": np.array([task.width - inset, along * task.height]),
+        "top": np.array([along * task.width, task.height - inset]),
+        "bottom": np.array([along * task.width, inset]),
+    }[edge]
+
+
+def _inward_heading(edge: str) -> float:
+    return {"left": 0.0, "right": math.pi, "top": -math.pi / 2 % (2 * math.pi), "bottom": math.pi / 2}[edge]
+
+
+def _nearest_edge(p: tuple[float, float], task: TaskSpec) -> str:
+    x, y = p
+    d = {"left": x, "right": task.width - x, "bottom": y, "top": task.height - y}
+    return min(d, key=d.get)
+
+
+def parse_scenario(scenario: Mapping, task: TaskSpec, learning_targets: int) -> Placement:
+    """Validate an explicit scenario and turn it into a Placement (ValueError naming what is wrong)."""
+    if not isinstance(scenario, Mapping):
+        raise ValueError(f"scenario must be a dict, got {type(scenario).__name__}")
+    _check_keys("scenario", scenario, {"own_ship"}, {"obstacles", "targets"})
+    o = _check_object("own_ship", scenario["own_ship"], task)
+    own = ShipPlacement(
+        o["position"],
+        float(o.get("heading", task.own_heading)),
+        float(o.get("speed", task.own_speed)),
+        float(o.get("radius", task.own_radius)),
+        o.get("dynamics", task.dynamics),
+        None,
+        "top",
+    )
+    obstacles = []
+    for k, ob in enumerate(scenario.get("obstacles", [])):
+        ob = _check_object(f"obstacles[{k}]", ob, task)
+        obstacles.append((ob["position"], float(ob["radius"])))
+    targets = []
+    raw_targets = list(scenario.get("targets", []))
+    if learning_targets > len(raw_targets):
+        raise ValueError(
+            f"learning_targets={learning_targets} but the scenario has {len(raw_targets)} targets; "
+            f"allowed: 0..{len(raw_targets)}"
+        )
+    for k, t in enumerate(raw_targets):
+        t = _check_object(f"targets[{k}]", t, task)
+        learning = k < learning_targets
+        goal = t.get("goal", OPPOSITE[_nearest_edge(t["position"], task)]) if learning else None
+        if goal is not None:
+            check_choice(f"targets[{k}].goal", goal, EDGES)
+        targets.append(
+            ShipPlacement(
+                t["position"],
+                float(t["heading"]),
+                float(t["speed"]),
+                float(t["radius"]),
+                t.get("dynamics", "small"),
+                None if learning else t.get("behavior", task.target_behavior),
+                goal,
+            )
+        )
+    placement = Placement(own, targets, obstacles)
+    _check_overlap(placement)
+    return placement
+
+
+def _check_keys(where: str, obj: Mapping, required: set, optional: set) -> None:
+    missing = sorted(required - set(obj))
+    if missing:
+        raise ValueError(f"{where} is missing field(s) {missing}; required: {sorted(required)}")
+    unknown = sorted(set(obj) - required - optional)
+    if unknown:
+        raise ValueError(f"{where} has unknown field(s) {unknown}; allowed: {sorted(required | optional)}")
+
+
+def _check_object(where: str, obj, task: TaskSpec) -> dict:
+    if not isinstance(obj, Mapping):
+        raise ValueError(f"{where} must be a dict, got {obj!r}")
+    group = where.split("[")[0]
+    _check_keys(where, obj, *_FIELDS[group])
+    out = dict(obj)
+    try:
+        x, y = (float(v) for v in obj["position"])
+    except (TypeError, ValueError):
+        raise ValueError(f"{where}.position must be [x, y], got {obj['position']!r}") from None
+    if not (0.0 <= x <= task.width and 0.0 <= y <= task.height):
+        raise ValueError(
+            f"{where}.position {[x, y]} is outside the area; allowed: x in [0, {task.width:g}], "
+            f"y in [0, {task.height:g}]"
+        )
+    out["position"] = (x, y)
+    for key in ("radius", "speed"):
+        if key in obj and not float(obj[key]) >= 0:
+            raise ValueError(f"{where}.{key} must be >= 0, got {obj[key]!r}")
+    if "radius" in obj and float(obj["radius"]) == 0:
+        raise ValueError(f"{where}.radius must be > 0, got {obj['radius']!r}")
+    if "dynamics" in obj:
+        check_choice(f"{where}.dynamics", obj["dynamics"], tuple(DYNAMICS))
+    if "behavior" in obj:
+        check_choice(f"{where}.behavior", obj["behavior"], tuple(BEHAVIORS))
+    return out
+
+
+def _check_overlap(p: Placement) -> None:
+    named = [("own_ship", p.own.position, p.own.radius)]
+    named += [(f"targets[{k}]", t.position, t.radius) for k, t in enumerate(p.targets)]
+    named += [(f"obstacles[{k}]", pos, r) for k, (pos, r) in enumerate(p.obstacles)]
+    for a in range(len(named)):
+        for b in range(a + 1, len(named)):
+            (na, pa, ra), (nb, pb, rb) = named[a], named[b]
+            if math.dist(pa, pb) <= ra + rb:
+                raise ValueError(f"scenario objects {na} and {nb} overlap at the start")
