@@ -78,13 +78,18 @@ from marine_zoo.world import Obstacle, World
 
 OWN = "own_ship"
 RESET_OPTIONS = ("scenario", "task")
-# Per ship slot of the global state: present, x, y, cos, sin, speed, turn, radius; per obstacle: present, x, y, r.
+# Global state slots: per ship present, x, y, cos, sin, speed, turn, radius; per obstacle present, x, y, r.
 _SHIP_STATE, _OBSTACLE_STATE = 8, 4
 _STATE_SPEED_SCALE, _STATE_RADIUS_SCALE = 40.0, 50.0
 
 
 class MarineZooEnv(ParallelEnv):
-    metadata = {"name": "marine_zoo_v0", "render_modes": ["rgb_array"], "render_fps": 20, "is_parallelizable": True}
+    metadata = {
+        "name": "marine_zoo_v0",
+        "render_modes": ["rgb_array"],
+        "render_fps": 20,
+        "is_parallelizable": True,
+    }
 
     def __init__(
         self,
@@ -155,7 +160,9 @@ class MarineZooEnv(ParallelEnv):
         options = options or {}
         bad = sorted(set(options) - set(RESET_OPTIONS))
         if bad:  # a warning, not an error: PettingZoo's API test passes options no env knows
-            warnings.warn(f"ignoring unknown reset option(s) {bad}; known: {list(RESET_OPTIONS)}", stacklevel=2)
+            warnings.warn(
+                f"ignoring unknown reset option(s) {bad}; known: {list(RESET_OPTIONS)}", stacklevel=2
+            )
         if "task" in options:
             task = get_task(options["task"])
             self._check_task(task)

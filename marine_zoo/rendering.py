@@ -44,6 +44,7 @@ def render_rgb(world) -> np.ndarray:
     for o in world.obstacles:
         draw_ship(img, o.x, h - o.y, o.radius, None, OTHER_COLOUR, SLICE_COLOUR)
     for s in world.live:
-        draw_ship(img, s.x, h - s.y, s.radius, s.heading, OWN_COLOUR if s.index == 0 else OTHER_COLOUR,
-                  SLICE_COLOUR)
+        draw_ship(
+            img, s.x, h - s.y, s.radius, s.heading, OWN_COLOUR if s.index == 0 else OTHER_COLOUR, SLICE_COLOUR
+        )
     return img

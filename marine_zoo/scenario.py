@@ -49,8 +49,10 @@ def sample_placement(task: TaskSpec, learning_targets: int, rng: np.random.Gener
     for _ in range(task.n_obstacles):
         p = _rejection(
             lambda: rng.uniform((x0, y0), (x1, y1)),
-            lambda p: free(p, r, task.spawn_clearance)
-            and p[1] + r + task.spawn_clearance <= task.height - task.goal_band,
+            lambda p: (
+                free(p, r, task.spawn_clearance)
+                and p[1] + r + task.spawn_clearance <= task.height - task.goal_band
+            ),
             "obstacle",
             task,
         )
