@@ -127,6 +127,17 @@ class Stage:
         return cls(**{**data, "features": tuple(float(v) for v in data["features"])})
 
 
+def markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    """An aligned Markdown table, readable as plain text in a terminal too."""
+    widths = [max(len(r[c]) for r in [header, *rows]) for c in range(len(header))]
+
+    def line(cells: Sequence[str]) -> str:
+        return "| " + " | ".join(cell.ljust(w) for cell, w in zip(cells, widths, strict=True)) + " |"
+
+    rule = "|" + "|".join("-" * (w + 2) for w in widths) + "|"
+    return "\n".join([line(header), rule, *map(line, rows)])
+
+
 def _similarity_key(sim: float) -> float:
     # Equal similarities must compare equal even when float rounding differs in the last bit.
     return round(sim, 12)
@@ -175,8 +186,7 @@ class Plan:
 
     def table(self) -> str:
         """The plan as a Markdown table, one row per stage."""
-        header = ["stage", "task", "features", "complexity", "expert", "similarity", "path", "beta0"]
-        header.append("T_trans")
+        header = "stage task features complexity expert similarity path beta0 T_trans".split()
         rows = [
             [
                 str(i),
@@ -191,13 +201,7 @@ class Plan:
             ]
             for i, s in enumerate(self.stages, start=1)
         ]
-        widths = [max(len(r[c]) for r in [header, *rows]) for c in range(len(header))]
-
-        def line(cells: list[str]) -> str:
-            return "| " + " | ".join(cell.ljust(w) for cell, w in zip(cells, widths, strict=True)) + " |"
-
-        rule = "|" + "|".join("-" * (w + 2) for w in widths) + "|"
-        return "\n".join([line(header), rule, *map(line, rows)])
+        return markdown_table(header, rows)
 
     def __str__(self) -> str:
         return self.table()

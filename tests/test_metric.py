@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from curriculum.cli import main
 from curriculum.metric import EQUAL_WEIGHTS, complexity, features_of, similarity, similarity_matrix
 from marine_zoo.spec import TASKS, TaskSpec
 
@@ -101,3 +102,26 @@ def test_bad_weights_raise_naming_them(bad):
 def test_similarity_matrix_needs_tasks():
     with pytest.raises(ValueError, match="at least one task"):
         similarity_matrix([])
+
+
+def test_tasks_command_prints_features_complexity_and_the_matrix(capsys):
+    assert main(["tasks"]) == 0
+    out = capsys.readouterr().out
+    assert "| D      | 2  | 2  | 1  | 4.359      |" in out
+    assert "| DLarge | 2  | 2  | 2  | 4.690      |" in out
+    assert "| C      | 0.366 | 0.320 | 1.000 | 0.449 |" in out  # Table 4's row for C, then C-D
+
+
+def test_tasks_command_takes_tasks_and_weights(capsys):
+    assert main(["tasks", "--tasks", "A, D", "--weights", "1,1,1"]) == 0
+    out = capsys.readouterr().out
+    assert "| D    | 2  | 2  | 1  | 3.000      |" in out
+    assert "| A | 1.000 | 0.414 |" in out
+    assert "ALarge" not in out
+
+
+def test_tasks_command_reports_bad_input(capsys):
+    assert main(["tasks", "--weights", "3,x,1"]) == 2
+    assert "must be three numbers, got ['3', 'x', '1']" in capsys.readouterr().err
+    assert main(["tasks", "--tasks", "A,E"]) == 2
+    assert "unknown task 'E'" in capsys.readouterr().err
