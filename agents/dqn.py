@@ -1,0 +1,426 @@
+"""`DQNAgent`: the paper's double + dueling DQN, with belief-based action selection.
+
+Every action goes through one path: draw u ~ U(0, 1) and take the expert's greedy action if
+u < p1, a random action if u < p1 + p2, else the agent's greedy action, with (p1, p2, p3) from the
+agent's `BeliefSchedule` at the global step. Without an expert p1 is 0 and this is plain
+epsilon-greedy.
+
+Determinism and resuming: all randomness of ``learn`` comes from one numpy Generator seeded with
+``seed`` (actions, replay sampling, the two-network coin); the initial weights come from ``seed``
+through torch; episode i is reset with a seed derived from (seed, i). A checkpoint stores the
+Generator's state, the counters, the optimiser, the replay and the episode in progress (its reset
+seed and actions so far). Loading replays that episode's actions in the env to put it back where it
+was, so N steps + save + load + M steps is the same run as N + M steps.
+
+``learn(env, total_steps)`` trains until the global step counter reaches ``total_steps`` (a target, not
+an increment), so re-running the same command after a crash or a load continues the same run.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from gymnasium import spaces
+
+from agents import checkpoint
+from agents.config import DQNConfig
+from agents.metrics_log import MetricsLog, Progress
+from agents.networks import build_q_network, double_dqn_target
+from agents.replay import make_replay
+from agents.schedule import BeliefSchedule
+from agents.transfer import Expert, TransferConfig
+
+TRANSFER, EXPLORE, EXPLOIT = 0, 1, 2  # action sources, also indices into the per-episode counts
+SOURCES = ("transfer", "explore", "exploit")
+
+
+def episode_seed(seed: int, episode: int) -> int:
+    """The reset seed of training episode ``episode``: fixed by (seed, episode), far from 0..N eval seeds."""
+    return int(np.random.SeedSequence([seed, episode]).generate_state(1)[0])
+
+
+def resolve_device(device: str | torch.device) -> torch.device:
+    if device == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(device)
+
+
+@dataclass
+class _Episode:
+    """The episode in progress: enough to report it, and to replay it after a load."""
+
+    seed: int | None = None
+    actions: list[int] = field(default_factory=list)
+    ret: float = 0.0
+    counts: list[int] = field(default_factory=lambda: [0, 0, 0, 0])  # transfer, explore, exploit, disagree
+    loss_sum: torch.Tensor | None = None  # summed on the device: no sync per update
+    loss_n: int = 0
+    obs: np.ndarray | None = None  # the env's current observation, to check a replay against
+
+
+class DQNAgent:
+    """Double + dueling DQN for a Box observation and a Discrete action space.
+
+    ``transfer`` picks the learning path (default: L-Path1, from scratch); see `agents.transfer`.
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        config: DQNConfig | None = None,
+        seed: int = 0,
+        device: str | torch.device = "auto",
+        transfer: TransferConfig | None = None,
+    ):
+        if not isinstance(action_space, spaces.Discrete) or int(action_space.start) != 0:
+            raise ValueError(
+                f"action space must be a gymnasium Discrete(n) starting at 0, got {action_space!r}"
+            )
+        if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+            raise ValueError(f"seed must be an int >= 0, got {seed!r}")
+        self.observation_space = observation_space
+        self.action_space = action_space
+        self.config = cfg = config or DQNConfig()
+        self.seed = seed
+        self.device = resolve_device(device)
+        self.n_actions = int(action_space.n)
+        with torch.random.fork_rng(devices=[]):  # seed the init without touching the caller's torch RNG
+            torch.manual_seed(seed)
+            self.q_net = build_q_network(observation_space, self.n_actions, cfg.hidden_sizes).to(self.device)
+            self.target_net = build_q_network(observation_space, self.n_actions, cfg.hidden_sizes).to(
+                self.device
+            )
+        self.two_networks = cfg.double == "two_networks"
+        self.transfer = transfer or TransferConfig()
+        self.schedule: BeliefSchedule = self.transfer.schedule(cfg)
+        self.expert: Expert | None = None
+        if self.transfer.path > 1:
+            self.expert = Expert.load(self.transfer.expert, self.device)
+            self.expert.check_student(observation_space, action_space, cfg)
+            self.expert.copy_into(
+                self.q_net, self.target_net if self.two_networks else None, self.transfer.copy_layers
+            )
+        if not self.two_networks:
+            self.target_net.load_state_dict(self.q_net.state_dict())
+            self.target_net.requires_grad_(False)
+        self.params = list(self.q_net.parameters()) + (
+            list(self.target_net.parameters()) if self.two_networks else []
+        )
+        self.optimizer = torch.optim.Adam(
+            self.params, lr=cfg.learning_rate
+        )  # fresh, also for a copied expert
+        self.rng = np.random.default_rng(seed)
+        self._predict_rng = np.random.default_rng([seed, 1])  # predict() must not shift learn()'s draws
+        self.replay = None  # allocated by the first learn(): predicting needs no 400 MB buffer
+        self.step = 0  # global env steps taken in learn
+        self.episode = 0  # episodes finished
+        self.updates = 0
+        self.totals = dict.fromkeys((*SOURCES, "disagree"), 0)
+        self._episode = _Episode()
+        self._x = torch.zeros(
+            (1, *observation_space.shape), dtype=_torch_dtype(observation_space), device=self.device
+        )
+
+    # ----------------------------------------------------------------------------------------- acting
+    def _input(self, obs: np.ndarray) -> torch.Tensor:
+        self._x[0].copy_(torch.from_numpy(np.asarray(obs)))
+        return self._x
+
+    @torch.inference_mode()
+    def _greedy(self, x: torch.Tensor) -> torch.Tensor:
+        q = self.q_net(x)
+        if self.two_networks:  # two learners: act on their sum
+            q = q + self.target_net(x)
+        return q.argmax(dim=1)
+
+    def predict(self, obs: np.ndarray, deterministic: bool = True) -> int:
+        """The greedy action for one observation (``deterministic=False``: eps_end-greedy)."""
+        if not deterministic and self._predict_rng.random() < self.config.eps_end:
+            return int(self._predict_rng.integers(self.n_actions))
+        return int(self._greedy(self._input(obs))[0])
+
+    def _select(self, obs: np.ndarray, p1: float, p2: float, counts: list[int]) -> int:
+        u = self.rng.random()
+        if self.expert is None:
+            if u < p2:
+                counts[EXPLORE] += 1
+                return int(self.rng.integers(self.n_actions))
+            counts[EXPLOIT] += 1
+            return int(self._greedy(self._input(obs))[0])
+        x = self._input(obs)
+        own, expert = int(self._greedy(x)[0]), int(self.expert.greedy(x)[0])
+        counts[3] += own != expert
+        if u < p1:
+            counts[TRANSFER] += 1
+            return expert
+        if u < p1 + p2:
+            counts[EXPLORE] += 1
+            return int(self.rng.integers(self.n_actions))
+        counts[EXPLOIT] += 1
+        return own
+
+    # --------------------------------------------------------------------------------------- learning
+    def learn(
+        self,
+        env,
+        total_steps: int,
+        run_dir: str | Path | None = None,
+        callback=None,
+        progress: bool = True,
+        checkpoint_every: int = 10_000,
+    ) -> DQNAgent:
+        """Train until the global step counter reaches ``total_steps``.
+
+        With ``run_dir``: one row per finished episode is appended to ``metrics.csv`` (rows past the
+        current step, left by a killed run, are dropped first) and ``checkpoint.pt`` is written every
+        ``checkpoint_every`` steps and at the end. ``callback(agent, row)`` runs after each episode;
+        returning False stops training there.
+        """
+        if not isinstance(total_steps, int) or total_steps < 0:
+            raise ValueError(f"total_steps must be an int >= 0, got {total_steps!r}")
+        self._check_env(env)
+        cfg = self.config
+        if self.replay is None:
+            self.replay = make_replay(self.observation_space, cfg.buffer_size, cfg.batch_size)
+        run_dir = Path(run_dir) if run_dir is not None else None
+        log = MetricsLog(run_dir, self.step) if run_dir is not None else None
+        bar = Progress(self.step, total_steps, progress)
+        recent = deque(maxlen=100)
+        obs = self._resume_episode(env)
+        ep = self._episode
+        try:
+            while self.step < total_steps:
+                p1, p2, _ = self.schedule.probabilities(self.step)
+                action = self._select(obs, p1, p2, ep.counts)
+                next_obs, reward, terminated, truncated, info = env.step(action)
+                self.replay.add(obs, action, reward, next_obs, terminated, truncated)
+                ep.actions.append(action)
+                ep.ret += float(reward)
+                self.step += 1
+
+                if self.step > cfg.learning_starts and self.step % cfg.train_freq == 0:
+                    loss = self._update()
+                    ep.loss_sum = loss if ep.loss_sum is None else ep.loss_sum + loss
+                    ep.loss_n += 1
+                if not self.two_networks and self.step % cfg.target_update_interval == 0:
+                    self.target_net.load_state_dict(self.q_net.state_dict())
+
+                stop = False
+                if terminated or truncated:
+                    row = self._finish_episode(info, truncated)
+                    recent.append(row["success"])
+                    if log is not None:
+                        log.write(row)
+                    obs = self._start_episode(env)
+                    ep = self._episode
+                    stop = callback is not None and callback(self, row) is False
+                else:
+                    obs = next_obs
+                if run_dir is not None and self.step % checkpoint_every == 0:
+                    ep.obs = obs
+                    self.save(run_dir / checkpoint.RESUME_NAME)
+                bar.update(self.step, self.episode, sum(recent) / max(len(recent), 1))
+                if stop:
+                    break
+        finally:
+            ep.obs = obs
+            bar.update(self.step, self.episode, sum(recent) / max(len(recent), 1), force=True)
+            bar.close()
+            if log is not None:
+                log.close()
+        if run_dir is not None:
+            self.save(run_dir / checkpoint.RESUME_NAME)
+        return self
+
+    def _update(self) -> torch.Tensor:
+        cfg = self.config
+        b = self.replay.sample(cfg.batch_size, self.rng)
+        obs = torch.from_numpy(b.obs).to(self.device)
+        next_obs = torch.from_numpy(b.next_obs).to(self.device)
+        actions = torch.from_numpy(b.actions).to(self.device).unsqueeze(1)
+        rewards = torch.from_numpy(b.rewards).to(self.device)
+        terminated = torch.from_numpy(b.terminated).to(self.device)
+        with torch.no_grad():
+            next_online, next_other = self.q_net(next_obs), self.target_net(next_obs)
+        q = self.q_net(obs).gather(1, actions).squeeze(1)
+        y = double_dqn_target(rewards, terminated, cfg.gamma, next_online, next_other)
+        if self.two_networks:
+            # Each experience updates one of the two nets at random, valued by the other one.
+            q_twin = self.target_net(obs).gather(1, actions).squeeze(1)
+            y_twin = double_dqn_target(rewards, terminated, cfg.gamma, next_other, next_online)
+            pick = torch.from_numpy(self.rng.random(cfg.batch_size) < 0.5).to(self.device)
+            loss = torch.where(
+                pick,
+                F.smooth_l1_loss(q, y, reduction="none"),
+                F.smooth_l1_loss(q_twin, y_twin, reduction="none"),
+            ).mean()
+        else:
+            loss = F.smooth_l1_loss(q, y)
+        self.optimizer.zero_grad(set_to_none=False)
+        loss.backward()
+        if cfg.max_grad_norm > 0:
+            torch.nn.utils.clip_grad_norm_(self.params, cfg.max_grad_norm)
+        self.optimizer.step()
+        self.updates += 1
+        return loss.detach()
+
+    # --------------------------------------------------------------------------------------- episodes
+    def _start_episode(self, env) -> np.ndarray:
+        self._episode = _Episode(seed=episode_seed(self.seed, self.episode))
+        obs, _ = env.reset(seed=self._episode.seed)
+        return obs
+
+    def _resume_episode(self, env) -> np.ndarray:
+        """Put ``env`` back in the episode in progress by replaying its actions from its reset seed."""
+        ep = self._episode
+        if ep.seed is None:
+            return self._start_episode(env)
+        obs, _ = env.reset(seed=ep.seed)
+        ended = False
+        for action in ep.actions:
+            obs, _, terminated, truncated, _ = env.step(action)
+            ended = ended or terminated or truncated
+        if ended or (ep.obs is not None and not np.array_equal(obs, ep.obs)):
+            warnings.warn(
+                f"could not replay episode {self.episode} ({len(ep.actions)} steps) in this env: it is not "
+                "the same, deterministic env; that episode is dropped and a new one starts",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+            self.episode += 1
+            return self._start_episode(env)
+        self.replay.relink(obs)
+        return obs
+
+    def _finish_episode(self, info: dict, truncated: bool) -> dict:
+        ep = self._episode
+        event = info.get("event") or ("truncated" if truncated else "terminated")
+        p1, p2, p3 = self.schedule.probabilities(self.step)
+        for name, n in zip((*SOURCES, "disagree"), ep.counts, strict=True):
+            self.totals[name] += n
+        row = {
+            "episode": self.episode,
+            "step": self.step,
+            "return": round(ep.ret, 6),
+            "length": len(ep.actions),
+            "event": event,
+            "success": int(event == "goal"),
+            "efficiency": info.get("efficiency", ""),
+            "epsilon": round(p2 / (p2 + p3), 6) if p2 + p3 > 0 else 0.0,
+            "p1": round(p1, 6),
+            "n_transfer": ep.counts[TRANSFER],
+            "n_explore": ep.counts[EXPLORE],
+            "n_exploit": ep.counts[EXPLOIT],
+            "n_disagree": ep.counts[3],
+            "loss": round(float(ep.loss_sum) / ep.loss_n, 6) if ep.loss_n else "",
+        }
+        self.episode += 1
+        return row
+
+    def _check_env(self, env) -> None:
+        for what, mine, theirs in (
+            ("observation space", self.observation_space, env.observation_space),
+            ("action space", self.action_space, env.action_space),
+        ):
+            problem = checkpoint.space_mismatch(what, checkpoint.describe_space(mine), theirs)
+            if problem:
+                raise ValueError(f"this agent does not fit the env: {problem}")
+
+    # ------------------------------------------------------------------------------------ checkpoints
+    def save(self, path: str | Path, include_replay: bool = True) -> None:
+        """Write everything needed to resume to one file, atomically.
+
+        ``include_replay=False`` leaves out the replay buffer: a smaller file for using the agent (or
+        as an expert); training on from it is then not the same run as an uninterrupted one.
+        """
+        ep = self._episode
+        checkpoint.save(
+            path,
+            {
+                "config": self.config.to_dict(),
+                "seed": self.seed,
+                "transfer": self.transfer.to_dict(),
+                "schedule": self.schedule.to_dict(),
+                "observation_space": checkpoint.describe_space(self.observation_space),
+                "action_space": checkpoint.describe_space(self.action_space),
+                "q_net": self.q_net.state_dict(),
+                "target_net": self.target_net.state_dict(),
+                "optimizer": self.optimizer.state_dict(),
+                "expert": self.expert.state_dict() if self.expert is not None else None,
+                "counters": {
+                    "step": self.step,
+                    "episode": self.episode,
+                    "updates": self.updates,
+                    **self.totals,
+                },
+                "rng": self.rng.bit_generator.state,
+                "episode_in_progress": {
+                    "seed": ep.seed,
+                    "actions": torch.tensor(ep.actions, dtype=torch.int64),
+                    "ret": ep.ret,
+                    "counts": list(ep.counts),
+                    "loss_sum": ep.loss_sum,
+                    "loss_n": ep.loss_n,
+                    "obs": torch.from_numpy(np.array(ep.obs)) if ep.obs is not None else None,
+                },
+                "replay": self.replay.state_dict() if include_replay and self.replay is not None else None,
+            },
+        )
+
+    @classmethod
+    def load(cls, path: str | Path, env=None, device: str | torch.device = "auto") -> DQNAgent:
+        """An agent from a checkpoint file or run directory; with ``env``, its spaces must match."""
+        payload = checkpoint.load(checkpoint.resolve(path))
+        if env is not None:
+            for what, key, actual in (
+                ("observation space", "observation_space", env.observation_space),
+                ("action space", "action_space", env.action_space),
+            ):
+                problem = checkpoint.space_mismatch(what, payload[key], actual)
+                if problem:
+                    raise ValueError(f"checkpoint {str(path)!r} does not fit the env: {problem}")
+        agent = cls(
+            checkpoint.space_from_description(payload["observation_space"]),
+            checkpoint.space_from_description(payload["action_space"]),
+            DQNConfig.from_dict(payload["config"]),
+            seed=payload["seed"],
+            device=device,
+        )
+        agent.transfer = TransferConfig.from_dict(payload["transfer"])
+        agent.schedule = BeliefSchedule.from_dict(payload["schedule"])
+        if payload["expert"] is not None:
+            agent.expert = Expert.from_state_dict(payload["expert"], agent.device)
+        agent.q_net.load_state_dict(payload["q_net"])
+        agent.target_net.load_state_dict(payload["target_net"])
+        agent.optimizer.load_state_dict(payload["optimizer"])
+        counters = payload["counters"]
+        agent.step, agent.episode, agent.updates = counters["step"], counters["episode"], counters["updates"]
+        agent.totals = {name: counters[name] for name in agent.totals}
+        agent.rng.bit_generator.state = payload["rng"]
+        e = payload["episode_in_progress"]
+        agent._episode = _Episode(
+            seed=e["seed"],
+            actions=e["actions"].tolist(),
+            ret=e["ret"],
+            counts=list(e["counts"]),
+            loss_sum=e["loss_sum"].to(agent.device) if e["loss_sum"] is not None else None,
+            loss_n=e["loss_n"],
+            obs=e["obs"].numpy() if e["obs"] is not None else None,
+        )
+        if payload["replay"] is not None:
+            agent.replay = make_replay(
+                agent.observation_space, agent.config.buffer_size, agent.config.batch_size
+            )
+            agent.replay.load_state_dict(payload["replay"])
+        return agent
+
+
+def _torch_dtype(space: spaces.Box) -> torch.dtype:
+    return torch.uint8 if space.dtype == np.uint8 else torch.float32

@@ -1,0 +1,133 @@
+"""The evaluation protocol: N greedy episodes on a fixed seed list, rates and means with 95% intervals.
+
+Episode i is ``env.reset(seed=seed + i)``, so every policy evaluated with the same ``seed`` meets the
+same scenarios. Success is the final ``info["event"] == "goal"``; efficiency is the final
+``info["efficiency"]`` (0 for a failed run). Rates carry Wilson intervals, means Student-t intervals.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+from agents.policies import reference_policies
+from agents.stats import mean_interval, wilson_interval
+
+EVENTS = ("goal", "collision", "out_of_bounds", "truncated")
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A value with its 95% interval; nan when there is nothing to estimate (no successes)."""
+
+    value: float
+    lo: float
+    hi: float
+
+    @classmethod
+    def rate(cls, k: int, n: int) -> Estimate:
+        lo, hi = wilson_interval(k, n)
+        return cls(k / n, lo, hi)
+
+    @classmethod
+    def mean(cls, values: list[float]) -> Estimate:
+        if not values:
+            return cls(math.nan, math.nan, math.nan)
+        return cls(*mean_interval(values))
+
+
+@dataclass(frozen=True)
+class EvaluationResult:
+    episodes: int
+    seed: int
+    success_rate: Estimate
+    goal_time: Estimate  # mean steps to the goal over successful episodes
+    efficiency: Estimate
+    collision_rate: Estimate
+    out_of_bounds_rate: Estimate
+    truncation_rate: Estimate
+    mean_return: Estimate
+
+    def to_dict(self) -> dict:
+        """Plain numbers (nan as None), ready for ``json.dump``."""
+
+        def clean(v):
+            return (
+                {k: clean(x) for k, x in v.items()}
+                if isinstance(v, dict)
+                else (None if isinstance(v, float) and math.isnan(v) else v)
+            )
+
+        return clean(asdict(self))
+
+
+def evaluate(policy, env, episodes: int = 500, seed: int = 0) -> EvaluationResult:
+    """Roll ``policy.predict(obs, deterministic=True)`` greedily; episode i is reset with seed + i."""
+    if not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"episodes must be an int >= 1, got {episodes!r}")
+    events = dict.fromkeys(EVENTS, 0)
+    goal_times, efficiencies, returns = [], [], []
+    for i in range(episodes):
+        obs, _ = env.reset(seed=seed + i)
+        total, steps, done = 0.0, 0, False
+        while not done:
+            obs, reward, terminated, truncated, info = env.step(policy.predict(obs, deterministic=True))
+            total += float(reward)
+            steps += 1
+            done = terminated or truncated
+        event = info.get("event") or ("truncated" if truncated else "terminated")
+        events[event] = events.get(event, 0) + 1
+        if event == "goal":
+            goal_times.append(steps)
+        efficiencies.append(float(info.get("efficiency", 0.0)))
+        returns.append(total)
+    return EvaluationResult(
+        episodes=episodes,
+        seed=seed,
+        success_rate=Estimate.rate(events["goal"], episodes),
+        goal_time=Estimate.mean(goal_times),
+        efficiency=Estimate.mean(efficiencies),
+        collision_rate=Estimate.rate(events["collision"], episodes),
+        out_of_bounds_rate=Estimate.rate(events["out_of_bounds"], episodes),
+        truncation_rate=Estimate.rate(events["truncated"], episodes),
+        mean_return=Estimate.mean(returns),
+    )
+
+
+def evaluate_with_references(
+    policy, env, episodes: int = 500, seed: int = 0, name: str = "agent"
+) -> dict[str, EvaluationResult]:
+    """``policy`` beside `random` and `straight`, all on the same seeds: ``{name: result, ...}``."""
+    policies = {name: policy, **reference_policies(env.action_space, seed)}
+    return {label: evaluate(p, env, episodes, seed) for label, p in policies.items()}
+
+
+COLUMNS = (
+    ("success", "success_rate"),
+    ("goal time", "goal_time"),
+    ("efficiency", "efficiency"),
+    ("collision", "collision_rate"),
+    ("out of bounds", "out_of_bounds_rate"),
+    ("truncated", "truncation_rate"),
+    ("return", "mean_return"),
+)
+
+
+def format_table(results: dict[str, EvaluationResult]) -> str:
+    """A Markdown table, one row per policy, each cell ``value [lo, hi]`` (95%)."""
+    head = "| policy | " + " | ".join(label for label, _ in COLUMNS) + " |"
+    rule = "|---" * (len(COLUMNS) + 1) + "|"
+    rows = [
+        f"| {name} | " + " | ".join(_cell(getattr(r, attr), attr) for _, attr in COLUMNS) + " |"
+        for name, r in results.items()
+    ]
+    first = next(iter(results.values()))
+    note = f"{first.episodes} episodes, seeds {first.seed}..{first.seed + first.episodes - 1}; 95% intervals"
+    return "\n".join([head, rule, *rows, "", note])
+
+
+def _cell(e: Estimate, attr: str) -> str:
+    if math.isnan(e.value):
+        return "-"
+    fmt = ".1f" if attr in ("goal_time", "mean_return") else ".3f"
+    return f"{e.value:{fmt}} [{e.lo:{fmt}}, {e.hi:{fmt}}]"

@@ -1,0 +1,95 @@
+"""What `learn` reports as it goes: one CSV row per episode, and a progress line on stderr."""
+
+from __future__ import annotations
+
+import csv
+import math
+import sys
+import time
+from pathlib import Path
+
+from agents.checkpoint import atomic_write
+
+COLUMNS = (
+    "episode", "step", "return", "length", "event", "success", "efficiency",
+    "epsilon", "p1", "n_transfer", "n_explore", "n_exploit", "n_disagree", "loss",
+)  # fmt: skip
+
+
+class MetricsLog:
+    """Appends rows to ``run_dir/metrics.csv`` and flushes each one.
+
+    Opening it at global step ``step`` first drops every row past that step: those episodes belong
+    to a run that was killed after its last checkpoint and will be played again, so none counts twice.
+    """
+
+    def __init__(self, run_dir: str | Path, step: int):
+        self.path = Path(run_dir) / "metrics.csv"
+        kept = [r for r in read_metrics(self.path) if int(r["step"]) <= step] if self.path.exists() else []
+        atomic_write(self.path, lambda f: f.write(_csv_text(kept).encode()))
+        self._file = open(self.path, "a", newline="")  # noqa: SIM115 - held open for the whole run
+        self._writer = csv.DictWriter(self._file, fieldnames=COLUMNS)
+
+    def write(self, row: dict) -> None:
+        self._writer.writerow(row)
+        self._file.flush()
+
+    def close(self) -> None:
+        self._file.close()
+
+
+def _csv_text(rows: list[dict]) -> str:
+    lines = [",".join(COLUMNS)] + [",".join(str(r[c]) for c in COLUMNS) for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def read_metrics(path: str | Path) -> list[dict]:
+    """The rows of a metrics.csv as dicts of strings."""
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+class Progress:
+    """``[####......]  12,000/100,000  12%  1,850 steps/s  ETA 0:47  ep 412  success(last 100) 63%``.
+
+    Redrawn in place on a terminal at most twice a second, as a fresh line every 10 s otherwise.
+    """
+
+    def __init__(self, start: int, total: int, enabled: bool, stream=None):
+        self.stream = stream or sys.stderr
+        self.enabled = enabled
+        self.start, self.total = start, total
+        self.t0 = self.last = time.monotonic()
+        self.tty = self.stream.isatty()
+        self.interval = 0.5 if self.tty else 10.0
+
+    def update(self, step: int, episode: int, success_rate: float, force: bool = False) -> None:
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        if not force and now - self.last < self.interval:
+            return
+        self.last = now
+        rate = (step - self.start) / max(now - self.t0, 1e-9)
+        eta = (self.total - step) / rate if rate > 0 else math.inf
+        frac = step / self.total if self.total else 1.0
+        bar = "#" * int(20 * frac) + "." * (20 - int(20 * frac))
+        text = (
+            f"[{bar}] {step:>9,}/{self.total:,} {100 * frac:3.0f}%  {rate:,.0f} steps/s  ETA {_clock(eta)}  "
+            f"ep {episode:,}  success(last 100) {100 * success_rate:.0f}%"
+        )
+        self.stream.write(("\r" + text) if self.tty else (text + "\n"))
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.enabled and self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _clock(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "--:--"
+    m, s = divmod(int(seconds), 60)
+    h, m = divmod(m, 60)
+    return f"{h}:{m:02d}:{s:02d}" if h else f"{m}:{s:02d}"

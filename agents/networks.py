@@ -1,0 +1,113 @@
+"""Q-networks: the Nature DQN CNN for uint8 image stacks, an MLP for vectors, both with a dueling head.
+
+A network is a torso (its hidden layers) and a `DuelingHead`. ``QNetwork.layers()`` lists the layers
+in forward order, the head counting as the last one; "copy expert, first n layers" copies exactly
+the first n entries of that list.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from torch import nn
+
+
+class DuelingHead(nn.Module):
+    """Q(s, a) = V(s) + A(s, a) - mean_a' A(s, a') (Wang et al. 2016, Eq. 9)."""
+
+    def __init__(self, features: int, n_actions: int):
+        super().__init__()
+        self.value = nn.Linear(features, 1)
+        self.advantage = nn.Linear(features, n_actions)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return aggregate_dueling(self.value(x), self.advantage(x))
+
+
+def aggregate_dueling(value: torch.Tensor, advantage: torch.Tensor) -> torch.Tensor:
+    """Mean-centred advantages on top of the state value: (B, 1) and (B, n) give (B, n)."""
+    return value + advantage - advantage.mean(dim=1, keepdim=True)
+
+
+class QNetwork(nn.Module):
+    def __init__(self, torso: nn.Sequential, features: int, n_actions: int, scale: float | None):
+        super().__init__()
+        self.torso = torso
+        self.head = DuelingHead(features, n_actions)
+        self.scale = scale  # uint8 pixels are divided by 255 here, so replay can keep them as bytes
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        x = obs.float()
+        if self.scale is not None:
+            x = x * self.scale
+        return self.head(self.torso(x))
+
+    def layers(self) -> list[nn.Module]:
+        """The parameterised layers in forward order; the dueling head is the last."""
+        return [m for m in self.torso if isinstance(m, (nn.Linear, nn.Conv2d))] + [self.head]
+
+
+def build_q_network(
+    observation_space: spaces.Space, n_actions: int, hidden_sizes: tuple[int, ...]
+) -> QNetwork:
+    """The Nature CNN for a uint8 (C, H, W) Box, an MLP with ``hidden_sizes`` for a 1-D Box."""
+    if not isinstance(observation_space, spaces.Box):
+        raise ValueError(f"observation space must be a gymnasium Box, got {observation_space!r}")
+    shape = observation_space.shape
+    if observation_space.dtype == np.uint8 and len(shape) == 3:
+        if min(shape[1:]) < 36:
+            raise ValueError(f"image observations must be at least 36 x 36 for the Nature CNN, got {shape}")
+        torso = nn.Sequential(
+            nn.Conv2d(shape[0], 32, kernel_size=8, stride=4),
+            nn.ReLU(),
+            nn.Conv2d(32, 64, kernel_size=4, stride=2),
+            nn.ReLU(),
+            nn.Conv2d(64, 64, kernel_size=3, stride=1),
+            nn.ReLU(),
+            nn.Flatten(),
+        )
+        with torch.no_grad():
+            flat = torso(torch.zeros(1, *shape)).shape[1]
+        torso.extend([nn.Linear(flat, 512), nn.ReLU()])
+        return QNetwork(torso, 512, n_actions, scale=1.0 / 255.0)
+    if len(shape) == 1:
+        layers: list[nn.Module] = []
+        width = shape[0]
+        for h in hidden_sizes:
+            layers += [nn.Linear(width, h), nn.ReLU()]
+            width = h
+        return QNetwork(nn.Sequential(*layers), width, n_actions, scale=None)
+    raise ValueError(
+        f"observation space {observation_space} is not supported: "
+        "allowed are a 1-D Box (vector, MLP) or a uint8 (C, H, W) Box (pixels, Nature CNN)"
+    )
+
+
+def copy_layers(source: QNetwork, target: QNetwork, n: int | None = None) -> None:
+    """Copy the first ``n`` layers (all when None) of ``source`` into ``target``; the rest keep their init."""
+    src, dst = source.layers(), target.layers()
+    if len(src) != len(dst):
+        raise ValueError(f"networks differ: source has {len(src)} layers, target {len(dst)}")
+    n = len(src) if n is None else n
+    if not 1 <= n <= len(src):
+        raise ValueError(f"copy_layers must be in [1, {len(src)}] for this network, got {n!r}")
+    for s, d in zip(src[:n], dst[:n], strict=True):
+        d.load_state_dict(s.state_dict())
+
+
+def double_dqn_target(
+    rewards: torch.Tensor,
+    terminated: torch.Tensor,
+    gamma: float,
+    q_next_select: torch.Tensor,
+    q_next_evaluate: torch.Tensor,
+) -> torch.Tensor:
+    """y = r + gamma * (1 - terminated) * Q_eval(s', argmax_a Q_select(s', a)).
+
+    The selecting net picks the next action and the other values it (double DQN). A terminated
+    transition does not bootstrap; a truncated one does (its ``terminated`` is False).
+    """
+    best = q_next_select.argmax(dim=1, keepdim=True)
+    next_value = q_next_evaluate.gather(1, best).squeeze(1)
+    return rewards + gamma * (1.0 - terminated.float()) * next_value
