@@ -167,6 +167,8 @@ class Plan:
         The expert is the most similar mastered earlier task (ties: the more complex, then the later in
         the plan), with the policy row for that similarity; with none mastered, the task learns from scratch.
         """
+        if isinstance(mastered, str):
+            raise ValueError(f"mastered must be a collection of task names, got the string {mastered!r}")
         mastered = set(mastered)
         unknown = sorted(mastered - set(self.tasks))
         if unknown:

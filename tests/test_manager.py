@@ -195,3 +195,9 @@ def test_plan_command_prints_json_that_loads_as_the_plan(capsys):
 def test_plan_command_rejects_bad_tasks():
     with pytest.raises(ValueError, match=r"duplicate task\(s\) \['B'\]"):
         run_plan_command(["plan", "--tasks", "A,B,B"])
+
+
+def test_expert_for_wants_a_collection_of_names():
+    plan = CurriculumManager(["A", "ALarge"]).plan()
+    with pytest.raises(ValueError, match="collection of task names, got the string 'A'"):
+        plan.expert_for("ALarge", mastered="A")
