@@ -1,50 +1,118 @@
-"""The 400 x 400 RGB window in the paper's colours (Figure 4).
+"""Drawing the water area: the 400 x 400 RGB window in the paper's colours, and the canvases behind pixels.
 
-Green own ship, red obstacles and target ships, an orange goal band, and a dark slice on each ship
-showing its heading. World y points north; image rows point down, so rows are flipped.
+The paper's Figure 4: a green own ship, red obstacles and target ships, an orange goal band, and a dark
+slice on each ship showing its heading. One :class:`Painter` draws that scene at any scale, in RGB or in
+grayscale (its palette picks which), so the ``render()`` window and both ``pixels`` pipelines share one
+drawing routine. World y points north; image rows point down, so rows are flipped.
+
+Coordinates: world point (x, y) lies at continuous image position (x * kx, (H - y) * ky), where pixel
+(i, j) covers [j, j + 1) x [i, i + 1); OpenCV puts pixel centres on integers, hence the ``- 0.5``. Shapes
+are drawn sub-pixel (``SHIFT`` fractional bits) and anti-aliased. Every shape is an axis-aligned ellipse
+with axes (r * kx, r * ky), so a non-square area maps exactly; the heading slice's parametric angles are
+then exactly the world's sector.
 """
 
 from __future__ import annotations
 
+import math
+
 import cv2
 import numpy as np
 
+#: the paper's colours (RGB)
 WATER = (255, 255, 255)
 GOAL = (255, 165, 0)
-OWN_COLOUR = (0, 170, 0)
-OTHER_COLOUR = (220, 30, 30)
-SLICE_COLOUR = (30, 30, 30)
+OWN_COLOUR = (0, 190, 0)
+OTHER_COLOUR = (230, 20, 20)
+SLICE_COLOUR = (20, 20, 20)
 #: half-angle of the heading slice, degrees
 SLICE_HALF_ANGLE = 25
-_SHIFT = 4  # sub-pixel drawing: coordinates carry 4 fractional bits
-_ONE = 1 << _SHIFT
+SHIFT = 4  # sub-pixel drawing: coordinates carry 4 fractional bits
+_ONE = 1 << SHIFT
 
 
-def draw_ship(img: np.ndarray, x: float, y: float, r: float, heading, colour, slice_colour) -> None:
-    """A filled circle, with a dark sector pointing along ``heading`` unless it is None (an obstacle).
+def to_gray(rgb: tuple[int, int, int]) -> int:
+    """The grayscale value OpenCV's RGB -> gray conversion gives a colour (so both pipelines agree)."""
+    return int(cv2.cvtColor(np.array([[rgb]], dtype=np.uint8), cv2.COLOR_RGB2GRAY)[0, 0])
 
-    Coordinates are image pixels (rows down), drawn sub-pixel and anti-aliased."""
-    c = (int(round(x * _ONE)), int(round(y * _ONE)))
-    rr = max(int(round(r * _ONE)), 1)
-    cv2.circle(img, c, rr, colour, -1, cv2.LINE_AA, _SHIFT)
-    if heading is None:
-        return
-    angle = -np.degrees(heading)  # image y points down, so angles turn the other way
-    cv2.ellipse(
-        img, c, (rr, rr), angle, -SLICE_HALF_ANGLE, SLICE_HALF_ANGLE, slice_colour, -1, cv2.LINE_AA, _SHIFT
-    )
+
+#: role -> colour. ``ego`` is the observing ship (the own ship in the render window).
+RGB_PALETTE = {"water": WATER, "goal": GOAL, "ego": OWN_COLOUR, "other": OTHER_COLOUR, "slice": SLICE_COLOUR}
+GRAY_PALETTE = {role: to_gray(rgb) for role, rgb in RGB_PALETTE.items()}
+
+
+class Painter:
+    """Draws the world onto one preallocated canvas of ``(rows, cols)`` pixels covering the whole area.
+
+    ``set_static(world)`` paints the water, goal band and obstacles into a background once per episode;
+    ``paint(world, ego)`` copies the background and draws the ships, the ``ego`` ship last in its own
+    colour. The returned canvas is reused by the next call: copy it to keep it.
+    """
+
+    def __init__(self, width: float, height: float, goal_band: float, rows: int, cols: int, palette: dict):
+        self.height = float(height)
+        self.kx, self.ky = cols / float(width), rows / float(height)
+        self.palette = palette
+        channels = () if isinstance(palette["water"], int) else (3,)
+        self.background = np.empty((rows, cols, *channels), dtype=np.uint8)
+        self.canvas = np.empty_like(self.background)
+        self._colour = {role: _cv_colour(c) for role, c in palette.items()}
+        self._water_and_goal = np.empty_like(self.background)
+        self._water_and_goal[:] = palette["water"]
+        _fill_top_band(self._water_and_goal, goal_band * self.ky, palette["goal"], palette["water"])
+        self._static_of = None
+
+    def set_static(self, world) -> None:
+        """Paint the parts that do not move during an episode (water, goal band, obstacles)."""
+        np.copyto(self.background, self._water_and_goal)
+        for o in world.obstacles:
+            self._disc(self.background, o.x, o.y, o.radius, self._colour["other"], None)
+        self._static_of = world
+
+    def paint(self, world, ego=None) -> np.ndarray:
+        """The scene with ``ego`` (a ship, or None) in the ego colour; returns the reused canvas."""
+        if world is not self._static_of:  # a new episode's world: its obstacles are not painted yet
+            self.set_static(world)
+        np.copyto(self.canvas, self.background)
+        other, slice_ = self._colour["other"], self._colour["slice"]
+        for s in world.live:
+            if s is not ego:
+                self._disc(self.canvas, s.x, s.y, s.radius, other, s.heading, slice_)
+        if ego is not None and ego.alive:
+            self._disc(self.canvas, ego.x, ego.y, ego.radius, self._colour["ego"], ego.heading, slice_)
+        return self.canvas
+
+    def _disc(self, img, x, y, r, colour, heading, slice_colour=None) -> None:
+        """A filled disc, with a dark sector along ``heading`` unless it is None (an obstacle)."""
+        c = (round((x * self.kx - 0.5) * _ONE), round(((self.height - y) * self.ky - 0.5) * _ONE))
+        axes = (max(round(r * self.kx * _ONE), 1), max(round(r * self.ky * _ONE), 1))
+        cv2.ellipse(img, c, axes, 0, 0, 360, colour, -1, cv2.LINE_AA, SHIFT)
+        if heading is not None:
+            a = -math.degrees(heading)  # image y points down, so angles turn the other way
+            half = SLICE_HALF_ANGLE
+            cv2.ellipse(img, c, axes, 0, a - half, a + half, slice_colour, -1, cv2.LINE_AA, SHIFT)
+
+
+def _cv_colour(c) -> tuple:
+    return (c,) if isinstance(c, int) else tuple(c)
+
+
+def _fill_top_band(img: np.ndarray, extent: float, colour, water) -> None:
+    """Rows [0, extent) in ``colour``; a partly covered last row gets the area-weighted blend."""
+    full = int(extent)
+    img[:full] = colour
+    frac = extent - full
+    if frac > 0 and full < img.shape[0]:
+        blend = frac * np.asarray(colour, dtype=np.float64) + (1 - frac) * np.asarray(water, dtype=np.float64)
+        img[full] = np.round(blend).astype(np.uint8)
+
+
+def window_painter(world) -> Painter:
+    """A painter for the full-resolution RGB window (one image pixel per world px)."""
+    rows, cols = round(world.height), round(world.width)
+    return Painter(world.width, world.height, world.goal_band, rows, cols, RGB_PALETTE)
 
 
 def render_rgb(world) -> np.ndarray:
-    """The window as an (H, W, 3) uint8 array."""
-    h, w = int(world.height), int(world.width)
-    img = np.empty((h, w, 3), dtype=np.uint8)
-    img[:] = WATER
-    img[: int(round(world.goal_band))] = GOAL
-    for o in world.obstacles:
-        draw_ship(img, o.x, h - o.y, o.radius, None, OTHER_COLOUR, SLICE_COLOUR)
-    for s in world.live:
-        draw_ship(
-            img, s.x, h - s.y, s.radius, s.heading, OWN_COLOUR if s.index == 0 else OTHER_COLOUR, SLICE_COLOUR
-        )
-    return img
+    """The window as a fresh (H, W, 3) uint8 array: the own ship green, everything else red."""
+    return window_painter(world).paint(world, world.ships[0]).copy()

@@ -1,0 +1,86 @@
+"""``lidar``: N rays of normalised range to the nearest obstacle, ship or wall, then the own state.
+
+========================  =====================================================================
+Layout (float32, [-1, 1])  ``n_rays`` ranges, then the 8 own-state features (``OWN_FEATURES``).
+                           Ray k leaves the ship's centre at ``heading + 2 pi k / n_rays``: ray 0
+                           straight ahead, counter-clockwise. Its value is the distance to the
+                           first surface it meets (another ship's or an obstacle's circle, or the
+                           area's edge) over ``max_range``, clipped to [0, 1]; 0 when the ship's
+                           centre is inside a circle or outside the area.
+========================  =====================================================================
+
+Intersections are exact (ray-circle by the quadratic, ray-wall by the slab distance), vectorised over
+rays and circles with numpy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+
+from marine_zoo.observations.base import OWN_FEATURES, ObservationType, own_state, register
+
+#: default sensor reach in px: half the 400 px area, 10 steps of a 20 px/step target ship
+DEFAULT_MAX_RANGE = 200.0
+
+
+@register("lidar")
+class LidarObservation(ObservationType):
+    OPTIONS = ("n_rays", "max_range")
+
+    def __init__(
+        self, width: float, height: float, n_rays: int = 32, max_range: float = DEFAULT_MAX_RANGE
+    ) -> None:
+        super().__init__(width, height)
+        if int(n_rays) != n_rays or n_rays < 1:
+            raise ValueError(f"n_rays must be a positive integer, got {n_rays!r}")
+        if not max_range > 0:
+            raise ValueError(f"max_range must be > 0 (px), got {max_range!r}")
+        self.n_rays, self.max_range = int(n_rays), float(max_range)
+        self.angles = 2 * np.pi * np.arange(self.n_rays) / self.n_rays  # in the ship's frame
+        self.space = spaces.Box(-1.0, 1.0, shape=(self.n_rays + len(OWN_FEATURES),), dtype=np.float32)
+        self._obstacles = np.zeros((0, 3))
+        self._obstacles_of = None
+
+    def reset(self, world) -> None:
+        # Obstacles do not move: gather their circles once per episode.
+        self._obstacles = np.array([(o.x, o.y, o.radius) for o in world.obstacles], dtype=np.float64)
+        self._obstacles = self._obstacles.reshape(-1, 3)
+        self._obstacles_of = world
+
+    def ranges(self, world, ship) -> np.ndarray:
+        """Distance (px, not clipped) along each ray to the first surface."""
+        if world is not self._obstacles_of:
+            self.reset(world)
+        angles = self.angles + ship.heading
+        dx, dy = np.cos(angles), np.sin(angles)
+        # An axis-parallel ray has an exact 0 component (sin(0) == 0): nudge it, so it meets that pair of
+        # walls ~1e30 px away instead of dividing by zero.
+        dx[dx == 0.0] = 1e-30
+        dy[dy == 0.0] = 1e-30
+        px, py = ship.x, ship.y
+        if not (0.0 <= px <= self.width and 0.0 <= py <= self.height):
+            return np.zeros(self.n_rays)  # outside the area: every ray starts beyond a wall
+        # Walls: the nearer of the vertical and the horizontal edge each ray is heading for.
+        tx = (np.where(dx > 0, self.width, 0.0) - px) / dx
+        ty = (np.where(dy > 0, self.height, 0.0) - py) / dy
+        t = np.minimum(tx, ty)
+        ships = [(o.x, o.y, o.radius) for o in world.live if o is not ship]
+        circles = np.concatenate([self._obstacles, np.array(ships)]) if ships else self._obstacles
+        if len(circles):
+            # |p + t d - c|^2 = r^2  ->  t = b - sqrt(b^2 - (|c - p|^2 - r^2)), with b = d . (c - p)
+            cx, cy = circles[:, 0] - px, circles[:, 1] - py
+            c = cx * cx + cy * cy - circles[:, 2] ** 2  # < 0: the ray starts inside the circle
+            b = dx[:, None] * cx + dy[:, None] * cy  # (rays, circles)
+            disc = b * b - c
+            near = b - np.sqrt(np.maximum(disc, 0.0))
+            hits = np.where((disc >= 0.0) & (near >= 0.0), near, np.inf)
+            hits[:, c < 0.0] = 0.0
+            t = np.minimum(t, hits.min(axis=1))
+        return t
+
+    def observe(self, world, ship) -> np.ndarray:
+        out = np.empty(self.space.shape, dtype=np.float32)
+        out[: self.n_rays] = np.minimum(self.ranges(world, ship) / self.max_range, 1.0)
+        out[self.n_rays :] = own_state(world, ship)
+        return out

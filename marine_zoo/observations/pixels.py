@@ -1,0 +1,77 @@
+"""``pixels``: the paper's input, the whole water area as one 84 x 84 uint8 grayscale frame.
+
+The observing ship is drawn in its own intensity (``GRAY_PALETTE["ego"]``), every other ship and
+obstacle in another (``"other"``), the goal band in a third, each ship with a dark slice for its heading.
+
+=============  ==============================================================================
+pipeline       how the frame is made
+=============  ==============================================================================
+``fast``       drawn in gray at ``supersample`` times ``size`` (anti-aliased, sub-pixel), then
+               averaged down by that integer factor (``INTER_AREA``); ``supersample=1`` draws
+               straight at ``size x size``
+``paper``      the paper's preprocessing: draw the 400 x 400 RGB window, downsize it with
+               ``INTER_AREA``, convert to gray (the resize dominates the cost)
+=============  ==============================================================================
+
+The two pipelines agree to within :data:`AGREEMENT` (mean and 99th-percentile absolute pixel difference
+over random states of every task; they differ only where anti-aliased edges are sampled differently).
+``supersample=2`` is the default because at 84 px a ship is only 2 px in radius and OpenCV's anti-aliased
+fill bloats its heading slice; drawing at 168 px and halving costs a few microseconds and brings ``fast``
+several times closer to ``paper`` (docs/observations.md has the figures).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from gymnasium import spaces
+
+from marine_zoo.observations.base import ObservationType, register
+from marine_zoo.rendering import GRAY_PALETTE, RGB_PALETTE, Painter
+from marine_zoo.spec import check_choice
+
+PIPELINES = ("fast", "paper")
+#: fast-vs-paper bound, checked by tests/test_observations.py over random states of every task:
+#: per frame, mean |difference| <= "mean"; over all pixels, the 99th percentile of |difference| <= "p99".
+AGREEMENT = {"mean": 3.0, "p99": 60.0}
+
+
+@register("pixels")
+class PixelsObservation(ObservationType):
+    OPTIONS = ("pipeline", "size", "supersample")
+
+    def __init__(
+        self, width: float, height: float, pipeline: str = "fast", size: int = 84, supersample: int = 2
+    ) -> None:
+        super().__init__(width, height)
+        check_choice("pixels pipeline", pipeline, PIPELINES)
+        if int(size) != size or size < 8:
+            raise ValueError(f"size must be an integer >= 8, got {size!r}")
+        if int(supersample) != supersample or supersample < 1:
+            raise ValueError(f"supersample must be a positive integer, got {supersample!r}")
+        self.pipeline, self.size, self.supersample = pipeline, int(size), int(supersample)
+        self.space = spaces.Box(0, 255, shape=(self.size, self.size), dtype=np.uint8)
+        self._painter: Painter | None = None  # built at reset, when the goal band is known
+
+    def reset(self, world) -> None:
+        geometry = (world.width, world.height, world.goal_band)
+        if self._painter is None or geometry != self._geometry:  # canvases are reused across episodes
+            self._geometry, n = geometry, self.size
+            if self.pipeline == "fast":
+                m = n * self.supersample
+                self._painter = Painter(*geometry, m, m, GRAY_PALETTE)
+            else:
+                self._painter = Painter(*geometry, round(world.height), round(world.width), RGB_PALETTE)
+            self._small = np.empty((n, n, *self._painter.canvas.shape[2:]), dtype=np.uint8)
+        self._painter.set_static(world)
+
+    def observe(self, world, ship) -> np.ndarray:
+        if self._painter is None:  # observed before any reset (the env always resets first)
+            self.reset(world)
+        img = self._painter.paint(world, ship)
+        if self.pipeline == "fast" and self.supersample == 1:
+            return img.copy()
+        cv2.resize(img, (self.size, self.size), dst=self._small, interpolation=cv2.INTER_AREA)
+        if self.pipeline == "fast":
+            return self._small.copy()
+        return cv2.cvtColor(self._small, cv2.COLOR_RGB2GRAY)  # a fresh array
