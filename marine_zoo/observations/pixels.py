@@ -32,8 +32,9 @@ from marine_zoo.spec import check_choice
 
 PIPELINES = ("fast", "paper")
 #: fast-vs-paper bound, checked by tests/test_observations.py over random states of every task:
-#: per frame, mean |difference| <= "mean"; over all pixels, the 99th percentile of |difference| <= "p99".
-AGREEMENT = {"mean": 3.0, "p99": 60.0}
+#: per frame, mean |difference| <= "mean"; over all pixels of all frames, the 99.9th percentile of
+#: |difference| <= "p99.9" (for the default ``supersample=2``; the worst 0.1% are slice and hull edges).
+AGREEMENT = {"mean": 0.3, "p99.9": 40.0}
 
 
 @register("pixels")

@@ -1,0 +1,208 @@
+"""The pixels and lidar observations: what a learner sees, checked on real envs and hand-placed scenes."""
+
+import math
+
+import numpy as np
+import pytest
+from conftest import NORTH, own, target
+
+import marine_zoo
+from marine_zoo.observations import make_observation
+from marine_zoo.observations.pixels import AGREEMENT
+from marine_zoo.rendering import GRAY_PALETTE
+
+K = 84 / 400  # pixels per world px at the default size
+EGO, OTHER = GRAY_PALETTE["ego"], GRAY_PALETTE["other"]
+
+
+def at_pixel(col, row):
+    """The world position whose image lies exactly on the centre of 84 x 84 pixel (row, col)."""
+    return (col + 0.5) / K, 400 - (row + 0.5) / K
+
+
+# ------------------------------------------------------------------ pixels
+@pytest.mark.parametrize("pipeline", ["fast", "paper"])
+@pytest.mark.parametrize("task", ["A", "D"])
+def test_pixels_shape_dtype_bounds(task, pipeline):
+    env = marine_zoo.parallel_env(task=task, obs_type="pixels", obs_options={"pipeline": pipeline})
+    observations, _ = env.reset(seed=0)
+    space = env.observation_space("own_ship")
+    assert space.shape == (84, 84) and space.dtype == np.uint8
+    for _ in range(5):
+        obs = observations["own_ship"]
+        assert obs.shape == (84, 84) and obs.dtype == np.uint8 and space.contains(obs)
+        assert obs[0, 40] == GRAY_PALETTE["goal"] and obs[60, 2] == GRAY_PALETTE["water"]
+        assert (np.abs(obs.astype(int) - EGO) <= 2).any()  # the own ship is in view
+        observations, *_ = env.step({"own_ship": 3})
+
+
+def test_pixels_returns_a_fresh_array_each_step():
+    env = marine_zoo.parallel_env(task="A", obs_type="pixels")
+    first = env.reset(seed=0)[0]["own_ship"]
+    kept = first.copy()
+    second = env.step({"own_ship": 3})[0]["own_ship"]
+    assert second is not first and not np.shares_memory(first, second)
+    np.testing.assert_array_equal(first, kept)  # the next step did not draw over it
+
+
+@pytest.mark.parametrize("pipeline", ["fast", "paper"])
+def test_observing_ship_is_drawn_in_its_own_intensity(pipeline):
+    # Ship centres sit on pixel centres; the pixel behind each (away from its heading slice) lies wholly
+    # inside its hull, so it shows exactly the ship's intensity in both pipelines.
+    own_xy, target_xy = at_pixel(41, 70), at_pixel(20, 30)
+    scenario = {
+        "own_ship": own(*own_xy, heading=NORTH),
+        "targets": [target(*target_xy, heading=0.0)],  # heading east
+    }
+    env = marine_zoo.parallel_env(
+        task="C", obs_type="pixels", obs_options={"pipeline": pipeline}, learning_targets=1
+    )
+    observations, _ = env.reset(seed=0, options={"scenario": scenario})
+    mine, theirs = observations["own_ship"], observations["target_0"]
+    own_rear, target_rear = (71, 41), (30, 19)  # one pixel south of the own ship, west of the target
+    # (within 2 levels: the anti-aliased edge of the heading slice's apex may reach that pixel)
+    assert abs(int(mine[own_rear]) - EGO) <= 2 and abs(int(mine[target_rear]) - OTHER) <= 2
+    assert abs(int(theirs[own_rear]) - OTHER) <= 2 and abs(int(theirs[target_rear]) - EGO) <= 2
+    assert EGO - OTHER > 20
+
+
+@pytest.mark.parametrize("pipeline", ["fast", "paper"])
+def test_heading_slice_shows_which_way_the_ship_points(pipeline):
+    def frame(heading):
+        env = marine_zoo.parallel_env(task="A", obs_type="pixels", obs_options={"pipeline": pipeline})
+        scenario = {"own_ship": own(*at_pixel(41, 70), heading=heading), "obstacles": []}
+        return env.reset(seed=0, options={"scenario": scenario})[0]["own_ship"].astype(int)
+
+    north, south = frame(NORTH), frame(-NORTH)
+    ahead, behind = (69, 41), (71, 41)
+    assert north[ahead] < south[ahead] - 20 and south[behind] < north[behind] - 20
+
+
+def _ego_centroid(frame):
+    rows, cols = np.nonzero(frame == EGO)
+    return rows.mean(), cols.mean()
+
+
+def test_frame_moves_when_the_ship_moves():
+    env = marine_zoo.parallel_env(task="A", obs_type="pixels")
+    scenario = {"own_ship": own(), "obstacles": [{"position": [300, 300], "radius": 20}]}
+    before = env.reset(seed=0, options={"scenario": scenario})[0]["own_ship"]
+    for _ in range(3):  # a4: 10 px/step north
+        after = env.step({"own_ship": 3})[0]["own_ship"]
+    (r0, c0), (r1, c1) = _ego_centroid(before), _ego_centroid(after)
+    assert r0 - r1 == pytest.approx(30 * K, abs=1.0)  # 30 px north is 6.3 rows up
+    assert c1 == pytest.approx(c0, abs=0.5)
+    obstacle = (slice(14, 24), slice(58, 68))  # around (300, 300), which did not move
+    np.testing.assert_array_equal(before[obstacle], after[obstacle])
+
+
+def _random_worlds():
+    """Varied states of every task: seeded resets, then a random number of random actions."""
+    rng = np.random.default_rng(0)
+    for task in ["A", "B", "C", "D", "DLarge"]:
+        env = marine_zoo.parallel_env(task=task)
+        for seed in range(25):
+            env.reset(seed=seed)
+            for _ in range(rng.integers(0, 25)):
+                env.step({"own_ship": int(rng.integers(7))})
+                if not env.agents:
+                    env.reset(seed=seed)
+            yield env.world
+
+
+def test_fast_and_paper_pipelines_agree_within_the_stated_bound():
+    fast = make_observation("pixels", 400, 400, {"pipeline": "fast"})
+    paper = make_observation("pixels", 400, 400, {"pipeline": "paper"})
+    diffs = []
+    for world in _random_worlds():
+        for ship in world.live:  # every ship's view: the ego colour moves with the observer
+            d = np.abs(fast.observe(world, ship).astype(np.int16) - paper.observe(world, ship))
+            assert d.mean() <= AGREEMENT["mean"]
+            diffs.append(d)
+    assert len(diffs) >= 150
+    assert np.percentile(np.stack(diffs), 99.9) <= AGREEMENT["p99.9"]
+
+
+def test_pixel_options_are_checked():
+    with pytest.raises(ValueError, match="'sharp'.*'fast', 'paper'"):
+        marine_zoo.parallel_env(obs_type="pixels", obs_options={"pipeline": "sharp"})
+    with pytest.raises(ValueError, match="supersample"):
+        marine_zoo.parallel_env(obs_type="pixels", obs_options={"supersample": 0})
+    with pytest.raises(ValueError, match="n_rays"):
+        marine_zoo.parallel_env(obs_type="pixels", obs_options={"n_rays": 8})
+
+
+@pytest.mark.parametrize(
+    "obs_type, options",
+    [("pixels", {}), ("pixels", {"pipeline": "paper"}), ("lidar", {}), ("lidar", {"n_rays": 16})],
+)
+def test_every_task_shares_one_observation_space(obs_type, options):
+    # The curriculum copies networks between tasks: their input shapes must match.
+    spaces = [
+        marine_zoo.parallel_env(task=t, obs_type=obs_type, obs_options=options).observation_space("own_ship")
+        for t in marine_zoo.TASKS
+    ]
+    assert all(s == spaces[0] for s in spaces)
+
+
+# ------------------------------------------------------------------ lidar
+def lidar_obs(scenario, task="A", **options):
+    env = marine_zoo.parallel_env(task=task, obs_type="lidar", obs_options={"max_range": 400.0, **options})
+    observations, _ = env.reset(seed=0, options={"scenario": scenario})
+    return env, observations["own_ship"]
+
+
+def test_lidar_layout_and_space():
+    env, obs = lidar_obs({"own_ship": own()}, n_rays=32)
+    assert obs.shape == (32 + 8,) and obs.dtype == np.float32
+    assert env.observation_space("own_ship").contains(obs)
+    assert obs[32:34].tolist() == pytest.approx([0.5, 30 / 400])  # own state follows the rays
+
+
+def test_lidar_ranges_to_an_obstacle_and_the_walls():
+    # Own ship at (200, 30) heading north; 8 rays, counter-clockwise from straight ahead.
+    _, obs = lidar_obs({"own_ship": own(), "obstacles": [{"position": [200, 200], "radius": 20}]}, n_rays=8)
+    expected_px = [
+        150.0,  # ahead: the obstacle's near edge at y = 180
+        200 * math.sqrt(2),  # north-west: the left wall, the obstacle missed
+        200.0,  # west: the left wall
+        30 * math.sqrt(2),  # south-west: the bottom wall
+        30.0,  # behind: the bottom wall
+        30 * math.sqrt(2),
+        200.0,  # east: the right wall
+        200 * math.sqrt(2),
+    ]
+    np.testing.assert_allclose(obs[:8] * 400, expected_px, rtol=1e-5)
+
+
+def test_lidar_ray_grazing_an_obstacle_off_centre():
+    # The ray x = 200 meets the circle (x - 210)^2 + (y - 200)^2 = 20^2 at y = 200 - sqrt(300).
+    _, obs = lidar_obs({"own_ship": own(), "obstacles": [{"position": [210, 200], "radius": 20}]}, n_rays=4)
+    assert obs[0] * 400 == pytest.approx(200 - math.sqrt(300) - 30, rel=1e-5)
+
+
+def test_lidar_rays_turn_with_the_ship_and_see_ships():
+    # Heading east: ray 0 points east, ray 1 (counter-clockwise) north. A target ship due north of it.
+    scenario = {"own_ship": own(100, 100, heading=0.0), "targets": [target(100, 250, heading=0.0)]}
+    _, obs = lidar_obs(scenario, task="C", n_rays=4)
+    assert obs[:4] * 400 == pytest.approx([300.0, 140.0, 100.0, 100.0], rel=1e-5)
+
+
+def test_lidar_clips_at_max_range():
+    _, obs = lidar_obs({"own_ship": own()}, n_rays=4, max_range=100.0)
+    assert obs[:4].tolist() == pytest.approx([1.0, 1.0, 0.3, 1.0])
+
+
+def test_lidar_reads_zero_from_inside_a_circle_or_outside_the_area():
+    env, _ = lidar_obs({"own_ship": own(), "obstacles": [{"position": [200, 200], "radius": 20}]}, n_rays=8)
+    ship = env.world.ships[0]
+    ship.x, ship.y = 205.0, 195.0  # inside the obstacle
+    assert not env.obs_type.observe(env.world, ship)[:8].any()
+    ship.x, ship.y = -5.0, 100.0  # past the left edge
+    assert not env.obs_type.observe(env.world, ship)[:8].any()
+
+
+def test_lidar_options_are_checked():
+    for bad in ({"n_rays": 0}, {"n_rays": 2.5}, {"max_range": -1.0}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            marine_zoo.parallel_env(obs_type="lidar", obs_options=bad)
