@@ -1,0 +1,209 @@
+"""Env throughput: steps/s per task and observation type, next to floors measured in the same run.
+
+    .venv/bin/python benchmarks/env_throughput.py                 # the table in docs/benchmarks.md
+    .venv/bin/python benchmarks/env_throughput.py --agreement     # fast-vs-paper pixel agreement
+
+Columns: ``parallel`` is the PettingZoo ParallelEnv stepping the own ship alone; ``gym`` is
+``gymnasium.make("marine_zoo/Task?-v0")`` (the wrapper learners use; pixels stacked 4 deep); ``sync N`` and
+``async N`` are a ``gymnasium.vector.SyncVectorEnv`` / ``AsyncVectorEnv`` of N copies (one process each),
+counted in env steps (N per vector step). Actions are random (seeded); episodes reset as they end.
+
+Floors: ``pymunk`` is a bare pymunk space holding the same bodies, each step setting every ship's velocity,
+stepping the space and reading every position back; ``draw`` is one 84 x 84 grayscale draw of the same
+scene (``Painter`` straight at 84 px: copy the background, draw every ship). Vector observations are held
+to the pymunk floor, pixels to pymunk + draw; ``x floor`` is the env's cost per step in floors.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import sys
+from functools import partial
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pymunk
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # run as a script: find common.py beside it
+from common import markdown_table, per_second, single_threaded  # noqa: E402
+
+import marine_zoo  # noqa: E402
+from marine_zoo.observations import make_observation  # noqa: E402
+from marine_zoo.rendering import GRAY_PALETTE, Painter  # noqa: E402
+
+OBS = {
+    "kinematics": {"obs_type": "kinematics"},
+    "lidar": {"obs_type": "lidar"},
+    "pixels/fast": {"obs_type": "pixels"},
+    "pixels/paper": {"obs_type": "pixels", "obs_options": {"pipeline": "paper"}},
+}
+#: the numbers we hold ourselves to (DESIGN): one process, Task D
+GOALS = {"kinematics": 20_000, "pixels/fast": 8_000}
+MAX_FLOORS = 3.0
+
+
+def _actions(seed: int = 0, shape=()):
+    rng = np.random.default_rng(seed)
+    return itertools.cycle(list(rng.integers(0, 7, size=(4096, *shape))))
+
+
+def parallel_rate(task: str, obs: str, seconds: float) -> float:
+    env = marine_zoo.parallel_env(task=task, **OBS[obs])
+    env.reset(seed=0)
+    actions = _actions()
+
+    def step():
+        env.step({"own_ship": next(actions)})
+        if not env.agents:
+            env.reset()
+
+    return per_second(step, seconds)
+
+
+def gym_rate(task: str, obs: str, seconds: float) -> float:
+    env = gym.make(f"marine_zoo/Task{task}-v0", **OBS[obs])
+    env.reset(seed=0)
+    actions = _actions()
+
+    def step():
+        _, _, terminated, truncated, _ = env.step(next(actions))
+        if terminated or truncated:
+            env.reset()
+
+    return per_second(step, seconds)
+
+
+VECTOR = {"sync": gym.vector.SyncVectorEnv, "async": gym.vector.AsyncVectorEnv}
+
+
+def vector_rate(task: str, obs: str, kind: str, copies: int, seconds: float) -> float:
+    make = partial(gym.make, f"marine_zoo/Task{task}-v0", **OBS[obs])
+    envs = VECTOR[kind]([make] * copies)  # autoreset: episodes restart on their own
+    try:
+        envs.reset(seed=0)
+        actions = _actions(shape=(copies,))
+        return copies * per_second(lambda: envs.step(next(actions)), seconds, warmup=5)
+    finally:
+        envs.close()
+
+
+class PymunkFloor:
+    """The task's bodies in a bare pymunk space, driven the way the env drives them."""
+
+    def __init__(self, world) -> None:
+        self.space = pymunk.Space()
+        self.bodies = []
+        for s in world.ships:
+            body = pymunk.Body(1.0, float("inf"))
+            body.position = (s.x, s.y)
+            shape = pymunk.Circle(body, s.radius)
+            shape.sensor = True
+            self.space.add(body, shape)
+            self.bodies.append((body, (s.vx, s.vy)))
+        for o in world.obstacles:
+            shape = pymunk.Circle(self.space.static_body, o.radius, offset=(o.x, o.y))
+            shape.sensor = True
+            self.space.add(shape)
+
+    def step(self) -> list:
+        for body, velocity in self.bodies:
+            body.velocity = velocity
+        self.space.step(1.0)
+        return [body.position for body, _ in self.bodies]
+
+
+def floor_rates(task: str, seconds: float) -> tuple[float, float]:
+    """(pymunk steps/s, pymunk + one 84 x 84 draw steps/s) for a sampled scene of the task."""
+    env = marine_zoo.parallel_env(task=task)
+    env.reset(seed=0)
+    world = env.world
+    physics = PymunkFloor(world)
+    painter = Painter(world.width, world.height, world.goal_band, 84, 84, GRAY_PALETTE)
+    painter.set_static(world)
+    own = world.ships[0]
+
+    def both():
+        physics.step()
+        return painter.paint(world, own).copy()
+
+    return per_second(physics.step, seconds), per_second(both, seconds)
+
+
+def throughput(tasks, copies, seconds) -> None:
+    rows, checks = [], []
+    for task in tasks:
+        pymunk_floor, pixel_floor = floor_rates(task, seconds)
+        for obs in OBS:
+            floor = pixel_floor if obs.startswith("pixels") else pymunk_floor
+            par, gym_ = parallel_rate(task, obs, seconds), gym_rate(task, obs, seconds)
+            vec = [vector_rate(task, obs, kind, n, seconds) for kind in VECTOR for n in copies]
+            rows.append(
+                [task, obs, f"{par:,.0f}", f"{gym_:,.0f}", f"{floor:,.0f}", f"{floor / gym_:.1f}"]
+                + [f"{v:,.0f}" for v in vec]
+            )
+            print(" | ".join(rows[-1]), file=sys.stderr, flush=True)  # progress
+            if task == "D" and obs in GOALS:
+                ok = gym_ >= GOALS[obs] and floor / gym_ <= MAX_FLOORS
+                checks.append(
+                    f"Task D {obs}: {gym_:,.0f} steps/s (goal >= {GOALS[obs]:,}), "
+                    f"{floor / gym_:.1f} x floor (goal <= {MAX_FLOORS:g}): {'met' if ok else 'MISSED'}"
+                )
+    headers = ["task", "obs", "parallel", "gym", "floor", "x floor"]
+    headers += [f"{kind} {n}" for kind in VECTOR for n in copies]
+    print(markdown_table(headers, rows))
+    print()
+    print("\n".join(checks))
+
+
+def _random_worlds(n_per_task: int):
+    """Varied states of every task: seeded resets, then a random number of random actions."""
+    rng = np.random.default_rng(0)
+    for task in ["A", "B", "C", "D", "ALarge", "DLarge"]:
+        env = marine_zoo.parallel_env(task=task)
+        for seed in range(n_per_task):
+            env.reset(seed=seed)
+            for _ in range(rng.integers(0, 40)):
+                env.step({"own_ship": int(rng.integers(7))})
+                if not env.agents:
+                    env.reset(seed=seed)
+            yield env.world
+
+
+def agreement(n_per_task: int) -> None:
+    """How far ``fast`` frames are from ``paper`` frames, for each supersampling factor."""
+    paper = make_observation("pixels", 400, 400, {"pipeline": "paper"})
+    rows = []
+    for factor in (1, 2, 4):
+        fast = make_observation("pixels", 400, 400, {"pipeline": "fast", "supersample": factor})
+        frames = []
+        for world in _random_worlds(n_per_task):
+            for ship in world.live:
+                frames.append(np.abs(fast.observe(world, ship).astype(np.int16) - paper.observe(world, ship)))
+        d = np.stack(frames)
+        per_frame = d.mean(axis=(1, 2))
+        p99, p999 = np.percentile(d, [99, 99.9])
+        means = f"{per_frame.mean():.3f}", f"{per_frame.max():.3f}"
+        rows.append([factor, len(d), *means, f"{p99:.0f}", f"{p999:.0f}", int(d.max())])
+    headers = ["supersample", "frames", "mean abs", "worst frame mean", "p99", "p99.9", "max"]
+    print(markdown_table(headers, rows))
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--tasks", default="A,B,C,D", help="comma-separated task names")
+    parser.add_argument("--copies", default="2,8", help="vector env sizes, comma-separated")
+    parser.add_argument("--seconds", type=float, default=0.5, help="timing window per figure")
+    parser.add_argument("--agreement", action="store_true", help="measure fast-vs-paper pixel agreement")
+    parser.add_argument("--states", type=int, default=100, help="random states per task for --agreement")
+    args = parser.parse_args(argv)
+    single_threaded()
+    if args.agreement:
+        agreement(args.states)
+    else:
+        throughput(args.tasks.split(","), [int(n) for n in args.copies.split(",")], args.seconds)
+
+
+if __name__ == "__main__":
+    main()
