@@ -22,7 +22,7 @@ import numpy as np
 #: the paper's colours (RGB)
 WATER = (255, 255, 255)
 GOAL = (255, 165, 0)
-OWN_COLOUR = (0, 190, 0)
+OWN_COLOUR = (40, 230, 40)  # bright, so its gray (152) stands apart from the red ships (83)
 OTHER_COLOUR = (230, 20, 20)
 SLICE_COLOUR = (20, 20, 20)
 #: half-angle of the heading slice, degrees
