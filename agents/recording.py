@@ -1,0 +1,174 @@
+"""Rerun recordings of training: the curves (in batches), curriculum events, and sampled episodes.
+
+The learner knows nothing of rerun: :class:`TrainingRecorder` is a ``DQNAgent.learn`` callback, and
+:class:`RunRecorder` bundles what ``--rerun`` writes into a run directory's ``recording.rrd``.
+
+Curves go under ``train/`` on the ``global_step`` timeline (and ``episode``, which restarts with each
+stage's learner), one row per finished episode: ``return``, ``length``, ``success``, ``success_rate``
+(over the last 100 episodes), ``epsilon``, ``p1``, ``loss`` (episodes with at least one update) and
+``steps_per_s`` (wall clock, between two episode ends). Rows are buffered and sent with
+``send_columns`` every ``flush_every`` episodes: a few milliseconds per batch instead of a log call per
+value. Curriculum events are text under ``curriculum/stage``, ``curriculum/evaluation`` and
+``curriculum/promotion``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from pathlib import Path
+
+import rerun as rr
+
+from agents.dqn import SOURCES
+from marine_zoo.recording import RecordEpisodes, Recording, blueprint, observation_kind, record_episodes
+
+EVENT_KINDS = ("stage", "evaluation", "promotion")
+RECORDING_NAME = "recording.rrd"
+#: curves sent as rerun scalars, from the metrics row's keys (loss is sent only where it has a value)
+_CURVES = ("return", "length", "success", "success_rate", "epsilon", "p1", "loss", "steps_per_s")
+
+
+class TrainingRecorder:
+    """A ``learn`` callback logging each episode's metrics row as curves, sent in batches.
+
+    Curves of a learner are placed at ``step_offset + row["step"]`` on ``global_step``: a curriculum
+    gives each stage's fresh learner the steps of the stages before it (see :meth:`stage`).
+    """
+
+    def __init__(self, recording: Recording, flush_every: int = 100) -> None:
+        if not isinstance(flush_every, int) or isinstance(flush_every, bool) or flush_every < 1:
+            raise ValueError(f"flush_every must be an int >= 1, got {flush_every!r}")
+        self.stream, self.flush_every = recording.stream, flush_every
+        self.step_offset = 0
+        self.global_step = 0  # the last finished episode's global step
+        self._rows: list[dict] = []
+        self._recent = deque(maxlen=100)
+        self._clock = time.perf_counter()
+
+    def __call__(self, agent, row: dict) -> None:
+        now = time.perf_counter()
+        self._recent.append(row["success"])
+        self.global_step = self.step_offset + int(row["step"])
+        self._rows.append(
+            {
+                **row,
+                "global_step": self.global_step,
+                "success_rate": sum(self._recent) / len(self._recent),
+                "steps_per_s": row["length"] / max(now - self._clock, 1e-9),
+            }
+        )
+        self._clock = now
+        if len(self._rows) >= self.flush_every:
+            self.flush()
+
+    def flush(self) -> None:
+        """Send the buffered rows (the runner need not call it: a full batch and ``close`` flush)."""
+        rows, self._rows = self._rows, []
+        for name in _CURVES:
+            kept = [r for r in rows if r[name] != ""]  # "" in a metrics row: no value (no update yet)
+            if kept:
+                self.stream.send_columns(
+                    f"train/{name}",
+                    indexes=[
+                        rr.TimeColumn("global_step", sequence=[r["global_step"] for r in kept]),
+                        rr.TimeColumn("episode", sequence=[r["episode"] for r in kept]),
+                    ],
+                    columns=rr.Scalars.columns(scalars=[float(r[name]) for r in kept]),
+                )
+
+    def event(self, kind: str, text: str, global_step: int | None = None) -> None:
+        """A curriculum event as text at ``global_step`` (default: the last finished episode's)."""
+        if kind not in EVENT_KINDS:
+            raise ValueError(f"unknown event kind {kind!r}; allowed: {', '.join(map(repr, EVENT_KINDS))}")
+        self.stream.reset_time()  # the event sits on global_step alone, not on a recorded episode's step
+        self.stream.set_time("global_step", sequence=self.global_step if global_step is None else global_step)
+        self.stream.log(f"curriculum/{kind}", rr.TextLog(text))
+
+    def stage(self, text: str, step_offset: int | None = None) -> None:
+        """A stage starts: its learner's steps count from ``step_offset`` (default: where the last one
+        stopped). Logs ``text`` as the stage event."""
+        self.flush()
+        self.step_offset = self.global_step if step_offset is None else int(step_offset)
+        self._recent.clear()  # success_rate is the new stage's
+        self._clock = time.perf_counter()  # steps/s must not count the evaluation between stages
+        self.event("stage", text, self.step_offset)
+
+
+class _LastSource:
+    """The source of the action the agent took last (``transfer``, ``explore`` or ``exploit``).
+
+    Read from the agent's per-episode source counts: the one that grew since the previous call.
+    Called once per step of a recorded episode, from its first step on.
+    """
+
+    def __init__(self, agent) -> None:
+        self.agent, self._episode, self._seen = agent, None, [0, 0, 0]
+
+    def __call__(self) -> str:
+        ep = self.agent._episode
+        if ep is not self._episode:
+            self._episode, self._seen = ep, [0, 0, 0]
+        counts = ep.counts[:3]
+        grew = [i for i in range(3) if counts[i] > self._seen[i]]
+        self._seen = list(counts)
+        # No count grew: the agent is replaying a resumed episode's actions from its checkpoint.
+        return SOURCES[grew[0]] if grew else "replayed"
+
+
+class RunRecorder:
+    """What ``--rerun`` writes: ``<run_dir>/recording.rrd`` with the training curves, every
+    ``episode_every``-th training episode in full, and the evaluation episodes the runner records.
+
+    An existing recording in ``run_dir`` is carried over (a resumed run adds to it).
+    ``obs_type`` is the env's observation type (``env.unwrapped.par.obs_type``); it picks the layout.
+    """
+
+    def __init__(self, run_dir: str | Path, obs_type, episode_every: int = 100) -> None:
+        if not isinstance(episode_every, int) or isinstance(episode_every, bool) or episode_every < 1:
+            raise ValueError(f"episode_every must be an int >= 1, got {episode_every!r}")
+        self.path = Path(run_dir) / RECORDING_NAME
+        self.recording = Recording(
+            self.path, blueprint(observation_kind(obs_type), training=True), keep_existing=True
+        )
+        self.curves = TrainingRecorder(self.recording)
+        self.episode_every = episode_every
+
+    def training_env(self, env, agent) -> RecordEpisodes:
+        """``env`` wrapped so that every ``episode_every``-th of ``agent``'s episodes is recorded."""
+        return RecordEpisodes(
+            env,
+            self.recording,
+            every=self.episode_every,
+            first_episode=agent.episode,
+            source_fn=_LastSource(agent),
+            global_step_fn=lambda: self.curves.step_offset + agent.step,
+            label="training",
+        )
+
+    def callback(self, agent, row: dict) -> None:
+        """Pass as ``learn(..., callback=run_recorder.callback)``."""
+        self.curves(agent, row)
+
+    def record_evaluation(self, policy, env, seed: int = 0, label: str = "evaluation") -> str:
+        """Roll ``policy`` greedily through one episode of ``env`` (reset with ``seed``) into the
+        recording, on the ``step`` and ``episode`` (= ``seed``) timelines; returns the episode's event."""
+        # Not on global_step: the next stage's training starts there, and its scenes would mix with this one.
+        wrapped = RecordEpisodes(env, self.recording, first_episode=seed, label=label)
+        return record_episodes(policy, wrapped, episodes=1, seed=seed)[0]
+
+    def stage(self, text: str, step_offset: int | None = None) -> None:
+        self.curves.stage(text, step_offset)
+
+    def event(self, kind: str, text: str) -> None:
+        self.curves.event(kind, text)
+
+    def close(self) -> None:
+        self.curves.flush()
+        self.recording.close()
+
+    def __enter__(self) -> RunRecorder:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -1,0 +1,69 @@
+"""`marine-zoo record`: roll a policy out into a rerun recording.
+
+``marine-zoo record CHECKPOINT --task D --episodes 3 --out d.rrd`` loads a trained agent (a checkpoint
+file or a run directory) and records its greedy episodes; ``--policy random|straight`` records a
+reference policy instead, with no checkpoint. Episode i is reset with seed ``--seed + i``, as in the
+evaluation protocol, so a recording shows exactly the episodes an evaluation counts.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from agents import DQNAgent
+from agents.policies import reference_policies
+from marine_zoo import TASKS, OwnShipEnv
+from marine_zoo.observations import OBSERVATIONS
+from marine_zoo.recording import RecordEpisodes, Recording, blueprint, observation_kind, record_episodes
+from marine_zoo.rewards import REWARDS
+
+POLICIES = ("random", "straight")
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "record", help="roll a policy out into a rerun recording (.rrd) to watch with `marine-zoo replay`"
+    )
+    parser.add_argument(
+        "checkpoint", nargs="?", metavar="CHECKPOINT", help="a checkpoint file or a run directory"
+    )
+    parser.add_argument(
+        "--policy", choices=POLICIES, help="record a reference policy instead of a checkpoint"
+    )
+    parser.add_argument("--task", default="D", choices=tuple(TASKS), help="the task (default: D)")
+    parser.add_argument("--episodes", type=int, default=3, help="episodes to record (default: 3)")
+    parser.add_argument("--seed", type=int, default=0, help="episode i is reset with seed + i (default: 0)")
+    parser.add_argument(
+        "--obs-type",
+        default="kinematics",
+        choices=tuple(OBSERVATIONS),
+        help="the observation the checkpoint was trained on (default: kinematics)",
+    )
+    parser.add_argument("--reward", default="typical", choices=tuple(REWARDS), help="default: typical")
+    parser.add_argument(
+        "--out", default="recording.rrd", help="the .rrd file to write (default: recording.rrd)"
+    )
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if (args.checkpoint is None) == (args.policy is None):
+        raise ValueError("give either a CHECKPOINT or --policy random|straight, not both and not neither")
+    if args.episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+    env = OwnShipEnv(task=args.task, obs_type=args.obs_type, reward=args.reward)
+    if args.policy is not None:
+        policy = reference_policies(env.action_space, seed=args.seed)[args.policy]
+        name = args.policy
+    else:
+        policy = DQNAgent.load(args.checkpoint, env=env, device="cpu")
+        name = str(args.checkpoint)
+    out = Path(args.out)
+    with Recording(out, blueprint(observation_kind(env.par.obs_type))) as recording:
+        events = record_episodes(
+            policy, RecordEpisodes(env, recording, label=f"task {args.task}"), args.episodes, args.seed
+        )
+    print(f"recorded {len(events)} episode(s) of {name} on task {args.task}: {', '.join(events)}")
+    print(f"wrote {out}; open it with: marine-zoo replay {out}")
+    return 0
