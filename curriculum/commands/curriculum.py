@@ -1,0 +1,53 @@
+"""`marine-zoo curriculum plan|run`: show a plan, or run the curriculum into a run directory."""
+
+from __future__ import annotations
+
+import argparse
+
+from curriculum.commands.tasks import add_plan_parser
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("curriculum", help="plan or run a curriculum of tasks")
+    sub = parser.add_subparsers(dest="curriculum_command", required=True, metavar="ACTION")
+    add_plan_parser(sub)
+    run = sub.add_parser(
+        "run",
+        help="run a curriculum into a run directory; re-run the same command to resume",
+        description="Train every stage of the plan in order, evaluate it, and write the run directory. "
+        "Re-running the same command resumes: finished stages are skipped, an interrupted one continues.",
+    )
+    run.add_argument(
+        "config", nargs="?", default=None, help="TOML config (default: the packaged default.toml)"
+    )
+    run.add_argument("--out", required=True, help="run directory")
+    run.add_argument("--steps", type=int, help="override the per-stage step budget")
+    run.add_argument("--eval-episodes", type=int, help="override the evaluation episodes per stage")
+    run.add_argument("--seed", type=int, help="override the seed")
+    run.add_argument(
+        "--scratch-baseline", action="store_true", help="also train each transfer stage from scratch"
+    )
+    run.add_argument("--rerun", action="store_true", help="write recording.rrd in the run directory")
+    run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.set_defaults(func=run_curriculum)
+
+
+def run_curriculum(args: argparse.Namespace) -> int:
+    from curriculum.config import CurriculumConfig
+    from curriculum.runner import run
+
+    overrides = {
+        key: value
+        for key, value in (("steps", args.steps), ("eval_episodes", args.eval_episodes), ("seed", args.seed))
+        if value is not None
+    }
+    if args.scratch_baseline:
+        overrides["scratch_baseline"] = True
+    config = CurriculumConfig.load(args.config, **overrides)
+    hooks = None
+    if args.rerun:
+        from curriculum.recording_hooks import RecordingHooks
+
+        hooks = RecordingHooks(args.out)
+    run(config, args.out, progress=not args.no_progress, hooks=hooks)
+    return 0

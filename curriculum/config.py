@@ -1,0 +1,122 @@
+"""The curriculum run's configuration: one typed object, read from TOML and validated.
+
+A config file holds top-level keys of :class:`CurriculumConfig`, a ``[dqn]`` table of overrides of the
+preset (any :class:`agents.DQNConfig` field), and optional ``[[policy]]`` rows replacing the manager's
+similarity-band policy. Unknown keys and bad values raise ValueError naming them. The default config is
+``curriculum/configs/default.toml``.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+
+from agents import DQNConfig
+from curriculum.manager import DEFAULT_POLICY, PolicyRow, check_policy
+from curriculum.metric import PAPER_WEIGHTS, check_weights
+from marine_zoo.spec import get_task
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+DEFAULT_CONFIG = Path(__file__).parent / "configs" / "default.toml"
+
+
+@dataclass(frozen=True)
+class CurriculumConfig:
+    """Everything a curriculum run depends on; its resolved form is saved as ``config.json``."""
+
+    tasks: tuple[str, ...] = ("A", "B", "C", "D")
+    obs_type: str = "kinematics"
+    obs_options: dict = field(default_factory=dict)
+    reward: str = "typical"
+    reward_options: dict = field(default_factory=dict)
+    preset: str = "cpu"
+    #: overrides of the preset's DQNConfig fields
+    dqn: dict = field(default_factory=dict)
+    #: training steps per stage (the budget); ``stage_steps`` overrides it per task
+    steps: int = 30_000
+    stage_steps: dict = field(default_factory=dict)
+    #: evaluation episodes per stage, on seeds eval_seed .. eval_seed + eval_episodes - 1
+    eval_episodes: int = 200
+    eval_seed: int = 0
+    #: a stage is mastered when its evaluation success rate reaches this
+    threshold: float = 0.9
+    seed: int = 0
+    weights: tuple[float, float, float] = PAPER_WEIGHTS
+    policy: tuple[PolicyRow, ...] = DEFAULT_POLICY
+    #: also train each transfer stage from scratch on the same budget and seed, to measure the transfer
+    scratch_baseline: bool = False
+    checkpoint_every: int = 5_000
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__  # frozen: normalise list inputs to tuples once, here
+        set_(self, "tasks", tuple(self.tasks))
+        if not self.tasks:
+            raise ValueError("tasks must name at least one task")
+        for t in self.tasks:
+            get_task(t)  # unknown task -> ValueError naming it
+        set_(self, "weights", check_weights(self.weights))
+        set_(self, "policy", check_policy(self.policy))
+        for name in ("steps", "eval_episodes", "checkpoint_every"):
+            _check_int(name, getattr(self, name), 1)
+        _check_int("eval_seed", self.eval_seed, 0)
+        _check_int("seed", self.seed, 0)
+        for task, n in self.stage_steps.items():
+            if task not in self.tasks:
+                raise ValueError(f"stage_steps names task {task!r}, which is not in tasks {list(self.tasks)}")
+            _check_int(f"stage_steps.{task}", n, 1)
+        if not (isinstance(self.threshold, (int, float)) and 0.0 < self.threshold <= 1.0):
+            raise ValueError(f"threshold must be a number in (0, 1], got {self.threshold!r}")
+        if not isinstance(self.scratch_baseline, bool):
+            raise ValueError(f"scratch_baseline must be true or false, got {self.scratch_baseline!r}")
+        self.dqn_config()  # unknown preset or DQN key -> ValueError naming it
+
+    def dqn_config(self) -> DQNConfig:
+        return DQNConfig.preset(self.preset).replace(**self.dqn)
+
+    def budget(self, task: str) -> int:
+        return int(self.stage_steps.get(task, self.steps))
+
+    def env_kwargs(self) -> dict:
+        return {
+            "obs_type": self.obs_type,
+            "obs_options": dict(self.obs_options) or None,
+            "reward": self.reward,
+            "reward_options": dict(self.reward_options) or None,
+        }
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["tasks"], d["weights"] = list(self.tasks), list(self.weights)
+        d["policy"] = [asdict(r) for r in self.policy]
+        return d
+
+    @classmethod
+    def from_dict(cls, data: dict) -> CurriculumConfig:
+        known = [f.name for f in fields(cls)]
+        bad = sorted(set(data) - set(known))
+        if bad:
+            raise ValueError(f"unknown config key(s) {bad}; allowed: {known}")
+        return cls(**data)
+
+    @classmethod
+    def load(cls, path: str | Path | None = None, **overrides) -> CurriculumConfig:
+        """Read a TOML file (default: the packaged default config) and apply keyword overrides."""
+        path = Path(path) if path is not None else DEFAULT_CONFIG
+        if not path.is_file():
+            raise FileNotFoundError(f"no config file at {str(path)!r}")
+        with path.open("rb") as f:
+            try:
+                data = tomllib.load(f)
+            except tomllib.TOMLDecodeError as e:
+                raise ValueError(f"{path}: not valid TOML: {e}") from None
+        return cls.from_dict({**data, **overrides})
+
+
+def _check_int(name: str, value, minimum: int) -> None:
+    if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
+        raise ValueError(f"config {name} must be an integer >= {minimum}, got {value!r}")

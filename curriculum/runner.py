@@ -1,0 +1,198 @@
+"""The curriculum runner: executes a plan stage by stage into a run directory. Re-running resumes.
+
+For each stage, in the plan's order: pick the expert among the tasks mastered so far (the plan's choice
+when it was mastered, else the next best, else scratch), train the student for the stage's budget,
+evaluate it beside the ``random`` and ``straight`` references on fixed seeds, and mark it mastered at
+the success threshold. A stage that is not mastered is never used as an expert. A stage killed midway
+continues from its last checkpoint; finished stages are skipped.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import gymnasium as gym
+
+from agents import DQNAgent, evaluate_with_references
+from agents.checkpoint import FINAL_NAME, RESUME_NAME, resolve
+from agents.evaluation import format_table
+from agents.transfer import TransferConfig
+from agents.transfer_metrics import curve_from_metrics, transfer_report
+from curriculum.config import CurriculumConfig
+from curriculum.manager import PATHS, CurriculumManager, Stage
+from curriculum.rundir import RunDir, stage_dict
+
+
+def make_env(config: CurriculumConfig, task: str) -> gym.Env:
+    import marine_zoo  # noqa: F401  (registers the ids)
+
+    return gym.make(f"marine_zoo/Task{task}-v0", **config.env_kwargs())
+
+
+def transfer_config(config: CurriculumConfig, stage: Stage, expert_dir: Path | None) -> TransferConfig | None:
+    """The learner's path for a stage; T_trans is the policy's fraction of the stage's budget."""
+    if stage.path == 1:
+        return None
+    t_trans = round(stage.t_trans_fraction * config.budget(stage.task)) if stage.path == 3 else 0
+    return TransferConfig(
+        path=stage.path,
+        expert=str(expert_dir),
+        beta0=stage.beta0 if stage.path == 3 else 0.0,
+        t_trans=t_trans,
+        t_expl=max(t_trans, config.dqn_config().exploration_steps),
+    )
+
+
+def train(config: CurriculumConfig, stage: Stage, out: Path, expert_dir: Path | None, progress: bool, hooks):
+    """Train (or resume) one learner into ``out`` for its stage's budget; return the agent."""
+    env = hooks.training_env(make_env(config, stage.task), stage.task)
+    if (out / RESUME_NAME).is_file():
+        agent = DQNAgent.load(out / RESUME_NAME, env=env)
+    else:
+        transfer = transfer_config(config, stage, expert_dir)
+        agent = DQNAgent(
+            env.observation_space, env.action_space, config.dqn_config(), config.seed, transfer=transfer
+        )
+    agent.learn(
+        env,
+        total_steps=config.budget(stage.task),
+        run_dir=out,
+        callback=hooks.callback(stage.task),
+        progress=progress,
+        checkpoint_every=config.checkpoint_every,
+    )
+    agent.save(out / FINAL_NAME, include_replay=False)
+    env.close()
+    return agent
+
+
+def evaluate_stage(config: CurriculumConfig, task: str, agent, out: Path, rundir: RunDir) -> dict:
+    """Evaluate beside the references on the config's fixed seeds; write evaluation.json; return it."""
+    env = make_env(config, task)
+    results = evaluate_with_references(agent, env, config.eval_episodes, config.eval_seed)
+    env.close()
+    data = {name: r.to_dict() for name, r in results.items()}
+    rundir.write_json(out / "evaluation.json", data)
+    print(format_table(results), flush=True)
+    return data
+
+
+class NoHooks:
+    """What the runner calls around training; the rerun recorder provides a recording version."""
+
+    def training_env(self, env, task):
+        return env
+
+    def callback(self, task):
+        return None
+
+    def event(self, text: str) -> None:
+        pass
+
+    def evaluation_episode(self, agent, task: str) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def run(config: CurriculumConfig, out: str | Path, progress: bool = True, hooks=None) -> dict:
+    """Run (or resume) the curriculum into ``out``; returns the summary dict (also in summary.json)."""
+    hooks = hooks or NoHooks()
+    rundir = RunDir(out)
+    plan = CurriculumManager(list(config.tasks), config.weights, config.policy).plan()
+    rundir.start(config, plan)
+    print(f"Curriculum into {rundir.path}\n\n{plan.table()}\n", flush=True)
+    state = rundir.state()
+    started = time.monotonic()
+    total_budget = sum(config.budget(t) for t in plan.tasks)
+    done_budget = sum(config.budget(t) for t in plan.tasks if state.get(t, {}).get("done"))
+    trained_here = 0  # steps trained in this process: the ETA's rate
+
+    try:
+        for n, planned in enumerate(plan.stages, start=1):
+            record = state.get(planned.task, {})
+            if record.get("done"):
+                print(f"[{n}/{len(plan.stages)}] {planned.task}: done, skipped", flush=True)
+                continue
+            mastered = [t for t, r in state.items() if r.get("done") and r["mastered"]]
+            # A stage picks its expert once, when it starts; a resumed stage keeps that choice.
+            stage = (
+                Stage.from_dict(record["stage"])
+                if "stage" in record
+                else plan.expert_for(planned.task, mastered)
+            )
+            record = {"stage": stage_dict(stage), "done": False}
+            state[stage.task] = record
+            rundir.write_state(state)
+            expert_dir = rundir.stage_dir(stage.expert) if stage.expert else None
+            how = f"expert {stage.expert} (similarity {stage.similarity:.3f}), " if stage.expert else ""
+            print(
+                f"[{n}/{len(plan.stages)}] {stage.task}: {how}{PATHS[stage.path]}, "
+                f"{config.budget(stage.task):,} steps",
+                flush=True,
+            )
+            hooks.event(f"stage {n} start: {stage.task} {how}{PATHS[stage.path]}")
+
+            t0 = time.monotonic()
+            stage_dir = rundir.stage_dir(stage.task)
+            step_before = _step_of(stage_dir)
+            agent = train(config, stage, stage_dir, expert_dir, progress, hooks)
+            trained_here += agent.step - step_before
+            evaluation = evaluate_stage(config, stage.task, agent, stage_dir, rundir)
+            hooks.evaluation_episode(agent, stage.task)
+            success = evaluation["agent"]["success_rate"]["value"]
+            record.update(
+                done=True,
+                mastered=success >= config.threshold,
+                steps=agent.step,
+                wall_s=round(time.monotonic() - t0, 1),
+                evaluation=evaluation,
+            )
+            if config.scratch_baseline and stage.expert:
+                record["baseline"] = _baseline(config, stage, rundir, progress, hooks)
+            rundir.write_state(state)
+            verdict = "mastered" if record["mastered"] else f"NOT mastered (threshold {config.threshold:g})"
+            hooks.event(f"stage {n} evaluated: {stage.task} success {success:.3f}, {verdict}")
+            done_budget += config.budget(stage.task)
+            elapsed = time.monotonic() - started
+            eta = elapsed / max(trained_here, 1) * (total_budget - done_budget)
+            print(
+                f"[{n}/{len(plan.stages)}] {stage.task}: success {success:.3f}, {verdict}; "
+                f"elapsed {_clock(elapsed)}, ETA {_clock(eta)}\n",
+                flush=True,
+            )
+    finally:
+        hooks.close()
+    summary = rundir.write_summary(plan, state, config)
+    print(rundir.summary_markdown(summary), flush=True)
+    return summary
+
+
+def _baseline(config: CurriculumConfig, stage: Stage, rundir: RunDir, progress: bool, hooks) -> dict:
+    """Train the stage's task from scratch on the same budget and seed; compare the learning curves."""
+    scratch = Stage(stage.task, None, None, 1, 0.0, 0.0, stage.complexity, stage.features)
+    out = rundir.stage_dir(stage.task, baseline=True)
+    if not (out / "evaluation.json").is_file():
+        agent = train(config, scratch, out, None, progress, NoHooks())
+        evaluate_stage(config, stage.task, agent, out, rundir)
+    evaluation = rundir.read_json(out / "evaluation.json")
+    report = transfer_report(
+        [curve_from_metrics(rundir.stage_dir(stage.task))],
+        [curve_from_metrics(out)],
+        threshold=config.threshold,
+    )
+    return {"evaluation": evaluation, "transfer": report.to_dict()}
+
+
+def _step_of(stage_dir: Path) -> int:
+    try:
+        return int(DQNAgent.load(resolve(stage_dir)).step)
+    except FileNotFoundError:
+        return 0
+
+
+def _clock(seconds: float) -> str:
+    m, s = divmod(int(seconds), 60)
+    return f"{m}m{s:02d}s"

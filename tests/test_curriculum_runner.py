@@ -1,0 +1,172 @@
+"""The curriculum runner at tiny scale: the run directory, its summary, resume after a kill, bad configs."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from agents import DQNAgent
+from curriculum import cli
+from curriculum.config import CurriculumConfig
+from curriculum.manager import Stage
+from curriculum.runner import NoHooks, run, train, transfer_config
+
+TINY = dict(tasks=["A", "C"], steps=400, eval_episodes=4, checkpoint_every=100, dqn={"learning_starts": 100})
+
+
+def tiny_toml(path: Path, **changes) -> Path:
+    cfg = {**TINY, **changes}
+    lines = []
+    for key, value in cfg.items():
+        if isinstance(value, dict) and key != "dqn":  # an inline TOML table
+            items = ", ".join(f"{k} = {json.dumps(v)}" for k, v in value.items())
+            lines.append(f"{key} = {{ {items} }}")
+        elif key != "dqn":
+            lines.append(f"{key} = {json.dumps(value)}")
+    lines.append("[dqn]")
+    lines += [f"{k} = {json.dumps(v)}" for k, v in cfg["dqn"].items()]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    config = CurriculumConfig.from_dict(TINY)
+    summary = run(config, out, progress=False)
+    return out, config, summary
+
+
+def test_run_writes_every_file_of_the_run_directory(tiny_run):
+    out, _, _ = tiny_run
+    for name in ("config.json", "plan.json", "state.json", "summary.json", "summary.md"):
+        assert (out / name).is_file(), name
+    for task in ("A", "C"):
+        for name in ("checkpoint.pt", "final.pt", "metrics.csv", "evaluation.json"):
+            assert (out / "stages" / task / name).is_file(), (task, name)
+    plan = json.loads((out / "plan.json").read_text())
+    assert [s["task"] for s in plan["stages"]] == ["A", "C"]
+    assert "| task | expert |" in (out / "summary.md").read_text().replace("  ", " ").replace("  ", " ")
+
+
+def test_summary_matches_the_stage_evaluations(tiny_run):
+    out, config, summary = tiny_run
+    assert summary == json.loads((out / "summary.json").read_text())
+    assert [r["task"] for r in summary["stages"]] == ["A", "C"]
+    for row in summary["stages"]:
+        ev = json.loads((out / "stages" / row["task"] / "evaluation.json").read_text())
+        assert row["success_rate"] == ev["agent"]["success_rate"]["value"]
+        assert row["straight_success"] == ev["straight"]["success_rate"]["value"]
+        assert row["random_success"] == ev["random"]["success_rate"]["value"]
+        assert row["mastered"] == (row["success_rate"] >= config.threshold)
+        assert row["steps"] == config.budget(row["task"])
+        assert ev["agent"]["episodes"] == config.eval_episodes
+
+
+def test_a_stage_that_is_not_mastered_is_never_an_expert(tiny_run):
+    _, _, summary = tiny_run
+    a, c = summary["stages"]
+    assert not a["mastered"]  # 400 steps do not master A
+    assert c["expert"] is None and c["path"] == 1  # so C learned from scratch, not from A
+
+
+def test_rerun_of_a_finished_run_skips_every_stage(tiny_run, capsys):
+    out, config, summary = tiny_run
+    mtime = (out / "stages" / "A" / "final.pt").stat().st_mtime_ns
+    assert run(config, out, progress=False) == summary
+    assert (out / "stages" / "A" / "final.pt").stat().st_mtime_ns == mtime
+    assert "A: done, skipped" in capsys.readouterr().out
+
+
+def test_resume_with_another_config_is_refused(tiny_run):
+    out, config, _ = tiny_run
+    with pytest.raises(ValueError, match=r"another config \(differs in \['steps'\]\)"):
+        run(CurriculumConfig.from_dict({**TINY, "steps": 500}), out, progress=False)
+
+
+def test_transfer_stage_trains_from_the_expert(tiny_run, tmp_path):
+    # The runner's path-3 wiring: the student starts from the expert's weights and consults it.
+    out, config, _ = tiny_run
+    stage = Stage("C", "A", 0.366, 3, 0.5, 0.5, 3.808, (2, 1, 1))
+    tc = transfer_config(config, stage, out / "stages" / "A")
+    assert (tc.path, tc.beta0, tc.t_trans) == (3, 0.5, 200)  # half of the 400-step budget
+    student = train(config, stage, tmp_path, out / "stages" / "A", False, NoHooks())
+    rows = list(csv.DictReader(open(tmp_path / "metrics.csv")))
+    assert sum(int(r["n_transfer"]) for r in rows) > 0
+    assert student.step == 400
+
+
+def test_kill_and_resume(tmp_path):
+    cfg = tiny_toml(tmp_path / "c.toml", tasks=["A", "B"], steps=2000, checkpoint_every=250)
+    out = tmp_path / "run"
+    cmd = [
+        sys.executable,
+        "-m",
+        "curriculum.cli",
+        "curriculum",
+        "run",
+        str(cfg),
+        "--out",
+        str(out),
+        "--no-progress",
+    ]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    ckpt = out / "stages" / "B" / "checkpoint.pt"
+    deadline = time.monotonic() + 240
+    while not ckpt.is_file() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    time.sleep(0.3)  # somewhere after a checkpoint, in the middle of stage B
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert ckpt.is_file(), "stage B never checkpointed"
+    state = json.loads((out / "state.json").read_text())["stages"]
+    assert state["A"]["done"] and not state["B"]["done"]
+
+    assert subprocess.run(cmd, capture_output=True, env=env, timeout=300).returncode == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert [r["task"] for r in summary["stages"]] == ["A", "B"]
+    for task in ("A", "B"):
+        rows = list(csv.DictReader(open(out / "stages" / task / "metrics.csv")))
+        episodes = [int(r["episode"]) for r in rows]
+        assert episodes == list(range(len(episodes))), f"{task}: an episode counted twice or lost"
+        steps = [int(r["step"]) for r in rows]
+        assert steps == sorted(steps) and steps[-1] <= 2000
+        json.loads((out / "stages" / task / "evaluation.json").read_text())  # not corrupt
+    assert DQNAgent.load(out / "stages" / "B" / "final.pt").step == 2000
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"budget": 3}, r"unknown config key\(s\) \['budget'\]"),
+        ({"tasks": ["A", "Q"]}, "unknown task 'Q'"),
+        ({"steps": -5}, "config steps must be an integer >= 1, got -5"),
+        ({"threshold": 1.5}, r"threshold must be a number in \(0, 1\]"),
+        ({"dqn": {"lr": 0.1}}, r"unknown DQNConfig key\(s\) \['lr'\]"),
+        ({"stage_steps": {"D": 10}}, "stage_steps names task 'D', which is not in tasks"),
+    ],
+)
+def test_bad_config_raises_naming_the_value(tmp_path, changes, message):
+    with pytest.raises(ValueError, match=message):
+        CurriculumConfig.from_dict({**TINY, **changes})
+    path = tiny_toml(tmp_path / "bad.toml", **changes)
+    with pytest.raises(ValueError, match=message):
+        CurriculumConfig.load(path)
+
+
+def test_cli_reports_a_bad_config_clearly(tmp_path, capsys):
+    path = tiny_toml(tmp_path / "bad.toml", steps=-5)
+    assert cli.main(["curriculum", "run", str(path), "--out", str(tmp_path / "o")]) == 2
+    assert "error: config steps must be an integer >= 1, got -5" in capsys.readouterr().err
+
+
+def test_default_config_is_the_paper_curriculum():
+    config = CurriculumConfig.load()
+    assert config.tasks == ("A", "B", "C", "D") and config.obs_type == "kinematics" and config.preset == "cpu"
