@@ -86,8 +86,9 @@ def describe_space(space: spaces.Space) -> dict:
 def space_from_description(d: dict) -> spaces.Space:
     if d["type"] == "Discrete":
         return spaces.Discrete(d["n"], start=d["start"])
+    dtype = np.dtype(d["dtype"])
     return spaces.Box(
-        d["low"].numpy(), d["high"].numpy(), shape=tuple(d["shape"]), dtype=np.dtype(d["dtype"])
+        d["low"].numpy().astype(dtype), d["high"].numpy().astype(dtype), tuple(d["shape"]), dtype
     )
 
 
