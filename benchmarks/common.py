@@ -15,17 +15,23 @@ def single_threaded() -> None:
     torch.set_num_threads(1)
 
 
-def per_second(call: Callable[[], object], seconds: float, warmup: int = 20) -> float:
-    """Calls of ``call`` per second of wall time, timed over at least ``seconds`` after a warm-up."""
+def per_second(call: Callable[[], object], seconds: float, repeats: int = 3, warmup: int = 20) -> float:
+    """Calls of ``call`` per second: the best of ``repeats`` windows sharing ``seconds`` of wall time.
+
+    The best window, as ``timeit`` advises: on a shared machine other processes only ever slow a window.
+    """
     for _ in range(warmup):
         call()
-    n, batch = 0, 16
-    start = time.perf_counter()
-    while (elapsed := time.perf_counter() - start) < seconds:
-        for _ in range(batch):
-            call()
-        n += batch
-    return n / elapsed
+    best, batch = 0.0, 16
+    for _ in range(repeats):
+        n = 0
+        start = time.perf_counter()
+        while (elapsed := time.perf_counter() - start) < seconds / repeats:
+            for _ in range(batch):
+                call()
+            n += batch
+        best = max(best, n / elapsed)
+    return best
 
 
 def markdown_table(headers: Sequence[str], rows: Sequence[Sequence[object]]) -> str:

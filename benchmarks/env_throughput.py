@@ -4,9 +4,10 @@
     .venv/bin/python benchmarks/env_throughput.py --agreement     # fast-vs-paper pixel agreement
 
 Columns: ``parallel`` is the PettingZoo ParallelEnv stepping the own ship alone; ``gym`` is
-``gymnasium.make("marine_zoo/Task?-v0")`` (the wrapper learners use; pixels stacked 4 deep); ``sync N`` and
-``async N`` are a ``gymnasium.vector.SyncVectorEnv`` / ``AsyncVectorEnv`` of N copies (one process each),
-counted in env steps (N per vector step). Actions are random (seeded); episodes reset as they end.
+``gymnasium.make("marine_zoo/Task?-v0")`` (the wrapper learners use; pixels stacked 4 deep); ``sync N`` is a
+``gymnasium.vector.SyncVectorEnv`` of N copies in this process, ``async N`` an ``AsyncVectorEnv`` of N
+copies in N worker processes, both counted in env steps (N per vector step). Actions are random (seeded);
+episodes reset as they end. Each figure is the best of 3 timing windows.
 
 Floors: ``pymunk`` is a bare pymunk space holding the same bodies, each step setting every ship's velocity,
 stepping the space and reading every position back; ``draw`` is one 84 x 84 grayscale draw of the same
