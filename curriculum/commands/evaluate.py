@@ -1,0 +1,56 @@
+"""`marine-zoo evaluate RUN`: the evaluation protocol, beside the `random` and `straight` references.
+
+::
+
+    marine-zoo evaluate runs/a --episodes 500            # on the run's own task; writes evaluation.json
+    marine-zoo evaluate runs/a --task D --episodes 500   # another task; writes evaluation-D.json
+
+Episode i of every policy is reset with seed ``--seed + i``; the table gives 95% intervals.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from agents import DQNAgent, evaluate_with_references, format_table
+from agents.checkpoint import write_json
+from curriculum.commands.train import make_env
+from marine_zoo.spec import TASKS
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "evaluate", help="evaluate a trained run beside the random and straight policies"
+    )
+    p.add_argument("run", type=Path, help="run directory (or a checkpoint file with --task)")
+    p.add_argument("--episodes", type=int, default=500, help="episodes per policy (default: 500)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first episode (default: 0)")
+    p.add_argument("--task", choices=tuple(TASKS), help="task to evaluate on (default: the run's)")
+    p.add_argument("--obs", help="observation type (default: the run's, else kinematics)")
+    p.add_argument("--device", default="auto")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    settings = {"obs": "kinematics", "reward": "typical"}
+    config_file = args.run / "config.json"
+    if config_file.is_file():
+        with open(config_file) as f:
+            settings.update(json.load(f))
+    elif args.task is None:
+        raise ValueError(f"{args.run} has no config.json: give --task (and --obs) to evaluate a checkpoint")
+    own_task = settings.get("task")
+    settings["task"] = args.task or own_task
+    settings["obs"] = args.obs or settings["obs"]
+    env = make_env(settings)
+    agent = DQNAgent.load(args.run, env=env, device=args.device)
+    results = evaluate_with_references(agent, env, args.episodes, args.seed, name="agent")
+    print(f"{args.run} on Task {settings['task']} ({settings['obs']})\n")
+    print(format_table(results))
+    if args.run.is_dir():
+        name = "evaluation.json" if settings["task"] == own_task else f"evaluation-{settings['task']}.json"
+        write_json(args.run / name, {"task": settings["task"], "obs": settings["obs"],
+                                     **{k: r.to_dict() for k, r in results.items()}})  # fmt: skip
+    return 0

@@ -1,0 +1,124 @@
+"""`marine-zoo train`: one learner on one task into a run directory; re-run the same command to resume.
+
+::
+
+    marine-zoo train --task A --obs kinematics --preset cpu --steps 100000 --seed 0 --out runs/a
+    marine-zoo train --task B --expert runs/a --path 3 --beta0 0.9 --t-trans 21000 --out runs/b
+
+The run directory holds config.json (what was asked), metrics.csv (one row per episode),
+checkpoint.pt (the latest state, replay included, for resuming) and final.pt (the trained agent).
+``--steps`` is the total to reach, so raising it on a re-run trains on from where the run stopped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import gymnasium as gym
+
+from agents import DQNAgent, DQNConfig, TransferConfig
+from agents.checkpoint import FINAL_NAME, RESUME_NAME, write_json
+from agents.metrics_log import read_metrics
+from marine_zoo.spec import TASKS
+
+#: T_trans as a fraction of T_expl when --t-trans is not given: the paper's 700 K of 1 M frames
+T_TRANS_FRACTION = 0.7
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("train", help="train a DQN learner on one task (re-run to resume)")
+    p.add_argument("--task", required=True, choices=tuple(TASKS), help="the task to learn")
+    p.add_argument("--obs", default="kinematics", help="observation type (default: kinematics)")
+    p.add_argument("--reward", default="typical", help="reward design (default: typical)")
+    p.add_argument(
+        "--preset", default="cpu", choices=("cpu", "paper"), help="DQNConfig preset (default: cpu)"
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a DQNConfig field, JSON value (e.g. --set learning_rate=3e-4); repeatable",
+    )
+    p.add_argument("--steps", type=int, default=100_000, help="total environment steps (default: 100000)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, type=Path, help="run directory")
+    p.add_argument("--expert", help="expert run directory or checkpoint (L-Path2/3)")
+    p.add_argument(
+        "--path",
+        type=int,
+        choices=(1, 2, 3),
+        help="learning path: 1 scratch, 2 copy expert, 3 copy + consult (default: 3 with --expert)",
+    )
+    p.add_argument("--copy-layers", type=int, help="copy only the expert's first n layers (default: all)")
+    p.add_argument("--beta0", type=float, default=0.9, help="initial transfer belief (default: 0.9)")
+    p.add_argument("--t-trans", type=int, help="transfer period T_trans (default: 0.7 * T_expl)")
+    p.add_argument("--t-expl", type=int, help="exploration period T_expl (default: the preset's)")
+    p.add_argument("--concavity", type=float, default=2.0, help="epsilon curve exponent (default: 2)")
+    p.add_argument("--checkpoint-every", type=int, default=10_000, help="steps between checkpoints")
+    p.add_argument("--device", default="auto", help="cpu, cuda or auto (default)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)  # fmt: skip
+
+
+def dqn_config(args: argparse.Namespace) -> DQNConfig:
+    changes = {}
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"--set takes KEY=VALUE, got {item!r}")
+        try:
+            changes[key] = json.loads(value)
+        except json.JSONDecodeError:
+            changes[key] = value  # a bare string such as two_networks
+    return DQNConfig.preset(args.preset).replace(**changes)
+
+
+def transfer_config(args: argparse.Namespace, config: DQNConfig) -> TransferConfig:
+    path = args.path or (3 if args.expert else 1)
+    t_expl = args.t_expl if args.t_expl is not None else config.exploration_steps
+    t_trans = args.t_trans if args.t_trans is not None else round(T_TRANS_FRACTION * t_expl)
+    expert = str(args.expert) if args.expert else None
+    return TransferConfig(
+        path, expert, args.copy_layers, args.beta0, t_trans, max(t_expl, t_trans), args.concavity
+    )
+
+
+def make_env(run: dict) -> gym.Env:
+    import marine_zoo  # noqa: F401  (registers the ids)
+
+    return gym.make(f"marine_zoo/Task{run['task']}-v0", obs_type=run["obs"], reward=run["reward"])
+
+
+def run(args: argparse.Namespace) -> int:
+    config = dqn_config(args)
+    transfer = transfer_config(args, config)
+    wanted = {"task": args.task, "obs": args.obs, "reward": args.reward, "seed": args.seed,
+              "dqn": config.to_dict(), "transfer": transfer.to_dict()}  # fmt: skip
+    out: Path = args.out
+    env = make_env(wanted)
+    if (out / RESUME_NAME).is_file():
+        with open(out / "config.json") as f:
+            previous = json.load(f)
+        changed = sorted(k for k in wanted if previous.get(k) != wanted[k])
+        if changed:
+            raise ValueError(f"{out} holds a run with other settings ({', '.join(changed)}); "
+                             "re-run with the same ones to resume, or choose a new --out")  # fmt: skip
+        agent = DQNAgent.load(out / RESUME_NAME, env=env, device=args.device)
+        print(f"resuming {out} at step {agent.step:,}")
+    else:
+        agent = DQNAgent(env.observation_space, env.action_space, config, args.seed, args.device, transfer)
+    write_json(out / "config.json", {**wanted, "steps": args.steps})
+    started = time.monotonic()
+    agent.learn(env, args.steps, run_dir=out, progress=not args.no_progress,
+                checkpoint_every=args.checkpoint_every)  # fmt: skip
+    agent.save(out / FINAL_NAME, include_replay=False)
+    rows = read_metrics(out / "metrics.csv")[-100:]
+    success = sum(int(r["success"]) for r in rows) / max(len(rows), 1)
+    print(f"{out}: {agent.step:,} steps, {agent.episode:,} episodes, success over the last {len(rows)} "
+          f"episodes {success:.0%}, {time.monotonic() - started:.0f} s; evaluate with: "
+          f"marine-zoo evaluate {out}")  # fmt: skip
+    return 0
