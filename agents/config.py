@@ -38,6 +38,9 @@ class DQNConfig:
     double: str = "target"
     #: gradient-norm clip of each update; 0 turns clipping off (ours)
     max_grad_norm: float = 10.0
+    #: rewards are multiplied by this before they are stored (the paper: 1, raw rewards). The env's
+    #: +-200 terminal rewards put Q in the hundreds, where the Huber loss is in its linear part.
+    reward_scale: float = 1.0
 
     def __post_init__(self) -> None:
         if isinstance(self.hidden_sizes, list):
@@ -54,6 +57,8 @@ class DQNConfig:
         _check_float("eps_start", self.eps_start, 0.0, 1.0)
         _check_float("eps_end", self.eps_end, 0.0, self.eps_start)
         _check_float("max_grad_norm", self.max_grad_norm, 0.0, math.inf)
+        if not (isinstance(self.reward_scale, (int, float)) and 0.0 < self.reward_scale < math.inf):
+            raise ValueError(f"DQNConfig.reward_scale must be a number > 0, got {self.reward_scale!r}")
         if not (isinstance(self.learning_rate, (int, float)) and 0.0 < self.learning_rate < math.inf):
             raise ValueError(f"DQNConfig.learning_rate must be a number > 0, got {self.learning_rate!r}")
         if not (
@@ -83,9 +88,10 @@ class DQNConfig:
             learning_starts=1_000,
             train_freq=2,
             target_update_interval=1_000,
-            exploration_steps=25_000,
+            exploration_steps=30_000,
             eps_end=0.02,
             hidden_sizes=(128, 128),
+            reward_scale=0.01,
         )
 
     @classmethod

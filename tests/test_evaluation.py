@@ -1,0 +1,83 @@
+"""The evaluation protocol, the reference policies, and the train/evaluate commands end to end."""
+
+import json
+import math
+
+import gymnasium as gym
+import pytest
+
+import marine_zoo  # noqa: F401  (registers the envs)
+from agents import RandomPolicy, StraightPolicy, evaluate, evaluate_with_references, format_table
+from curriculum.cli import main
+from marine_zoo.spec import STRAIGHT_ACTION
+
+
+def task_a():
+    return gym.make("marine_zoo/TaskA-v0", obs_type="kinematics")
+
+
+def rollout(env, seed):
+    obs, _ = env.reset(seed=seed)
+    steps, done = 0, False
+    while not done:
+        obs, _, terminated, truncated, info = env.step(STRAIGHT_ACTION)
+        steps += 1
+        done = terminated or truncated
+    return info["event"], steps
+
+
+def test_evaluate_matches_a_hand_rollout_on_the_same_seeds():
+    env = task_a()
+    result = evaluate(StraightPolicy(), env, episodes=40, seed=100)
+    by_hand = [rollout(env, 100 + i) for i in range(40)]
+    goals = [steps for event, steps in by_hand if event == "goal"]
+    assert result.success_rate.value == len(goals) / 40
+    assert result.collision_rate.value == sum(e == "collision" for e, _ in by_hand) / 40
+    assert result.goal_time.value == pytest.approx(sum(goals) / len(goals))
+    rate = result.success_rate
+    assert 0 <= rate.lo <= rate.value <= rate.hi <= 1 and rate.hi - rate.lo < 0.4
+    total = sum(getattr(result, f).value for f in ("success_rate", "collision_rate", "out_of_bounds_rate",
+                                                   "truncation_rate"))  # fmt: skip
+    assert total == pytest.approx(1.0)
+
+
+def test_evaluation_is_reproducible_and_json_ready():
+    a = evaluate(RandomPolicy(task_a().action_space, seed=3), task_a(), episodes=10)
+    b = evaluate(RandomPolicy(task_a().action_space, seed=3), task_a(), episodes=10)
+    assert a == b
+    data = json.loads(json.dumps(a.to_dict()))
+    assert data["episodes"] == 10 and set(data["success_rate"]) == {"value", "lo", "hi"}
+    if a.success_rate.value == 0:
+        assert math.isnan(a.goal_time.value) and data["goal_time"]["value"] is None
+
+
+def test_every_result_is_reported_beside_random_and_straight():
+    results = evaluate_with_references(StraightPolicy(), task_a(), episodes=5, name="mine")
+    assert list(results) == ["mine", "random", "straight"]
+    assert results["mine"] == results["straight"]  # same policy, same seeds, same outcome
+    table = format_table(results)
+    assert "| mine |" in table and "| random |" in table and "seeds 0..4" in table
+
+
+def test_bad_episode_counts_are_refused():
+    with pytest.raises(ValueError, match="episodes must be an int >= 1, got 0"):
+        evaluate(StraightPolicy(), task_a(), episodes=0)
+
+
+def test_train_then_evaluate_from_the_command_line(tmp_path, capsys):
+    out = tmp_path / "a"
+    assert main(["train", "--task", "A", "--steps", "300", "--out", str(out), "--no-progress"]) == 0
+    assert {p.name for p in out.iterdir()} >= {"config.json", "checkpoint.pt", "final.pt", "metrics.csv"}
+    assert main(["evaluate", str(out), "--episodes", "3"]) == 0
+    printed = capsys.readouterr().out
+    assert "| agent |" in printed and "| straight |" in printed
+    saved = json.loads((out / "evaluation.json").read_text())
+    assert saved["task"] == "A" and saved["agent"]["episodes"] == 3
+    # a student on B from that expert; a mismatching re-run into the same dir is refused
+    student = tmp_path / "b"
+    args = ["train", "--task", "B", "--expert", str(out), "--path", "3", "--t-trans", "100", "--steps", "200"]
+    assert main([*args, "--out", str(student), "--no-progress"]) == 0
+    config = json.loads((student / "config.json").read_text())
+    assert config["transfer"]["path"] == 3 and config["transfer"]["t_trans"] == 100
+    assert main(["train", "--task", "B", "--steps", "300", "--out", str(student), "--no-progress"]) == 2
+    assert "other settings (transfer)" in capsys.readouterr().err
