@@ -46,7 +46,7 @@ def transfer_config(config: CurriculumConfig, stage: Stage, expert_dir: Path | N
 
 def train(config: CurriculumConfig, stage: Stage, out: Path, expert_dir: Path | None, progress: bool, hooks):
     """Train (or resume) one learner into ``out`` for its stage's budget; return the agent."""
-    env = hooks.training_env(make_env(config, stage.task), stage.task)
+    env = make_env(config, stage.task)
     if (out / RESUME_NAME).is_file():
         agent = DQNAgent.load(out / RESUME_NAME, env=env)
     else:
@@ -54,11 +54,12 @@ def train(config: CurriculumConfig, stage: Stage, out: Path, expert_dir: Path | 
         agent = DQNAgent(
             env.observation_space, env.action_space, config.dqn_config(), config.seed, transfer=transfer
         )
+    env = hooks.training_env(env, agent)
     agent.learn(
         env,
         total_steps=config.budget(stage.task),
         run_dir=out,
-        callback=hooks.callback(stage.task),
+        callback=hooks.callback,
         progress=progress,
         checkpoint_every=config.checkpoint_every,
     )
@@ -79,19 +80,22 @@ def evaluate_stage(config: CurriculumConfig, task: str, agent, out: Path, rundir
 
 
 class NoHooks:
-    """What the runner calls around training; the rerun recorder provides a recording version."""
+    """What the runner calls around training, doing nothing. ``agents.recording.RunRecorder`` (``--rerun``)
+    has the same methods and records the curves, sampled episodes and stage events."""
 
-    def training_env(self, env, task):
+    callback = None  # learn()'s per-episode callback
+
+    def training_env(self, env, agent):
         return env
 
-    def callback(self, task):
-        return None
-
-    def event(self, text: str) -> None:
+    def stage(self, text: str, step_offset: int | None = None) -> None:
         pass
 
-    def evaluation_episode(self, agent, task: str) -> None:
+    def event(self, kind: str, text: str) -> None:
         pass
+
+    def record_evaluation(self, policy, env, seed: int = 0, label: str = "evaluation") -> str:
+        return ""
 
     def close(self) -> None:
         pass
@@ -133,7 +137,8 @@ def run(config: CurriculumConfig, out: str | Path, progress: bool = True, hooks=
                 f"{config.budget(stage.task):,} steps",
                 flush=True,
             )
-            hooks.event(f"stage {n} start: {stage.task} {how}{PATHS[stage.path]}")
+            offset = sum(config.budget(t) for t in plan.tasks[: n - 1])  # stages share one global_step axis
+            hooks.stage(f"stage {n}: {stage.task}, {how}{PATHS[stage.path]}", step_offset=offset)
 
             t0 = time.monotonic()
             stage_dir = rundir.stage_dir(stage.task)
@@ -141,7 +146,7 @@ def run(config: CurriculumConfig, out: str | Path, progress: bool = True, hooks=
             agent = train(config, stage, stage_dir, expert_dir, progress, hooks)
             trained_here += agent.step - step_before
             evaluation = evaluate_stage(config, stage.task, agent, stage_dir, rundir)
-            hooks.evaluation_episode(agent, stage.task)
+            hooks.record_evaluation(agent, make_env(config, stage.task), seed=config.eval_seed)
             success = evaluation["agent"]["success_rate"]["value"]
             record.update(
                 done=True,
@@ -154,7 +159,11 @@ def run(config: CurriculumConfig, out: str | Path, progress: bool = True, hooks=
                 record["baseline"] = _baseline(config, stage, rundir, progress, hooks)
             rundir.write_state(state)
             verdict = "mastered" if record["mastered"] else f"NOT mastered (threshold {config.threshold:g})"
-            hooks.event(f"stage {n} evaluated: {stage.task} success {success:.3f}, {verdict}")
+            hooks.event(
+                "evaluation", f"{stage.task}: success {success:.3f} over {config.eval_episodes} episodes"
+            )
+            if record["mastered"]:
+                hooks.event("promotion", f"{stage.task} mastered: it may teach the later stages")
             done_budget += config.budget(stage.task)
             elapsed = time.monotonic() - started
             eta = elapsed / max(trained_here, 1) * (total_budget - done_budget)

@@ -46,8 +46,10 @@ def run_curriculum(args: argparse.Namespace) -> int:
     config = CurriculumConfig.load(args.config, **overrides)
     hooks = None
     if args.rerun:
-        from curriculum.recording_hooks import RecordingHooks
+        from agents.recording import RunRecorder
+        from marine_zoo.observations import make_observation
 
-        hooks = RecordingHooks(args.out)
+        obs_type = make_observation(config.obs_type, 400, 400, config.obs_options)
+        hooks = RunRecorder(args.out, obs_type)
     run(config, args.out, progress=not args.no_progress, hooks=hooks)
     return 0
