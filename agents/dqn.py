@@ -200,7 +200,7 @@ class DQNAgent:
                 p1, p2, _ = self.schedule.probabilities(self.step)
                 action = self._select(obs, p1, p2, ep.counts)
                 next_obs, reward, terminated, truncated, info = env.step(action)
-                self.replay.add(obs, action, reward, next_obs, terminated, truncated)
+                self.replay.add(obs, action, reward * cfg.reward_scale, next_obs, terminated, truncated)
                 ep.actions.append(action)
                 ep.ret += float(reward)
                 self.step += 1

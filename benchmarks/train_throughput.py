@@ -1,0 +1,125 @@
+"""Learner throughput: steps/s of `learn` (cpu preset, kinematics) and the cost of one update.
+
+Each cost is printed next to its floor measured in the same run: `learn` beside bare env steps, and
+`DQNAgent._update` (replay sample + double-DQN loss + Adam step) beside a bare torch update of the same
+net on tensors already in memory.
+
+    .venv/bin/python benchmarks/train_throughput.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import gymnasium as gym
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+import marine_zoo  # noqa: F401  (registers the envs)
+from agents import DQNAgent, DQNConfig
+from agents.replay import make_replay
+
+
+def per_call(fn, n: int) -> float:
+    fn()  # warm-up
+    t0 = time.perf_counter()
+    for _ in range(n):
+        fn()
+    return (time.perf_counter() - t0) / n
+
+
+def env_steps_per_s(env, steps: int) -> float:
+    rng = np.random.default_rng(0)
+    env.reset(seed=0)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        _, _, terminated, truncated, _ = env.step(int(rng.integers(7)))
+        if terminated or truncated:
+            env.reset()
+    return steps / (time.perf_counter() - t0)
+
+
+def learn_steps_per_s(steps: int) -> float:
+    env = gym.make("marine_zoo/TaskA-v0", obs_type="kinematics")
+    config = DQNConfig.cpu().replace(learning_starts=500)
+    agent = DQNAgent(env.observation_space, env.action_space, config, device="cpu")
+    agent.learn(env, 1_000, progress=False)  # past learning_starts: every later step pays its updates
+    t0 = time.perf_counter()
+    agent.learn(env, 1_000 + steps, progress=False)
+    return steps / (time.perf_counter() - t0)
+
+
+def bare_update(agent: DQNAgent):
+    """The same net and optimiser maths with no replay, no bookkeeping: the floor of ``_update``."""
+    b = agent.replay.sample(agent.config.batch_size, np.random.default_rng(0))
+    obs, next_obs = torch.from_numpy(b.obs.copy()), torch.from_numpy(b.next_obs.copy())
+    actions = torch.from_numpy(b.actions.copy()).unsqueeze(1)
+    rewards, done = torch.from_numpy(b.rewards.copy()), torch.from_numpy(b.terminated.copy()).float()
+    net, target, opt, gamma = agent.q_net, agent.target_net, agent.optimizer, agent.config.gamma
+
+    def step():
+        with torch.no_grad():
+            best = net(next_obs).argmax(1, keepdim=True)
+            y = rewards + gamma * (1 - done) * target(next_obs).gather(1, best).squeeze(1)
+        loss = F.smooth_l1_loss(net(obs).gather(1, actions).squeeze(1), y)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+
+    return step
+
+
+def filled_agent(space, config: DQNConfig) -> DQNAgent:
+    agent = DQNAgent(space, gym.spaces.Discrete(7), config, device="cpu")
+    agent.replay = make_replay(space, config.buffer_size, config.batch_size)
+    rng = np.random.default_rng(0)
+    obs = (
+        rng.integers(0, 255, space.shape, dtype=np.uint8)
+        if space.dtype == np.uint8
+        else rng.random(space.shape)
+    )
+    for i in range(2_000):
+        if space.dtype == np.uint8:  # a frame stack: shift by one new frame
+            nxt = np.concatenate([obs[1:], rng.integers(0, 255, (1, *space.shape[1:]), dtype=np.uint8)])
+        else:
+            nxt = rng.random(space.shape).astype(np.float32)
+        agent.replay.add(obs, int(rng.integers(7)), -1.0, nxt, i % 100 == 99, False)
+        obs = nxt
+    return agent
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    n = 1 if args.quick else 5
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} thread, CPU")
+
+    env = gym.make("marine_zoo/TaskA-v0", obs_type="kinematics")
+    bare = env_steps_per_s(env, 2_000 * n)
+    learn = learn_steps_per_s(1_000 * n)
+    cpu = DQNConfig.cpu()
+    print(
+        f"learn, cpu preset, Task A kinematics: {learn:,.0f} steps/s (bare env {bare:,.0f} steps/s; "
+        f"one update per {cpu.train_freq} steps, batch {cpu.batch_size})"
+    )
+
+    cases = [
+        ("MLP (128, 128), batch 64, cpu preset", env.observation_space, cpu, 200 * n),
+        ("Nature CNN 4x84x84, batch 32, paper preset", gym.spaces.Box(0, 255, (4, 84, 84), np.uint8),
+         DQNConfig.paper().replace(buffer_size=2_000), 4 * n),
+    ]  # fmt: skip
+    for name, space, config, reps in cases:
+        agent = filled_agent(space, config)
+        ours = per_call(agent._update, reps)
+        floor = per_call(bare_update(agent), reps)
+        print(
+            f"update, {name}: {1e3 * ours:.2f} ms (bare torch {1e3 * floor:.2f} ms, ratio {ours / floor:.2f})"
+        )
+
+
+if __name__ == "__main__":
+    main()

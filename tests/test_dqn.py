@@ -1,0 +1,199 @@
+"""DQNAgent: config validation, exact resume, run-dir files, space checks, pixels, real learning on Task A."""
+
+import csv
+import io
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from gymnasium import spaces
+
+import marine_zoo  # noqa: F401  (registers the envs)
+from agents import DQNAgent, DQNConfig, evaluate
+from agents.metrics_log import COLUMNS, Progress, read_metrics
+
+TINY = DQNConfig.cpu().replace(
+    buffer_size=2_000,
+    batch_size=16,
+    learning_starts=100,
+    target_update_interval=50,
+    exploration_steps=400,
+    hidden_sizes=(32, 32),
+)
+
+
+def task_a():
+    return gym.make("marine_zoo/TaskA-v0", obs_type="kinematics")
+
+
+def weights(agent):
+    return {k: v.clone() for k, v in agent.q_net.state_dict().items()}
+
+
+# ----------------------------------------------------------------------------------------- config
+def test_paper_preset_is_table_3():
+    c = DQNConfig.paper()
+    assert (c.buffer_size, c.batch_size, c.gamma, c.learning_rate) == (50_000, 32, 0.99, 1e-4)
+    assert (c.eps_start, c.eps_end, c.exploration_steps, c.train_freq) == (1.0, 0.01, 1_000_000, 1)
+    assert c.double == "target" and c.reward_scale == 1.0
+
+
+@pytest.mark.parametrize(
+    "changes, name",
+    [({"gamma": 1.5}, "gamma"), ({"batch_size": 0}, "batch_size"), ({"learning_rate": -1.0}, "learning_rate"),
+     ({"eps_end": 0.5, "eps_start": 0.1}, "eps_end"), ({"hidden_sizes": ()}, "hidden_sizes"),
+     ({"double": "triple"}, "double"), ({"batch_size": 64, "buffer_size": 32}, "batch_size")],
+)  # fmt: skip
+def test_invalid_config_values_raise_naming_the_field(changes, name):
+    with pytest.raises(ValueError, match=name):
+        DQNConfig.from_dict(changes)
+
+
+def test_unknown_config_keys_are_named():
+    with pytest.raises(ValueError, match="'lr'"):
+        DQNConfig.from_dict({"lr": 0.1})
+    with pytest.raises(ValueError, match="unknown preset 'gpu'"):
+        DQNConfig.preset("gpu")
+    assert DQNConfig.from_dict(DQNConfig.cpu().to_dict()) == DQNConfig.cpu()
+
+
+def test_spaces_the_learner_cannot_take_are_refused():
+    with pytest.raises(ValueError, match="Discrete"):
+        DQNAgent(spaces.Box(-1, 1, (3,)), spaces.Box(-1, 1, (2,)), TINY)
+
+
+# ----------------------------------------------------------------------------------------- resume
+@pytest.mark.parametrize("double", ["target", "two_networks"])
+def test_n_steps_save_load_m_steps_equals_n_plus_m_straight(tmp_path, double):
+    config = TINY.replace(double=double)
+    straight = DQNAgent(task_a().observation_space, task_a().action_space, config, seed=3, device="cpu")
+    rows_straight = []
+    straight.learn(task_a(), 700, callback=lambda a, r: rows_straight.append(r), progress=False)
+
+    first = DQNAgent(task_a().observation_space, task_a().action_space, config, seed=3, device="cpu")
+    rows_split = []
+    first.learn(task_a(), 350, callback=lambda a, r: rows_split.append(r), progress=False)
+    assert first._episode.actions, "350 should stop mid-episode, so the replayed episode is exercised"
+    first.save(tmp_path / "mid.pt")
+    second = DQNAgent.load(tmp_path / "mid.pt", env=task_a(), device="cpu")
+    second.learn(task_a(), 700, callback=lambda a, r: rows_split.append(r), progress=False)
+
+    assert rows_split == rows_straight
+    for (k, a), b in zip(weights(straight).items(), weights(second).values()):
+        assert torch.equal(a, b), k
+    assert second.rng.bit_generator.state == straight.rng.bit_generator.state
+    assert (second.step, second.episode, second.updates) == (
+        straight.step,
+        straight.episode,
+        straight.updates,
+    )
+
+
+def test_total_steps_is_a_target_so_rerunning_does_nothing_more():
+    agent = DQNAgent(task_a().observation_space, task_a().action_space, TINY, device="cpu")
+    agent.learn(task_a(), 200, progress=False)
+    before = weights(agent)
+    agent.learn(task_a(), 200, progress=False)
+    assert agent.step == 200 and all(torch.equal(before[k], v) for k, v in weights(agent).items())
+
+
+def test_a_killed_run_resumes_from_its_checkpoint_without_counting_an_episode_twice(tmp_path):
+    agent = DQNAgent(task_a().observation_space, task_a().action_space, TINY, device="cpu")
+    agent.learn(task_a(), 600, run_dir=tmp_path, progress=False, checkpoint_every=300)
+    rows = read_metrics(tmp_path / "metrics.csv")
+    assert list(rows[0]) == list(COLUMNS) and len(rows) == agent.episode
+    # simulate a kill after step 600: rows written past the checkpoint, checkpoint still at 600
+    with open(tmp_path / "metrics.csv", "a", newline="") as f:
+        csv.DictWriter(f, COLUMNS).writerow({**rows[-1], "episode": agent.episode, "step": 650})
+    resumed = DQNAgent.load(tmp_path / "checkpoint.pt", env=task_a(), device="cpu")
+    resumed.learn(task_a(), 900, run_dir=tmp_path, progress=False)
+    episodes = [int(r["episode"]) for r in read_metrics(tmp_path / "metrics.csv")]
+    assert episodes == list(range(resumed.episode))
+    steps = [int(r["step"]) for r in read_metrics(tmp_path / "metrics.csv")]
+    assert steps == sorted(steps) and steps[-1] <= 900
+
+
+def test_loading_against_an_env_with_other_spaces_says_which(tmp_path):
+    agent = DQNAgent(task_a().observation_space, task_a().action_space, TINY, device="cpu")
+    agent.save(tmp_path / "a.pt")
+    with pytest.raises(ValueError, match="observation space shape differs"):
+        DQNAgent.load(tmp_path / "a.pt", env=gym.make("CartPole-v1"))
+    with pytest.raises(ValueError, match="observation space"):
+        agent.learn(gym.make("CartPole-v1"), 10, progress=False)
+    with pytest.raises(FileNotFoundError):
+        DQNAgent.load(tmp_path / "missing.pt")
+
+
+# ------------------------------------------------------------------------------------ pixels, bar
+class Blobs(gym.Env):
+    """A tiny image env of our own: a bright blob on the left or right; the right action earns 1."""
+
+    observation_space = spaces.Box(0, 255, (4, 36, 36), np.uint8)
+    action_space = spaces.Discrete(2)
+
+    def reset(self, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return self._draw(), {}
+
+    def _draw(self):
+        self.side = int(self.np_random.integers(2))
+        img = np.zeros((4, 36, 36), np.uint8)
+        img[:, 10:26, (2, 20)[self.side] : (2, 20)[self.side] + 14] = 255
+        return img
+
+    def step(self, action):
+        reward = float(action == self.side)
+        self.t += 1
+        return self._draw(), reward, False, self.t >= 8, {}
+
+
+def test_pixel_learner_trains_saves_and_loads(tmp_path):
+    config = TINY.replace(learning_starts=32, batch_size=8, buffer_size=200)
+    agent = DQNAgent(Blobs.observation_space, Blobs.action_space, config, device="cpu")
+    agent.learn(Blobs(), 80, progress=False)
+    assert type(agent.replay).__name__ == "FrameReplay" and agent.updates > 0
+    agent.save(tmp_path / "p.pt")
+    loaded = DQNAgent.load(tmp_path / "p.pt", env=Blobs())
+    obs, _ = Blobs().reset(seed=0)
+    assert loaded.predict(obs) == agent.predict(obs) and isinstance(agent.predict(obs), int)
+
+
+def test_progress_line_shows_steps_per_second_and_eta():
+    out = io.StringIO()
+    bar = Progress(0, 1000, enabled=True, stream=out)
+    bar.update(250, 7, 0.5, force=True)
+    line = out.getvalue()
+    assert "250/1,000" in line and "steps/s" in line and "ETA" in line and "ep 7" in line
+
+
+def test_callback_returning_false_stops_after_that_episode():
+    agent = DQNAgent(task_a().observation_space, task_a().action_space, TINY, device="cpu")
+    rows = []
+    agent.learn(task_a(), 5_000, callback=lambda a, r: rows.append(r) or len(rows) < 3, progress=False)
+    assert len(rows) == 3 and agent.step == rows[-1]["step"]
+
+
+# ---------------------------------------------------------------------------------------- learning
+def test_a_few_seconds_of_training_on_task_a_improve_the_return():
+    torch.set_num_threads(1)
+    env = task_a()
+    agent = DQNAgent(env.observation_space, env.action_space, DQNConfig.cpu(), seed=0, device="cpu")
+    rows = []
+    agent.learn(env, 12_000, callback=lambda a, r: rows.append(r), progress=False)
+    early = np.mean([r["return"] for r in rows[:50]])
+    late = np.mean([r["return"] for r in rows[-50:]])
+    assert late > early + 50, (early, late)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_cpu_preset_masters_task_a_within_100k_steps(seed):
+    """DESIGN's learning number: >= 95% success over 500 evaluation episodes after 100,000 steps."""
+    torch.set_num_threads(1)
+    env = task_a()
+    agent = DQNAgent(env.observation_space, env.action_space, DQNConfig.cpu(), seed=seed, device="cpu")
+    agent.learn(env, 100_000, progress=False)
+    result = evaluate(agent, env, episodes=500, seed=0)
+    assert result.success_rate.value >= 0.95, result.success_rate

@@ -1,0 +1,79 @@
+"""Q-networks: the dueling aggregation, double-DQN targets, the CNN's scaling, layer copies."""
+
+import numpy as np
+import pytest
+import torch
+from gymnasium import spaces
+
+from agents.networks import DuelingHead, aggregate_dueling, build_q_network, copy_layers, double_dqn_target
+
+PIXELS = spaces.Box(0, 255, (4, 84, 84), np.uint8)
+VECTOR = spaces.Box(-1.0, 1.0, (6,), np.float32)
+
+
+def test_dueling_aggregation_is_value_plus_mean_centred_advantage():
+    value = torch.tensor([[1.0], [-2.0]])
+    advantage = torch.tensor([[1.0, 2.0, 3.0], [0.0, 0.0, 6.0]])
+    q = aggregate_dueling(value, advantage)
+    assert torch.equal(q, torch.tensor([[0.0, 1.0, 2.0], [-4.0, -4.0, 2.0]]))
+    assert torch.allclose(q.mean(dim=1, keepdim=True), value)  # the mean Q is the state value
+
+
+def test_dueling_head_uses_its_value_and_advantage_streams():
+    head = DuelingHead(2, 3)
+    with torch.no_grad():
+        head.value.weight.copy_(torch.tensor([[1.0, 0.0]]))
+        head.value.bias.zero_()
+        head.advantage.weight.copy_(torch.tensor([[0.0, 1.0], [0.0, 2.0], [0.0, 3.0]]))
+        head.advantage.bias.zero_()
+    q = head(torch.tensor([[5.0, 1.0]]))  # V = 5, A = (1, 2, 3)
+    assert torch.allclose(q, torch.tensor([[4.0, 5.0, 6.0]]))
+
+
+def test_double_dqn_target_selects_with_one_net_and_values_with_the_other():
+    rewards = torch.tensor([1.0, 1.0, -1.0])
+    terminated = torch.tensor([False, False, True])
+    select = torch.tensor([[0.0, 9.0], [5.0, 0.0], [0.0, 9.0]])  # picks a=1, a=0, a=1
+    evaluate = torch.tensor([[10.0, 2.0], [3.0, 7.0], [100.0, 100.0]])
+    y = double_dqn_target(rewards, terminated, 0.5, select, evaluate)
+    # row 0: the evaluator's own max (10) is ignored, the selected action's value 2 is used
+    assert torch.allclose(y, torch.tensor([1.0 + 0.5 * 2.0, 1.0 + 0.5 * 3.0, -1.0]))
+
+
+def test_cnn_scales_uint8_inside_and_outputs_one_q_per_action():
+    net = build_q_network(PIXELS, 7, (64,))
+    assert len(net.layers()) == 5  # conv x3, fc 512, dueling head
+    x = torch.randint(0, 256, (2, 4, 84, 84), dtype=torch.uint8)
+    q = net(x)
+    assert q.shape == (2, 7)
+    assert torch.allclose(q, net.head(net.torso(x.float() / 255.0)), atol=1e-6)
+
+
+def test_mlp_has_one_layer_per_hidden_size_plus_the_head():
+    net = build_q_network(VECTOR, 7, (32, 16))
+    assert [type(m).__name__ for m in net.layers()] == ["Linear", "Linear", "DuelingHead"]
+    assert net(torch.zeros(3, 6)).shape == (3, 7)
+
+
+@pytest.mark.parametrize(
+    "space",
+    [
+        spaces.Discrete(3),
+        spaces.Box(0.0, 1.0, (4, 84, 84), np.float32),
+        spaces.Box(0, 255, (4, 8, 8), np.uint8),
+    ],
+)
+def test_unsupported_observation_spaces_are_refused_clearly(space):
+    with pytest.raises(ValueError, match="observation"):
+        build_q_network(space, 7, (32,))
+
+
+def test_copy_first_n_layers_copies_those_and_keeps_the_rest():
+    torch.manual_seed(0)
+    source, target = build_q_network(VECTOR, 7, (32, 32)), build_q_network(VECTOR, 7, (32, 32))
+    copy_layers(source, target, 2)
+    same = [all(torch.equal(a, b) for a, b in zip(s.parameters(), d.parameters()))
+            for s, d in zip(source.layers(), target.layers())]  # fmt: skip
+    assert same == [True, True, False]
+    with pytest.raises(ValueError, match=r"copy_layers must be in \[1, 3\]"):
+        copy_layers(source, target, 4)
