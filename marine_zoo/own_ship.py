@@ -3,7 +3,8 @@
 Scripted targets stay scripted; learning targets, if any, are driven by ``target_policy``: a callable
 ``obs -> action`` or any object with ``predict(obs)`` (for example ``agents.DQNAgent.load(path)``).
 With ``obs_type="pixels"`` the last ``frame_stack`` frames (default 4) are stacked on a new first axis,
-so the observation is ``(4, 84, 84)`` uint8; vector observations are not stacked unless asked.
+so the observation is ``(4, 84, 84)`` uint8; vector observations are not stacked unless asked. Learning
+targets' observations are stacked the same way, so a policy trained as the own ship can drive a target.
 
 | | |
 |---|---|
@@ -50,24 +51,15 @@ class OwnShipEnv(gym.Env):
                 np.repeat(inner.high[None], self.frame_stack, axis=0),
                 dtype=inner.dtype,
             )
-            self._stack = np.zeros(self.observation_space.shape, dtype=inner.dtype)
+        self._stacks = {a: FrameStack(inner, self.frame_stack) for a in self.par.possible_agents}
         self._target_obs: dict = {}
-
-    def _stacked(self, obs: np.ndarray, fresh: bool) -> np.ndarray:
-        if self.frame_stack == 1:
-            return obs
-        if fresh:
-            self._stack[:] = obs  # an episode starts with its first frame repeated
-        else:
-            self._stack[:-1] = self._stack[1:]
-            self._stack[-1] = obs
-        return self._stack.copy()
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         observations, infos = self.par.reset(seed=seed, options=options)
-        self._target_obs = {a: observations[a] for a in self.targets}
-        return self._stacked(observations[OWN], fresh=True), infos[OWN]
+        stacked = {a: self._stacks[a].reset(obs) for a, obs in observations.items()}
+        self._target_obs = {a: stacked[a] for a in self.targets}
+        return stacked[OWN], infos[OWN]
 
     def step(self, action):
         actions = {OWN: action}
@@ -75,9 +67,10 @@ class OwnShipEnv(gym.Env):
             if agent != OWN:
                 actions[agent] = self._target_act(self._target_obs[agent])
         observations, rewards, terms, truncs, infos = self.par.step(actions)
-        self._target_obs = {a: observations[a] for a in self.par.agents if a != OWN}
+        stacked = {a: self._stacks[a].push(obs) for a, obs in observations.items()}
+        self._target_obs = {a: stacked[a] for a in self.par.agents if a != OWN}
         return (
-            self._stacked(observations[OWN], fresh=False),
+            stacked[OWN],
             float(rewards[OWN]),
             bool(terms[OWN]),
             bool(truncs[OWN]),
@@ -89,6 +82,26 @@ class OwnShipEnv(gym.Env):
 
     def close(self) -> None:
         self.par.close()
+
+
+class FrameStack:
+    """The last ``n`` observations of one agent on a new first axis; ``n = 1`` passes them through."""
+
+    def __init__(self, inner: spaces.Box, n: int) -> None:
+        self.stack = np.zeros((n, *inner.shape), dtype=inner.dtype) if n > 1 else None
+
+    def reset(self, obs: np.ndarray) -> np.ndarray:
+        if self.stack is None:
+            return obs
+        self.stack[:] = obs  # an episode starts with its first frame repeated
+        return self.stack.copy()
+
+    def push(self, obs: np.ndarray) -> np.ndarray:
+        if self.stack is None:
+            return obs
+        self.stack[:-1] = self.stack[1:]
+        self.stack[-1] = obs
+        return self.stack.copy()
 
 
 def register_envs() -> None:

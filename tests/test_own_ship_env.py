@@ -41,6 +41,23 @@ def test_check_env_with_a_learning_target_driven_by_a_policy():
     assert "event" in info and not (terminated or truncated)
 
 
+def test_a_target_policy_sees_stacked_frames_like_the_own_ship():
+    # So a policy trained as the own ship (on stacked pixels) can drive a learning target.
+    seen = []
+
+    def policy(obs):
+        seen.append(obs.copy())
+        return marine_zoo.STRAIGHT_ACTION
+
+    env = gym.make("marine_zoo/TaskC-v0", obs_type="pixels", learning_targets=1, target_policy=policy)
+    env.reset(seed=0)
+    for _ in range(3):
+        env.step(marine_zoo.STRAIGHT_ACTION)
+    assert all(obs.shape == env.observation_space.shape == (4, 84, 84) for obs in seen)
+    np.testing.assert_array_equal(seen[2][:3], seen[1][1:])  # the target's own stack rolls forward
+    assert not np.array_equal(seen[2][-1], seen[0][-1])
+
+
 def test_learning_targets_without_a_policy_are_refused():
     with pytest.raises(ValueError, match="target_policy"):
         gym.make("marine_zoo/TaskC-v0", learning_targets=1)
