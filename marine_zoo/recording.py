@@ -1,9 +1,11 @@
 """Rerun recordings of episodes: the scene, the observation, the action and the reward, step by step.
 
 This is the only env-side module that imports rerun. Nothing in the env logs; a recorder reads the env's
-world after each step instead, so recording is opt-in per episode and costs nothing when it is off.
+world after each step instead, so recording is opt-in per episode and costs nothing when it is off. The
+scene is logged as each step happens; the step's scalars and texts (action, source, rewards, a vector
+observation) are buffered and sent in one ``send_columns`` batch per entity when the episode ends.
 
->>> from marine_zoo.recording import Recording, RecordEpisodes
+>>> from marine_zoo.recording import Recording, RecordEpisodes, blueprint
 >>> with Recording("d.rrd", blueprint=blueprint("vector")) as rec:
 ...     env = RecordEpisodes(gym.make("marine_zoo/TaskD-v0"), rec)
 ...     obs, _ = env.reset(seed=0)  # then step as usual: every step of every episode is logged
@@ -22,7 +24,7 @@ entity              what
 ``world/trails``    each ship's path so far this episode (line strips)
 ``obs/image``       the observation's newest frame (``pixels``)
 ``obs/rays``        the observation's rays drawn from the own ship (``lidar``), in world px
-``obs/vector``      the observation as a bar chart (``kinematics`` and other vectors)
+``obs/vector``      the observation's values, one series each (``kinematics`` and other vectors)
 ``agent/action``    the action taken (its index; a continuous action logs one series per dimension)
 ``agent/source``    where the action came from: ``transfer``, ``explore`` or ``exploit`` (text)
 ``reward/total``    the step's reward, and ``reward/<name>`` for each of ``info["reward_components"]``
@@ -36,7 +38,6 @@ each other; ``episode`` is the episode's number; training recordings add ``globa
 
 from __future__ import annotations
 
-import math
 import uuid
 from collections.abc import Callable
 from pathlib import Path
@@ -51,7 +52,6 @@ from marine_zoo.rendering import RGB_PALETTE
 APPLICATION_ID = "marine-zoo"
 #: what ``obs/`` holds, by the kind of observation
 OBS_KINDS = ("image", "rays", "vector")
-SOURCES = ("transfer", "explore", "exploit")
 _FINISHED_COLOUR = (150, 150, 150)  # a learning target that reached its goal and left the water
 _HEADING_LENGTH = 1.8  # heading arrows are this many radii long
 _RAY_COLOUR = (60, 120, 220)
@@ -87,6 +87,7 @@ class Recording:
         if earlier:
             self.stream.send_chunks(earlier)
         self.step = 0  # the next scene row's `step`
+        self.recorders: list[EpisodeRecorder] = []  # flushed at close: an episode in progress keeps its data
         for chunk in earlier:
             if "step" in chunk.timeline_names and chunk.num_rows:
                 steps = chunk.to_record_batch().column("step").to_pylist()
@@ -94,6 +95,8 @@ class Recording:
 
     def close(self) -> None:
         """Flush everything and close the file (writes its footer)."""
+        for recorder in self.recorders:
+            recorder.flush()
         self.stream.flush()
         self.stream.disconnect()
 
@@ -131,7 +134,7 @@ def blueprint(obs_kind: str = "vector", training: bool = False) -> rrb.Blueprint
     scene_contents = ["+ /world/**", *(["+ /obs/rays"] if obs_kind == "rays" else [])]
     scene = rrb.Spatial2DView(name="scene", origin="/", contents=scene_contents)
     if obs_kind == "vector":
-        obs_view = rrb.BarChartView(name="observation", origin="/obs/vector")
+        obs_view = rrb.TimeSeriesView(name="observation", origin="/obs/vector")
     elif obs_kind == "image":
         obs_view = rrb.Spatial2DView(name="observation", origin="/obs/image")
     else:
@@ -183,14 +186,19 @@ class EpisodeRecorder:
         self.global_step_fn = global_step_fn
         self.kind = observation_kind(par_env.obs_type)
         self._obs_ndim = len(par_env.obs_type.space.shape)
+        self._scalars: dict[str, tuple[list[int], list]] = {}  # entity -> (row numbers, values)
+        recording.recorders.append(self)
 
     def start(self, episode: int, obs, label: str = "") -> None:
         """Log an episode's first row: its static scene and the start state."""
+        self.flush()  # an episode cut short (the env reset before it ended) keeps what it logged
         self.episode, self.label = int(episode), label
         self.ret, self.length = 0.0, 0
         self.global_start = None if self.global_step_fn is None else int(self.global_step_fn())
+        self._times: list[tuple[int, int | None]] = []  # (step, global_step) of each row
         w = self.par.world
-        self.trails = [[(s.x, s.y)] for s in w.ships]
+        n = len(w.ships)
+        self._trails = np.empty((self.par.max_cycles + 1, n, 2))
         self._set_time()
         log = self.stream.log
         log("world", rr.Transform3D(translation=[0.0, w.height, 0.0], scale=[1.0, -1.0, 1.0]))
@@ -206,71 +214,106 @@ class EpisodeRecorder:
             rr.Points2D([(o.x, o.y) for o in w.obstacles], radii=[o.radius for o in w.obstacles],
                         colors=[RGB_PALETTE["other"]] * len(w.obstacles)),
         )  # fmt: skip
+        # What stays put all episode is logged once; the viewer joins it with each step's positions.
+        self.radii = np.array([s.radius for s in w.ships])
+        labels = ["own_ship" if s.index == 0 else f"target_{s.index - 1}" for s in w.ships]
+        log("world/ships", rr.Points2D.from_fields(radii=self.radii, labels=labels))
         if self.kind == "rays":
             log("obs/rays", rr.Transform3D(translation=[0.0, w.height, 0.0], scale=[1.0, -1.0, 1.0]))
+        self._alive = None
         self._log_state(obs)
 
     def step(self, action, obs, reward: float, info: dict, done: bool) -> None:
-        """Log one env step: the new state, the action that led to it, the reward; at the end, the event."""
-        for trail, s in zip(self.trails, self.par.world.ships, strict=True):
-            trail.append((s.x, s.y))
+        """Log one env step: the new state, the action that led to it, the reward; at the end, the event.
+
+        The step's scalars and texts are buffered and sent in one batch per entity when the episode ends
+        (or at :meth:`flush`): a log call per value would cost more than the env step itself."""
         self.ret += float(reward)
         self.length += 1
         self._set_time()
         self._log_state(obs)
-        log = self.stream.log
-        log("agent/action", rr.Scalars(np.atleast_1d(np.asarray(action, dtype=np.float64))))
-        log("agent/source", rr.TextLog(self.source_fn()))
-        log("reward/total", rr.Scalars(float(reward)))
+        self._buffer("agent/action", np.atleast_1d(np.asarray(action, dtype=np.float64)))
+        self._buffer("agent/source", self.source_fn())
+        self._buffer("reward/total", float(reward))
         for name, value in info.get("reward_components", {}).items():
-            log(f"reward/{name}", rr.Scalars(float(value)))
+            self._buffer(f"reward/{name}", float(value))
         if done:
+            self.flush()
             event = info.get("event") or "terminated"
             what = f"{self.label} episode" if self.label else "episode"
             text = f"{what} {self.episode}: {event} after {self.length} steps, return {self.ret:.1f}"
-            log("event", rr.TextLog(text, level="INFO" if event == "goal" else "WARN"))
+            self.stream.log("event", rr.TextLog(text, level="INFO" if event == "goal" else "WARN"))
+
+    def flush(self) -> None:
+        """Send the buffered scalars and texts of the episode so far."""
+        for entity, (row_numbers, values) in self._scalars.items():
+            times = [self._times[i] for i in row_numbers]
+            indexes = [
+                rr.TimeColumn("step", sequence=[t[0] for t in times]),
+                rr.TimeColumn("episode", sequence=[self.episode] * len(times)),
+            ]
+            if self.global_start is not None:
+                indexes.append(rr.TimeColumn("global_step", sequence=[t[1] for t in times]))
+            if entity == "agent/source":
+                columns = rr.TextLog.columns(text=values)
+            else:
+                array = np.asarray(values, dtype=np.float64)
+                columns = rr.Scalars.columns(scalars=array.reshape(-1)).partition(
+                    [array[0].size] * len(array)
+                )
+            self.stream.send_columns(entity, indexes=indexes, columns=columns)
+        self._scalars = {}
+
+    def _buffer(self, entity: str, value) -> None:
+        row_numbers, values = self._scalars.setdefault(entity, ([], []))
+        row_numbers.append(len(self._times) - 1)
+        values.append(value)
 
     def _set_time(self) -> None:
         s = self.stream
         s.reset_time()  # only this row's timelines: none left over from other writers of the stream
-        s.set_time("step", sequence=self.recording.step)
+        step = self.recording.step
+        s.set_time("step", sequence=step)
         s.set_time("episode", sequence=self.episode)
+        global_step = None
         if self.global_start is not None:
-            s.set_time("global_step", sequence=self.global_start + self.length)
+            global_step = self.global_start + self.length
+            s.set_time("global_step", sequence=global_step)
+        self._times.append((step, global_step))
         self.recording.step += 1
 
     def _log_state(self, obs) -> None:
         w, log = self.par.world, self.stream.log
         ships = w.ships
-        positions = [(s.x, s.y) for s in ships]
-        colours = [
-            (RGB_PALETTE["ego"] if s.index == 0 else RGB_PALETTE["other"]) if s.alive else _FINISHED_COLOUR
-            for s in ships
-        ]
+        positions = np.array([(s.x, s.y) for s in ships])
+        headings = np.array([s.heading for s in ships])
+        vectors = (_HEADING_LENGTH * self.radii)[:, None] * np.stack([np.cos(headings), np.sin(headings)], 1)
+        self._trails[self.length] = positions
+        alive = tuple(s.alive for s in ships)
+        if alive != self._alive:  # colours change only when a learning target leaves the water
+            self._alive = alive
+            colours = [
+                (RGB_PALETTE["ego"] if s.index == 0 else RGB_PALETTE["other"])
+                if s.alive
+                else _FINISHED_COLOUR
+                for s in ships
+            ]
+            log("world/ships", rr.Points2D.from_fields(colors=colours))
+            log("world/headings", rr.Arrows2D.from_fields(colors=colours))
+            log("world/trails", rr.LineStrips2D.from_fields(colors=colours))
+        log("world/ships", rr.Points2D.from_fields(positions=positions))
+        log("world/headings", rr.Arrows2D.from_fields(origins=positions, vectors=vectors))
         log(
-            "world/ships",
-            rr.Points2D(positions, radii=[s.radius for s in ships], colors=colours,
-                        labels=["own_ship" if s.index == 0 else f"target_{s.index - 1}" for s in ships]),
-        )  # fmt: skip
-        log(
-            "world/headings",
-            rr.Arrows2D(
-                origins=positions,
-                vectors=[
-                    _HEADING_LENGTH * s.radius * np.array([math.cos(s.heading), math.sin(s.heading)])
-                    for s in ships
-                ],
-                colors=colours,
-            ),
+            "world/trails",
+            rr.LineStrips2D.from_fields(strips=self._trails[: self.length + 1].transpose(1, 0, 2)),
         )
-        log("world/trails", rr.LineStrips2D(self.trails, colors=colours))
         frame = np.asarray(obs)
         if frame.ndim > self._obs_ndim:  # frame-stacked: show the newest frame
             frame = frame[-1]
         if self.kind == "image":
             log("obs/image", rr.Image(frame))
         elif self.kind == "vector":
-            log("obs/vector", rr.BarChart(frame.astype(np.float32)))
+            self._buffer("obs/vector", frame.astype(np.float64))
         else:
             self._log_rays(frame)
 
@@ -278,8 +321,10 @@ class EpisodeRecorder:
         sensor, own = self.par.obs_type, self.par.world.ships[0]
         ranges = frame[: sensor.n_rays].astype(np.float64) * sensor.max_range
         angles = sensor.angles + own.heading
-        ends = np.stack([own.x + ranges * np.cos(angles), own.y + ranges * np.sin(angles)], axis=1)
-        strips = [[(own.x, own.y), tuple(end)] for end in ends]
+        strips = np.empty((sensor.n_rays, 2, 2))  # one two-point strip per ray: the ship, the ray's end
+        strips[:, 0] = own.x, own.y
+        strips[:, 1, 0] = own.x + ranges * np.cos(angles)
+        strips[:, 1, 1] = own.y + ranges * np.sin(angles)
         self.stream.log("obs/rays", rr.LineStrips2D(strips, colors=[_RAY_COLOUR]))
 
 

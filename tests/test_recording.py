@@ -41,14 +41,17 @@ def verify(path) -> None:
     assert result.returncode == 0, result.stdout + result.stderr
 
 
-def rows(path, entity: str, timeline: str = "step") -> list[dict]:
-    """Every row of one entity, joined across chunks, ordered by ``timeline``."""
+def rows(path, entity: str, component: str, timeline: str = "step") -> list[dict]:
+    """The rows of one entity that hold ``component``, joined across chunks, ordered by ``timeline``.
+
+    A viewer joins an entity's components latest-at, so a component logged once (a ship's radius) is
+    shown with every later row of the others (its positions)."""
     out = []
     for chunk in RrdReader(Path(path)).stream().to_chunks():
         if chunk.entity_path == entity:
             table = chunk.to_record_batch().to_pydict()
             out += [{k: v[i] for k, v in table.items()} for i in range(chunk.num_rows)]
-    return sorted(out, key=lambda r: r.get(timeline, 0))
+    return sorted((r for r in out if r.get(component) is not None), key=lambda r: r.get(timeline, 0))
 
 
 def entities(path) -> set[str]:
@@ -80,7 +83,7 @@ def test_an_episode_is_one_scene_row_per_step_with_the_envs_positions(tmp_path):
     verify(path)
     assert set(SCENE) | {"/world", "/obs/vector", "/agent/action", "/agent/source", "/reward/total",
                          "/event"} <= entities(path)  # fmt: skip
-    ships = rows(path, "/world/ships")
+    ships = rows(path, "/world/ships", "Points2D:positions")
     assert len(ships) == sum(len(p) for p in positions)  # the start plus one row per step, per episode
     assert [r["step"] for r in ships] == list(range(len(ships)))  # episodes follow each other on `step`
     logged_own = [tuple(r["Points2D:positions"][0]) for r in ships]
@@ -89,19 +92,28 @@ def test_an_episode_is_one_scene_row_per_step_with_the_envs_positions(tmp_path):
     assert [r["episode"] for r in ships] == [e for e, p in enumerate(positions) for _ in p]
     # Task D: the own ship and two target ships, each with a heading arrow of its own.
     assert all(len(r["Points2D:positions"]) == 3 for r in ships)
-    assert all(len(r["Arrows2D:vectors"]) == 3 for r in rows(path, "/world/headings"))
+    sizes = rows(path, "/world/ships", "Points2D:radii")  # logged once per episode, shown with every step
+    assert [r["Points2D:radii"] for r in sizes] == [[10.0, 10.0, 10.0]] * 2
+    assert sizes[0]["Points2D:labels"] == ["own_ship", "target_0", "target_1"]
+    # Each env step's action sits on the scene row it led to (not on the episodes' start rows).
+    starts = {ships[0]["step"], ships[len(positions[0])]["step"]}
+    actions = rows(path, "/agent/action", "Scalars:scalars")
+    assert [r["step"] for r in actions] == [r["step"] for r in ships if r["step"] not in starts]
+    assert {r["Scalars:scalars"][0] for r in actions} == {3.0}
+    assert all(len(r["Arrows2D:vectors"]) == 3 for r in rows(path, "/world/headings", "Arrows2D:vectors"))
     ends = read_text_events(path, "/event")
     assert len(ends) == 2 and ends[0][1].startswith(f"episode 0: {infos[len(positions[0]) - 2]['event']}")
-    assert [r["TextLog:text"][0] for r in rows(path, "/agent/source")] == ["exploit"] * len(infos)
+    sources = [r["TextLog:text"][0] for r in rows(path, "/agent/source", "TextLog:text")]
+    assert sources == ["exploit"] * len(infos)
     for name in {name for info in infos for name in info["reward_components"]}:
-        logged = [r["Scalars:scalars"][0] for r in rows(path, f"/reward/{name}")]
+        logged = [r["Scalars:scalars"][0] for r in rows(path, f"/reward/{name}", "Scalars:scalars")]
         assert logged == [i["reward_components"][name] for i in infos if name in i["reward_components"]]
 
 
 def test_the_trail_holds_the_path_so_far(tmp_path):
     path = tmp_path / "a.rrd"
     _, positions, _, _ = record_straight(path, task="A")
-    last = rows(path, "/world/trails")[-1]
+    last = rows(path, "/world/trails", "LineStrips2D:strips")[-1]
     np.testing.assert_allclose(last["LineStrips2D:strips"][0], positions[0], rtol=1e-6)
 
 
@@ -109,7 +121,7 @@ def test_pixels_are_logged_as_the_newest_frame(tmp_path):
     path = tmp_path / "p.rrd"
     _, positions, _, obs = record_straight(path, obs_type="pixels", task="A")
     verify(path)
-    images = rows(path, "/obs/image")
+    images = rows(path, "/obs/image", "Image:buffer")
     assert len(images) == len(positions[0])
     assert "/obs/vector" not in entities(path) and "/obs/rays" not in entities(path)
     assert obs.shape == (4, 84, 84)  # the wrapper stacks frames; the newest is logged
@@ -122,8 +134,7 @@ def test_lidar_is_logged_as_rays_from_the_own_ship(tmp_path):
     env, positions, _, obs = record_straight(path, obs_type="lidar", task="B")
     verify(path)
     sensor, own = env.par.obs_type, env.par.world.ships[0]
-    strips = rows(path, "/obs/rays")
-    strips = [r for r in strips if "LineStrips2D:strips" in r]
+    strips = rows(path, "/obs/rays", "LineStrips2D:strips")
     assert len(strips) == len(positions[0])
     last = np.array(strips[-1]["LineStrips2D:strips"])  # (rays, 2 points, xy)
     assert last.shape == (sensor.n_rays, 2, 2)
@@ -144,6 +155,21 @@ def test_only_every_nth_episode_is_recorded(tmp_path):
     ends = read_text_events(path, "/event")
     assert [text.split(":")[0] for _, text, _ in ends] == ["episode 4", "episode 6"]
     assert [text.split(": ")[1].split(" ")[0] for _, text, _ in ends] == [events[1], events[3]]
+
+
+def test_an_episode_cut_short_keeps_its_steps(tmp_path):
+    path = tmp_path / "cut.rrd"
+    env = OwnShipEnv(task="A")
+    with Recording(path) as rec:
+        wrapped = RecordEpisodes(env, rec)
+        for seed in (0, 1):  # reset again before the first episode ended, then close mid-episode
+            wrapped.reset(seed=seed)
+            for _ in range(5):
+                wrapped.step(3)
+    verify(path)
+    actions = rows(path, "/agent/action", "Scalars:scalars")
+    assert [r["episode"] for r in actions] == [0] * 5 + [1] * 5
+    assert read_text_events(path, "/event") == []
 
 
 def tiny_agent(env):
@@ -169,13 +195,13 @@ def test_training_recording_has_one_row_per_episode_and_the_stage_events(tmp_pat
         recorder.event("promotion", "A mastered")
     path = tmp_path / "recording.rrd"
     verify(path)
-    returns = rows(path, "/train/return", "global_step")
+    returns = rows(path, "/train/return", "Scalars:scalars", "global_step")
     assert len(returns) == len(seen) == agent.episode
     assert [r["global_step"] for r in returns] == [1000 + row["step"] for row in seen]
     assert [r["Scalars:scalars"][0] for r in returns] == pytest.approx([row["return"] for row in seen])
     for name in ("length", "success", "success_rate", "epsilon", "p1", "steps_per_s"):
-        assert len(rows(path, f"/train/{name}")) == len(seen), name
-    assert len(rows(path, "/train/loss")) == sum(row["loss"] != "" for row in seen)
+        assert len(rows(path, f"/train/{name}", "Scalars:scalars")) == len(seen), name
+    assert len(rows(path, "/train/loss", "Scalars:scalars")) == sum(row["loss"] != "" for row in seen)
     curriculum = read_text_events(path, "/curriculum", timeline="global_step")
     assert [(e, t, times) for e, t, times in curriculum] == [
         ("/curriculum/stage", "stage 0: A from scratch", {"global_step": 1000}),
@@ -188,7 +214,7 @@ def test_training_recording_has_one_row_per_episode_and_the_stage_events(tmp_pat
         ["evaluation", "A", "episode"]
     ]
     # A recorded training episode's sources are the learner's (epsilon starts at 1: mostly explore).
-    sources = {r["TextLog:text"][0] for r in rows(path, "/agent/source")}
+    sources = {r["TextLog:text"][0] for r in rows(path, "/agent/source", "TextLog:text")}
     assert sources <= set(SOURCES) and "explore" in sources
 
 
@@ -201,7 +227,7 @@ def test_a_resumed_run_adds_to_its_recording(tmp_path):
     path = tmp_path / "recording.rrd"
     verify(path)
     assert [t for _, t, _ in read_text_events(path, "/curriculum")] == ["first", "second"]
-    ships = rows(path, "/world/ships")
+    ships = rows(path, "/world/ships", "Points2D:positions")
     assert [r["step"] for r in ships] == list(range(len(ships)))  # the second run's rows come after
 
 
