@@ -39,7 +39,7 @@ AGREEMENT = {"mean": 0.3, "p99.9": 40.0}
 
 @register("pixels")
 class PixelsObservation(ObservationType):
-    OPTIONS = ("pipeline", "size", "supersample")
+    OPTIONS = ("pipeline", "size", "supersample")  # supersample: the fast pipeline only
 
     def __init__(
         self, width: float, height: float, pipeline: str = "fast", size: int = 84, supersample: int = 2
