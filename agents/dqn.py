@@ -113,9 +113,8 @@ class DQNAgent:
         self.params = list(self.q_net.parameters()) + (
             list(self.target_net.parameters()) if self.two_networks else []
         )
-        self.optimizer = torch.optim.Adam(
-            self.params, lr=cfg.learning_rate
-        )  # fresh, also for a copied expert
+        # a fresh optimiser, also for a student that copied its expert; foreach: one kernel per step
+        self.optimizer = torch.optim.Adam(self.params, lr=cfg.learning_rate, foreach=True)
         self.rng = np.random.default_rng(seed)
         self._predict_rng = np.random.default_rng([seed, 1])  # predict() must not shift learn()'s draws
         self.replay = None  # allocated by the first learn(): predicting needs no 400 MB buffer
