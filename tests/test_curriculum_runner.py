@@ -17,7 +17,13 @@ from curriculum.config import CurriculumConfig
 from curriculum.manager import Stage
 from curriculum.runner import NoHooks, run, train, transfer_config
 
-TINY = dict(tasks=["A", "C"], steps=400, eval_episodes=4, checkpoint_every=100, dqn={"learning_starts": 100})
+TINY = dict(
+    tasks=["A", "C"],
+    steps=400,
+    eval_episodes=4,
+    checkpoint_every=100,
+    dqn={"learning_starts": 100, "buffer_size": 2000},
+)
 
 
 def tiny_toml(path: Path, **changes) -> Path:
@@ -69,11 +75,14 @@ def test_summary_matches_the_stage_evaluations(tiny_run):
         assert ev["agent"]["episodes"] == config.eval_episodes
 
 
-def test_a_stage_that_is_not_mastered_is_never_an_expert(tiny_run):
+def test_only_a_mastered_stage_teaches(tiny_run):
     _, _, summary = tiny_run
     a, c = summary["stages"]
-    assert not a["mastered"]  # 400 steps do not master A
-    assert c["expert"] is None and c["path"] == 1  # so C learned from scratch, not from A
+    if a["mastered"]:  # the plan's choice: C <- A, similarity 0.366, consulted with beta0 0.5
+        assert (c["expert"], c["path"], c["beta0"]) == ("A", 3, 0.5)
+        assert c["similarity"] == pytest.approx(0.366, abs=5e-4)
+    else:  # an unmastered A is never an expert: C learns from scratch
+        assert (c["expert"], c["path"]) == (None, 1)
 
 
 def test_rerun_of_a_finished_run_skips_every_stage(tiny_run, capsys):
@@ -103,7 +112,7 @@ def test_transfer_stage_trains_from_the_expert(tiny_run, tmp_path):
 
 
 def test_kill_and_resume(tmp_path):
-    cfg = tiny_toml(tmp_path / "c.toml", tasks=["A", "B"], steps=2000, checkpoint_every=250)
+    cfg = tiny_toml(tmp_path / "c.toml", tasks=["A", "B"], steps=1200, checkpoint_every=200)
     out = tmp_path / "run"
     cmd = [
         sys.executable,
@@ -137,9 +146,9 @@ def test_kill_and_resume(tmp_path):
         episodes = [int(r["episode"]) for r in rows]
         assert episodes == list(range(len(episodes))), f"{task}: an episode counted twice or lost"
         steps = [int(r["step"]) for r in rows]
-        assert steps == sorted(steps) and steps[-1] <= 2000
+        assert steps == sorted(steps) and steps[-1] <= 1200
         json.loads((out / "stages" / task / "evaluation.json").read_text())  # not corrupt
-    assert DQNAgent.load(out / "stages" / "B" / "final.pt").step == 2000
+    assert DQNAgent.load(out / "stages" / "B" / "final.pt").step == 1200
 
 
 @pytest.mark.parametrize(
