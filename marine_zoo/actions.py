@@ -13,15 +13,16 @@ class DiscreteActions:
 
     def __init__(self) -> None:
         self.space = spaces.Discrete(len(ACTIONS))
+        self._commands = [(float(v), float(w)) for v, w in ACTIONS]  # Python floats: cheaper in the step
 
-    def command(self, action, agent: str) -> np.ndarray:
+    def command(self, action, agent: str) -> tuple[float, float]:
         try:
             a = int(action)
         except (TypeError, ValueError):
             a = None
         if a is None or a != action or not 0 <= a < len(ACTIONS):
             raise ValueError(f"action {action!r} for {agent!r} is outside Discrete({len(ACTIONS)}): use 0..6")
-        return ACTIONS[a]
+        return self._commands[a]
 
 
 class ContinuousActions:
