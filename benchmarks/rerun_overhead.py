@@ -6,8 +6,10 @@ Training: ``DQNAgent.learn`` on Task A, kinematics, ``DQNConfig.cpu()``, seed 0,
 once bare and once through :class:`agents.recording.RunRecorder` (curves of every episode, sent in
 batches, plus every ``--every``-th training episode recorded in full). The learner is deterministic, so
 both runs take the same actions and the same updates: the difference is the recording. The two are timed
-in alternating pairs (``--repeats`` of them, to spread the shared machine's noise over both), and each
-pair's overhead is ``recorded / bare - 1``; the budget is 5% (the median pair).
+in pairs (``--repeats`` of them, which one runs first alternating, to spread the shared machine's noise
+over both), in wall time and in CPU time of all the process's threads (rerun writes from its own; CPU time
+is the steadier measure on a loaded machine). Each pair's overhead is ``recorded / bare - 1``; the budget
+is 5% (the median pair).
 
 Per step: the cost of recording one env step (scene, observation, action and reward) for each observation
 type, against the bare env step, on Task D with a straight-ahead policy.
@@ -33,12 +35,14 @@ from marine_zoo.recording import RecordEpisodes, Recording  # noqa: E402
 BUDGET = 0.05
 
 
-def train(steps: int, every: int | None) -> tuple[float, int]:
-    """Wall seconds of one training run (recorded every ``every`` episodes, or bare), and its episodes."""
+def train(steps: int, every: int | None) -> tuple[float, float, int, int]:
+    """Wall and CPU seconds (all threads: rerun writes from its own) of one training run, recorded every
+    ``every`` episodes or bare, its episodes, and the scene rows it recorded."""
     env = OwnShipEnv(task="A")
     agent = DQNAgent(env.observation_space, env.action_space, DQNConfig.cpu(), seed=0, device="cpu")
     with tempfile.TemporaryDirectory() as run_dir:
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
+        scene_rows = 0
         if every is None:
             agent.learn(env, total_steps=steps, progress=False)
         else:
@@ -46,7 +50,8 @@ def train(steps: int, every: int | None) -> tuple[float, int]:
                 agent.learn(
                     recorder.training_env(env, agent), steps, callback=recorder.callback, progress=False
                 )
-        return time.perf_counter() - start, agent.episode
+            scene_rows = recorder.recording.step
+        return time.perf_counter() - start, time.process_time() - cpu, agent.episode, scene_rows
 
 
 def rollout(env, episodes: int) -> int:
@@ -73,32 +78,48 @@ def step_cost(obs_type: str, episodes: int, record: bool) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--steps", type=int, default=20_000, help="training steps per run (default 20,000)")
-    parser.add_argument("--repeats", type=int, default=3, help="alternating bare/recorded pairs (default 3)")
+    parser.add_argument("--repeats", type=int, default=4, help="bare/recorded pairs (default 4)")
     parser.add_argument("--every", type=int, default=100, help="record every n-th training episode")
     parser.add_argument("--episodes", type=int, default=20, help="Task D episodes per step-cost row")
     args = parser.parse_args()
     single_threaded()
 
-    train(1_000, args.every)  # warm-up: imports, allocations, rerun's first stream
-    rows, overheads = [], []
-    for pair in range(args.repeats):
-        bare, n_episodes = train(args.steps, None)
-        recorded, _ = train(args.steps, args.every)
-        overheads.append(recorded / bare - 1)
-        rows.append([pair, n_episodes, f"{bare:.2f}", f"{recorded:.2f}", f"{overheads[-1]:+.1%}"])
-    median = statistics.median(overheads)
-    print(f"Training, Task A kinematics, cpu preset, {args.steps:,} steps, a recorded episode every "
-          f"{args.every}:\n")  # fmt: skip
-    print(markdown_table(["pair", "episodes", "bare s", "recorded s", "overhead"], rows))
-    print(f"\nmedian overhead {median:+.1%} (budget {BUDGET:.0%}): {'ok' if median <= BUDGET else 'OVER'}\n")
-
-    cost_rows = []
+    cost_rows, cost = [], {}
     for obs_type in ("kinematics", "lidar", "pixels"):
         bare = step_cost(obs_type, args.episodes, record=False)
         recorded = step_cost(obs_type, args.episodes, record=True)
+        cost[obs_type] = recorded - bare
         cost_rows.append([obs_type, f"{bare:.0f}", f"{recorded:.0f}", f"{recorded - bare:.0f}"])
     print(f"Per env step, Task D, straight ahead, {args.episodes} episodes:\n")
     print(markdown_table(["obs_type", "bare us/step", "recorded us/step", "recording us/step"], cost_rows))
+
+    train(1_000, args.every)  # warm-up: imports, allocations, rerun's first stream
+    rows, wall, cpu = [], [], []
+    for pair in range(args.repeats):
+        # Alternate which runs first, so a drift in the machine's load favours neither.
+        order = (None, args.every) if pair % 2 == 0 else (args.every, None)
+        runs = {every: train(args.steps, every) for every in order}
+        bare_wall, bare_cpu, n_episodes, _ = runs[None]
+        rec_wall, rec_cpu, _, scene_rows = runs[args.every]
+        wall.append(rec_wall / bare_wall - 1)
+        cpu.append(rec_cpu / bare_cpu - 1)
+        rows.append([pair, "bare" if order[0] is None else "recorded", n_episodes, scene_rows,
+                     f"{bare_wall:.2f}", f"{rec_wall:.2f}", f"{wall[-1]:+.1%}",
+                     f"{bare_cpu:.2f}", f"{rec_cpu:.2f}", f"{cpu[-1]:+.1%}"])  # fmt: skip
+    print(f"\nTraining, Task A kinematics, cpu preset, {args.steps:,} steps, a recorded episode every "
+          f"{args.every}:\n")  # fmt: skip
+    headers = ["pair", "first", "episodes", "scene rows", "bare wall s", "recorded wall s", "wall overhead",
+               "bare CPU s", "recorded CPU s", "CPU overhead"]  # fmt: skip
+    print(markdown_table(headers, rows))
+    for name, overheads in (("wall", wall), ("CPU", cpu)):
+        median = statistics.median(overheads)
+        verdict = "ok" if median <= BUDGET else "OVER"
+        print(f"\nmedian {name} overhead {median:+.1%} (budget {BUDGET:.0%}): {verdict}")
+    # The pairs' spread on a shared machine is wider than the recording's cost; its expected share is
+    # the recorded scene rows at the measured per-step cost.
+    expected = scene_rows * cost["kinematics"] * 1e-6 / bare_wall
+    per_row = cost["kinematics"]
+    print(f"expected from the per-step cost: {scene_rows} rows x {per_row:.0f} us = {expected:+.1%}")
 
 
 if __name__ == "__main__":
