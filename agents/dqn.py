@@ -184,6 +184,8 @@ class DQNAgent:
         """
         if not isinstance(total_steps, int) or total_steps < 0:
             raise ValueError(f"total_steps must be an int >= 0, got {total_steps!r}")
+        if not isinstance(checkpoint_every, int) or checkpoint_every < 1:
+            raise ValueError(f"checkpoint_every must be an int >= 1, got {checkpoint_every!r}")
         self._check_env(env)
         cfg = self.config
         if self.replay is None:
@@ -225,12 +227,12 @@ class DQNAgent:
                 if run_dir is not None and self.step % checkpoint_every == 0:
                     ep.obs = obs
                     self.save(run_dir / checkpoint.RESUME_NAME)
-                bar.update(self.step, self.episode, sum(recent) / max(len(recent), 1))
+                bar.update(self.step, self.episode, recent)
                 if stop:
                     break
         finally:
             ep.obs = obs
-            bar.update(self.step, self.episode, sum(recent) / max(len(recent), 1), force=True)
+            bar.update(self.step, self.episode, recent, force=True)
             bar.close()
             if log is not None:
                 log.close()
@@ -301,7 +303,6 @@ class DQNAgent:
     def _finish_episode(self, info: dict, truncated: bool) -> dict:
         ep = self._episode
         event = info.get("event") or ("truncated" if truncated else "terminated")
-        p1, p2, p3 = self.schedule.probabilities(self.step)
         for name, n in zip((*SOURCES, "disagree"), ep.counts, strict=True):
             self.totals[name] += n
         row = {
@@ -312,8 +313,8 @@ class DQNAgent:
             "event": event,
             "success": int(event == "goal"),
             "efficiency": info.get("efficiency", ""),
-            "epsilon": round(p2 / (p2 + p3), 6) if p2 + p3 > 0 else 0.0,
-            "p1": round(p1, 6),
+            "epsilon": round(self.schedule.epsilon(self.step), 6),
+            "p1": round(self.schedule.transfer_probability(self.step), 6),
             "n_transfer": ep.counts[TRANSFER],
             "n_explore": ep.counts[EXPLORE],
             "n_exploit": ep.counts[EXPLOIT],

@@ -63,13 +63,15 @@ class Progress:
         self.tty = self.stream.isatty()
         self.interval = 0.5 if self.tty else 10.0
 
-    def update(self, step: int, episode: int, success_rate: float, force: bool = False) -> None:
+    def update(self, step: int, episode: int, successes, force: bool = False) -> None:
+        """Redraw if due; ``successes`` holds the recent episodes' 0/1 outcomes (summed only then)."""
         if not self.enabled:
             return
         now = time.monotonic()
         if not force and now - self.last < self.interval:
             return
         self.last = now
+        success_rate = sum(successes) / max(len(successes), 1)
         rate = (step - self.start) / max(now - self.t0, 1e-9)
         eta = (self.total - step) / rate if rate > 0 else math.inf
         frac = step / self.total if self.total else 1.0

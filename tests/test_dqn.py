@@ -163,9 +163,9 @@ def test_pixel_learner_trains_saves_and_loads(tmp_path):
 def test_progress_line_shows_steps_per_second_and_eta():
     out = io.StringIO()
     bar = Progress(0, 1000, enabled=True, stream=out)
-    bar.update(250, 7, 0.5, force=True)
+    bar.update(250, 7, [1, 0, 1, 1], force=True)
     line = out.getvalue()
-    assert "250/1,000" in line and "steps/s" in line and "ETA" in line and "ep 7" in line
+    assert "250/1,000" in line and "steps/s" in line and "ETA" in line and "ep 7" in line and "75%" in line
 
 
 def test_callback_returning_false_stops_after_that_episode():
