@@ -39,6 +39,7 @@ each other; ``episode`` is the episode's number; training recordings add ``globa
 from __future__ import annotations
 
 import uuid
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 
@@ -61,8 +62,9 @@ class Recording:
     """One ``.rrd`` file: its own ``RecordingStream`` (nothing global) and the ``step`` counter that its
     episodes share.
 
-    ``keep_existing=True`` carries over what an earlier recording at ``path`` holds (a resumed run); a
-    file that cannot be read (a run killed mid-write) raises ValueError rather than being overwritten.
+    ``keep_existing=True`` carries over what an earlier recording at ``path`` holds (a resumed run, also
+    one that was killed: what it had written reads back); a file that cannot be read raises ValueError
+    rather than being overwritten.
     Use it as a context manager, or call ``close()``: the file is complete (it has its footer) only then.
     """
 
@@ -111,7 +113,9 @@ def _read_chunks(path: Path) -> list:
     from rerun.chunk import RrdReader
 
     try:
-        return list(RrdReader(path).stream().to_chunks())
+        with warnings.catch_warnings():  # a killed run's file has no footer; its messages read fine
+            warnings.filterwarnings("ignore", message="RRD file has no footer")
+            return list(RrdReader(path).stream().to_chunks())
     except RuntimeError as e:
         raise ValueError(f"cannot carry over the recording {str(path)!r}: it is unreadable ({e})") from e
 

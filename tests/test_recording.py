@@ -1,6 +1,7 @@
 """Rerun recordings, read back with RrdReader: what a viewer would show. Every file passes `rrd verify`."""
 
 import math
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -231,6 +232,20 @@ def test_a_resumed_run_adds_to_its_recording(tmp_path):
     assert [r["step"] for r in ships] == list(range(len(ships)))  # the second run's rows come after
 
 
+def test_a_killed_runs_recording_is_carried_over(tmp_path):
+    env = OwnShipEnv(task="A")
+    live = Recording(tmp_path / "live.rrd")
+    record_episodes(StraightPolicy(), RecordEpisodes(env, live), episodes=1)
+    live.stream.flush()
+    killed = tmp_path / "recording.rrd"
+    shutil.copy(live.path, killed)  # what a killed run leaves: its messages so far, no footer
+    live.close()
+    with Recording(killed, keep_existing=True) as rec:
+        record_episodes(StraightPolicy(), RecordEpisodes(env, rec, first_episode=1), episodes=1)
+    verify(killed)
+    assert [t.split(":")[0] for _, t, _ in read_text_events(killed, "/event")] == ["episode 0", "episode 1"]
+
+
 def test_an_unreadable_recording_is_not_overwritten(tmp_path):
     path = tmp_path / "recording.rrd"
     path.write_bytes(b"not a recording")
@@ -257,6 +272,7 @@ def test_record_and_replay_commands(tmp_path, monkeypatch, capsys):
     assert main(["record", "--policy", "straight", "--task", "D", "--episodes", "2", "--out", str(out)]) == 0
     verify(out)
     assert len(read_text_events(out, "/event")) == 2
+    assert len(RrdReader(out).blueprints()) == 1  # the layout the viewer opens with
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     assert main(["replay", str(out)]) == 0
