@@ -291,6 +291,14 @@ def test_record_from_a_checkpoint(tmp_path):
     assert main(["record", str(tmp_path / "a.pt"), "--obs-type", "lidar", "--out", str(out)]) == 2
 
 
+def test_record_takes_the_observation_from_a_run_directory(tmp_path):
+    run = tmp_path / "run"
+    assert main(["train", "--task", "A", "--obs", "lidar", "--steps", "60", "--out", str(run)]) == 0
+    out = tmp_path / "l.rrd"
+    assert main(["record", str(run), "--task", "B", "--episodes", "1", "--out", str(out)]) == 0
+    assert "/obs/rays" in entities(out)
+
+
 def test_record_needs_exactly_one_policy(tmp_path, capsys):
     assert main(["record", "--out", str(tmp_path / "x.rrd")]) == 2
     assert "give either a CHECKPOINT or --policy" in capsys.readouterr().err

@@ -9,6 +9,7 @@ evaluation protocol, so a recording shows exactly the episodes an evaluation cou
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 from agents import DQNAgent
@@ -36,15 +37,20 @@ def register(subparsers) -> None:
     parser.add_argument("--seed", type=int, default=0, help="episode i is reset with seed + i (default: 0)")
     parser.add_argument(
         "--obs-type",
-        default="kinematics",
         choices=tuple(OBSERVATIONS),
-        help="the observation the checkpoint was trained on (default: kinematics)",
+        help="the observation the checkpoint was trained on (default: a run directory's, else kinematics)",
     )
-    parser.add_argument("--reward", default="typical", choices=tuple(REWARDS), help="default: typical")
+    parser.add_argument("--reward", choices=tuple(REWARDS), help="default: a run directory's, else typical")
     parser.add_argument(
         "--out", default="recording.rrd", help="the .rrd file to write (default: recording.rrd)"
     )
     parser.set_defaults(func=run)
+
+
+def _trained_on(checkpoint: str | None) -> dict:
+    """A run directory's config.json (``marine-zoo train`` writes it: task, obs, reward, ...), else {}."""
+    config = Path(checkpoint) / "config.json" if checkpoint else None
+    return json.loads(config.read_text()) if config is not None and config.is_file() else {}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -52,7 +58,12 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("give either a CHECKPOINT or --policy random|straight, not both and not neither")
     if args.episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
-    env = OwnShipEnv(task=args.task, obs_type=args.obs_type, reward=args.reward)
+    run = _trained_on(args.checkpoint)
+    env = OwnShipEnv(
+        task=args.task,
+        obs_type=args.obs_type or run.get("obs", "kinematics"),
+        reward=args.reward or run.get("reward", "typical"),
+    )
     if args.policy is not None:
         policy = reference_policies(env.action_space, seed=args.seed)[args.policy]
         name = args.policy
