@@ -96,10 +96,11 @@ class TrainingRecorder:
 
 
 class _LastSource:
-    """The source of the action the agent took last (``transfer``, ``explore`` or ``exploit``).
+    """The source of the action the agent is taking (``transfer``, ``explore`` or ``exploit``).
 
-    Read from the agent's per-episode source counts: the one that grew since the previous call.
-    Called once per step of a recorded episode, from its first step on.
+    Read from the agent's per-episode source counts inside ``env.step``: ``learn`` has counted the action
+    it chose but not yet appended it to the episode's actions, and the count that grew since the previous
+    call is its source. Called once per step of a recorded episode.
     """
 
     def __init__(self, agent) -> None:
@@ -109,11 +110,11 @@ class _LastSource:
         ep = self.agent._episode
         if ep is not self._episode:
             self._episode, self._seen = ep, [0, 0, 0]
-        counts = ep.counts[:3]
-        grew = [i for i in range(3) if counts[i] > self._seen[i]]
+        counts, seen = ep.counts[:3], self._seen
         self._seen = list(counts)
-        # No count grew: the agent is replaying a resumed episode's actions from its checkpoint.
-        return SOURCES[grew[0]] if grew else "replayed"
+        if sum(counts) != len(ep.actions) + 1:  # nothing chosen now: a resumed episode's actions replayed
+            return "replayed"
+        return SOURCES[next(i for i in range(3) if counts[i] > seen[i])]
 
 
 class RunRecorder:

@@ -12,7 +12,7 @@ import pytest
 import torch
 from rerun.chunk import RrdReader
 
-from agents import DQNAgent, DQNConfig, StraightPolicy
+from agents import DQNAgent, DQNConfig, StraightPolicy, TransferConfig
 from agents.dqn import SOURCES
 from agents.recording import RunRecorder, TrainingRecorder
 from curriculum.cli import main
@@ -217,6 +217,32 @@ def test_training_recording_has_one_row_per_episode_and_the_stage_events(tmp_pat
     # A recorded training episode's sources are the learner's (epsilon starts at 1: mostly explore).
     sources = {r["TextLog:text"][0] for r in rows(path, "/agent/source", "TextLog:text")}
     assert sources <= set(SOURCES) and "explore" in sources
+
+
+def test_a_recorded_training_episode_logs_each_actions_source(tmp_path):
+    torch.set_num_threads(1)
+    env = OwnShipEnv(task="A")
+    tiny_agent(env).save(tmp_path / "expert.pt", include_replay=False)
+    transfer = TransferConfig(
+        path=3, expert=str(tmp_path / "expert.pt"), beta0=0.5, t_trans=2000, t_expl=2000
+    )
+    config = tiny_agent(env).config
+    student = DQNAgent(
+        env.observation_space, env.action_space, config, seed=0, device="cpu", transfer=transfer
+    )
+    seen = []
+    with RunRecorder(tmp_path, env.par.obs_type, episode_every=1) as recorder:
+
+        def callback(agent, row):
+            seen.append(row)
+            recorder.callback(agent, row)
+
+        student.learn(recorder.training_env(env, student), total_steps=300, callback=callback, progress=False)
+    logged = rows(tmp_path / "recording.rrd", "/agent/source", "TextLog:text")
+    for row in seen:  # per finished episode, the logged sources count what the learner counted
+        sources = [r["TextLog:text"][0] for r in logged if r["episode"] == row["episode"]]
+        assert [sources.count(s) for s in SOURCES] == [row["n_transfer"], row["n_explore"], row["n_exploit"]]
+    assert len(seen) >= 2 and all(row["n_transfer"] > 0 and row["n_exploit"] > 0 for row in seen)
 
 
 def test_a_resumed_run_adds_to_its_recording(tmp_path):
