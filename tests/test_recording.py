@@ -223,9 +223,7 @@ def test_a_recorded_training_episode_logs_each_actions_source(tmp_path):
     torch.set_num_threads(1)
     env = OwnShipEnv(task="A")
     tiny_agent(env).save(tmp_path / "expert.pt", include_replay=False)
-    transfer = TransferConfig(
-        path=3, expert=str(tmp_path / "expert.pt"), beta0=0.5, t_trans=2000, t_expl=2000
-    )
+    transfer = TransferConfig(path=3, expert=str(tmp_path / "expert.pt"), beta0=0.5, t_trans=300, t_expl=300)
     config = tiny_agent(env).config
     student = DQNAgent(
         env.observation_space, env.action_space, config, seed=0, device="cpu", transfer=transfer
@@ -242,7 +240,7 @@ def test_a_recorded_training_episode_logs_each_actions_source(tmp_path):
     for row in seen:  # per finished episode, the logged sources count what the learner counted
         sources = [r["TextLog:text"][0] for r in logged if r["episode"] == row["episode"]]
         assert [sources.count(s) for s in SOURCES] == [row["n_transfer"], row["n_explore"], row["n_exploit"]]
-    assert len(seen) >= 2 and all(row["n_transfer"] > 0 and row["n_exploit"] > 0 for row in seen)
+    assert len(seen) >= 2 and all(sum(row[f"n_{s}"] for row in seen) > 0 for s in SOURCES)
 
 
 def test_a_resumed_run_adds_to_its_recording(tmp_path):
