@@ -21,7 +21,14 @@ from pathlib import Path
 import rerun as rr
 
 from agents.dqn import SOURCES
-from marine_zoo.recording import RecordEpisodes, Recording, blueprint, observation_kind, record_episodes
+from marine_zoo.recording import (
+    RecordEpisodes,
+    Recording,
+    blueprint,
+    observation_kind,
+    parallel_env_of,
+    record_episodes,
+)
 
 EVENT_KINDS = ("stage", "evaluation", "promotion")
 RECORDING_NAME = "recording.rrd"
@@ -121,16 +128,18 @@ class RunRecorder:
     """What ``--rerun`` writes: ``<run_dir>/recording.rrd`` with the training curves, every
     ``episode_every``-th training episode in full, and the evaluation episodes the runner records.
 
-    An existing recording in ``run_dir`` is carried over (a resumed run adds to it).
-    ``obs_type`` is the env's observation type (``env.unwrapped.par.obs_type``); it picks the layout.
+    An existing recording in ``run_dir`` is carried over (a resumed run adds to it). ``env`` is one of
+    the run's marine_zoo Gymnasium envs: its observation type picks the viewer layout.
     """
 
-    def __init__(self, run_dir: str | Path, obs_type, episode_every: int = 100) -> None:
+    def __init__(self, run_dir: str | Path, env, episode_every: int = 100) -> None:
         if not isinstance(episode_every, int) or isinstance(episode_every, bool) or episode_every < 1:
             raise ValueError(f"episode_every must be an int >= 1, got {episode_every!r}")
         self.path = Path(run_dir) / RECORDING_NAME
         self.recording = Recording(
-            self.path, blueprint(observation_kind(obs_type), training=True), keep_existing=True
+            self.path,
+            blueprint(observation_kind(parallel_env_of(env).obs_type), training=True),
+            keep_existing=True,
         )
         self.curves = TrainingRecorder(self.recording)
         self.episode_every = episode_every

@@ -46,7 +46,7 @@ def train(steps: int, every: int | None) -> tuple[float, float, int, int]:
         if every is None:
             agent.learn(env, total_steps=steps, progress=False)
         else:
-            with RunRecorder(run_dir, env.par.obs_type, episode_every=every) as recorder:
+            with RunRecorder(run_dir, env, episode_every=every) as recorder:
                 agent.learn(
                     recorder.training_env(env, agent), steps, callback=recorder.callback, progress=False
                 )

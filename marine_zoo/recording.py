@@ -332,6 +332,14 @@ class EpisodeRecorder:
         self.stream.log("obs/rays", rr.LineStrips2D(strips, colors=[_RAY_COLOUR]))
 
 
+def parallel_env_of(env: gym.Env):
+    """The marine_zoo ParallelEnv under a Gymnasium env (``OwnShipEnv``, or what ``gym.make`` returns)."""
+    par = getattr(env.unwrapped, "par", None)
+    if par is None or not hasattr(par, "world"):
+        raise ValueError(f"a marine_zoo Gymnasium env (an OwnShipEnv) is needed, got {env.unwrapped!r}")
+    return par
+
+
 class RecordEpisodes(gym.Wrapper):
     """Records every ``every``-th episode of a marine_zoo Gymnasium env (``OwnShipEnv`` or ``gym.make``'s).
 
@@ -350,11 +358,7 @@ class RecordEpisodes(gym.Wrapper):
         label: str = "",
     ) -> None:
         super().__init__(env)
-        par = getattr(env.unwrapped, "par", None)
-        if par is None or not hasattr(par, "world"):
-            raise ValueError(
-                f"RecordEpisodes needs a marine_zoo Gymnasium env (an OwnShipEnv), got {env.unwrapped!r}"
-            )
+        par = parallel_env_of(env)
         if not isinstance(every, int) or isinstance(every, bool) or every < 1:
             raise ValueError(f"every must be an int >= 1, got {every!r}")
         self.recorder = EpisodeRecorder(recording, par, source_fn, global_step_fn)

@@ -183,7 +183,7 @@ def test_training_recording_has_one_row_per_episode_and_the_stage_events(tmp_pat
     env = OwnShipEnv(task="A")
     agent = tiny_agent(env)
     seen = []
-    with RunRecorder(tmp_path, env.par.obs_type, episode_every=2) as recorder:
+    with RunRecorder(tmp_path, env, episode_every=2) as recorder:
         recorder.stage("stage 0: A from scratch", step_offset=1000)
 
         def callback(agent, row):
@@ -229,7 +229,7 @@ def test_a_recorded_training_episode_logs_each_actions_source(tmp_path):
         env.observation_space, env.action_space, config, seed=0, device="cpu", transfer=transfer
     )
     seen = []
-    with RunRecorder(tmp_path, env.par.obs_type, episode_every=1) as recorder:
+    with RunRecorder(tmp_path, env, episode_every=1) as recorder:
 
         def callback(agent, row):
             seen.append(row)
@@ -246,7 +246,7 @@ def test_a_recorded_training_episode_logs_each_actions_source(tmp_path):
 def test_a_resumed_run_adds_to_its_recording(tmp_path):
     env = OwnShipEnv(task="A")
     for text in ("first", "second"):
-        with RunRecorder(tmp_path, env.par.obs_type) as recorder:
+        with RunRecorder(tmp_path, env) as recorder:
             recorder.record_evaluation(StraightPolicy(), env, seed=0)
             recorder.stage(text)
     path = tmp_path / "recording.rrd"
@@ -285,6 +285,8 @@ def test_bad_arguments_name_the_value(tmp_path):
             RecordEpisodes(env, rec, every=0)
         with pytest.raises(ValueError, match="marine_zoo Gymnasium env"):
             RecordEpisodes(gym.make("CartPole-v1"), rec)
+    with pytest.raises(ValueError, match="marine_zoo Gymnasium env"):
+        RunRecorder(tmp_path, gym.make("CartPole-v1"))
         with pytest.raises(ValueError, match="unknown event kind 'stages'; allowed: 'stage'"):
             TrainingRecorder(rec).event("stages", "x")
     with pytest.raises(ValueError, match="unknown obs_kind 'rgb'"):
