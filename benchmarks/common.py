@@ -15,18 +15,26 @@ def single_threaded() -> None:
     torch.set_num_threads(1)
 
 
-def per_second(call: Callable[[], object], seconds: float, repeats: int = 3, warmup: int = 20) -> float:
-    """Calls of ``call`` per second: the best of ``repeats`` windows sharing ``seconds`` of wall time.
+def per_second(
+    call: Callable[[], object],
+    seconds: float,
+    repeats: int = 3,
+    warmup: int = 20,
+    clock: Callable[[], float] = time.process_time,
+) -> float:
+    """Calls of ``call`` per second of ``clock``: the best of ``repeats`` windows sharing ``seconds``.
 
-    The best window, as ``timeit`` advises: on a shared machine other processes only ever slow a window.
+    The default clock is this process's CPU time, so other processes on a shared machine do not count
+    against it (what a dedicated core would give); pass ``time.perf_counter`` for anything whose work runs
+    in other processes. The best window, as ``timeit`` advises: interference only ever slows a window.
     """
     for _ in range(warmup):
         call()
     best, batch = 0.0, 16
     for _ in range(repeats):
         n = 0
-        start = time.perf_counter()
-        while (elapsed := time.perf_counter() - start) < seconds / repeats:
+        start = clock()
+        while (elapsed := clock() - start) < seconds / repeats:
             for _ in range(batch):
                 call()
             n += batch

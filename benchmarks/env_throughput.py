@@ -7,7 +7,8 @@ Columns: ``parallel`` is the PettingZoo ParallelEnv stepping the own ship alone;
 ``gymnasium.make("marine_zoo/Task?-v0")`` (the wrapper learners use; pixels stacked 4 deep); ``sync N`` is a
 ``gymnasium.vector.SyncVectorEnv`` of N copies in this process, ``async N`` an ``AsyncVectorEnv`` of N
 copies in N worker processes, both counted in env steps (N per vector step). Actions are random (seeded);
-episodes reset as they end. Each figure is the best of 3 timing windows.
+episodes reset as they end. Each figure is the best of 3 timing windows, timed in this process's CPU time
+(so other users of a shared machine do not slow it), except ``async N``, timed in wall time.
 
 Floors: ``pymunk`` is a bare pymunk space holding the same bodies, each step setting every ship's velocity,
 stepping the space and reading every position back; ``draw`` is one 84 x 84 grayscale draw of the same
@@ -20,6 +21,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import sys
+import time
 from functools import partial
 from pathlib import Path
 
@@ -85,7 +87,9 @@ def vector_rate(task: str, obs: str, kind: str, copies: int, seconds: float) -> 
     try:
         envs.reset(seed=0)
         actions = _actions(shape=(copies,))
-        return copies * per_second(lambda: envs.step(next(actions)), seconds, warmup=5)
+        # Wall time: an AsyncVectorEnv's work runs in its worker processes.
+        clock = time.perf_counter if kind == "async" else time.process_time
+        return copies * per_second(lambda: envs.step(next(actions)), seconds, warmup=5, clock=clock)
     finally:
         envs.close()
 
@@ -135,8 +139,9 @@ def floor_rates(task: str, seconds: float) -> tuple[float, float]:
 def throughput(tasks, copies, seconds) -> None:
     rows, checks = [], []
     for task in tasks:
-        pymunk_floor, pixel_floor = floor_rates(task, seconds)
         for obs in OBS:
+            # Floors are re-measured beside each figure: on a shared machine the load drifts.
+            pymunk_floor, pixel_floor = floor_rates(task, seconds)
             floor = pixel_floor if obs.startswith("pixels") else pymunk_floor
             par, gym_ = parallel_rate(task, obs, seconds), gym_rate(task, obs, seconds)
             vec = [vector_rate(task, obs, kind, n, seconds) for kind in VECTOR for n in copies]
