@@ -37,7 +37,11 @@ class LidarObservation(ObservationType):
         if not max_range > 0:
             raise ValueError(f"max_range must be > 0 (px), got {max_range!r}")
         self.n_rays, self.max_range = int(n_rays), float(max_range)
-        self.angles = 2 * np.pi * np.arange(self.n_rays) / self.n_rays  # in the ship's frame
+        angles = 2 * np.pi * np.arange(self.n_rays) / self.n_rays  # in the ship's frame
+        # Row 0's cosine is each ray's x component, row 1's (shifted a quarter turn) its y component. The
+        # cosine of a float is never exactly 0, so no ray is ever exactly parallel to a wall.
+        self._phases = np.stack([angles, angles - np.pi / 2])
+        self._size = np.array([[self.width], [self.height]])
         self.space = spaces.Box(-1.0, 1.0, shape=(self.n_rays + len(OWN_FEATURES),), dtype=np.float32)
         self._obstacles = np.zeros((0, 3))
         self._obstacles_of = None
@@ -52,31 +56,24 @@ class LidarObservation(ObservationType):
         """Distance (px, not clipped) along each ray to the first surface."""
         if world is not self._obstacles_of:
             self.reset(world)
-        angles = self.angles + ship.heading
-        dx, dy = np.cos(angles), np.sin(angles)
-        # An axis-parallel ray has an exact 0 component (sin(0) == 0): nudge it, so it meets that pair of
-        # walls ~1e30 px away instead of dividing by zero.
-        dx[dx == 0.0] = 1e-30
-        dy[dy == 0.0] = 1e-30
-        px, py = ship.x, ship.y
-        if not (0.0 <= px <= self.width and 0.0 <= py <= self.height):
+        if not (0.0 <= ship.x <= self.width and 0.0 <= ship.y <= self.height):
             return np.zeros(self.n_rays)  # outside the area: every ray starts beyond a wall
-        # Walls: the nearer of the vertical and the horizontal edge each ray is heading for.
-        tx = (np.where(dx > 0, self.width, 0.0) - px) / dx
-        ty = (np.where(dy > 0, self.height, 0.0) - py) / dy
-        t = np.minimum(tx, ty)
+        d = np.cos(self._phases + ship.heading)  # (2, rays): unit directions
+        inv = 1.0 / d
+        p = np.array([[ship.x], [ship.y]])
+        # Walls: per axis, the edge ahead is the one at a positive distance along the ray.
+        t = np.maximum((self._size - p) * inv, -p * inv).min(axis=0)
         ships = [(o.x, o.y, o.radius) for o in world.live if o is not ship]
         circles = np.concatenate([self._obstacles, np.array(ships)]) if ships else self._obstacles
         if len(circles):
-            # |p + t d - c|^2 = r^2  ->  t = b - sqrt(b^2 - (|c - p|^2 - r^2)), with b = d . (c - p)
-            cx, cy = circles[:, 0] - px, circles[:, 1] - py
-            c = cx * cx + cy * cy - circles[:, 2] ** 2  # < 0: the ray starts inside the circle
-            b = dx[:, None] * cx + dy[:, None] * cy  # (rays, circles)
-            disc = b * b - c
-            near = b - np.sqrt(np.maximum(disc, 0.0))
-            hits = np.where((disc >= 0.0) & (near >= 0.0), near, np.inf)
-            hits[:, c < 0.0] = 0.0
-            t = np.minimum(t, hits.min(axis=1))
+            # |p + t d - c|^2 = r^2  ->  t = b -/+ sqrt(b^2 - (|c - p|^2 - r^2)), with b = d . (c - p)
+            rel = circles[:, :2].T - p  # (2, circles)
+            b = d.T @ rel  # (rays, circles)
+            disc = b * b - ((rel * rel).sum(axis=0) - circles[:, 2] ** 2)
+            root = np.sqrt(np.maximum(disc, 0.0))
+            # A hit needs a real root ahead; from inside a circle the near root is negative: range 0.
+            hit = (disc >= 0.0) & (b + root >= 0.0)
+            t = np.minimum(t, np.where(hit, np.maximum(b - root, 0.0), np.inf).min(axis=1))
         return t
 
     def observe(self, world, ship) -> np.ndarray:
