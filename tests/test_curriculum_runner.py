@@ -179,3 +179,21 @@ def test_cli_reports_a_bad_config_clearly(tmp_path, capsys):
 def test_default_config_is_the_paper_curriculum():
     config = CurriculumConfig.load()
     assert config.tasks == ("A", "B", "C", "D") and config.obs_type == "kinematics" and config.preset == "cpu"
+
+
+def test_rerun_recording_of_a_tiny_curriculum(tmp_path, monkeypatch):
+    monkeypatch.setenv("HOME", str(tmp_path))  # rerun's analytics files stay out of the real HOME
+    from marine_zoo.recording import read_text_events
+
+    cfg = tiny_toml(tmp_path / "c.toml", steps=300)
+    out = tmp_path / "run"
+    assert cli.main(["curriculum", "run", str(cfg), "--out", str(out), "--no-progress", "--rerun"]) == 0
+    path = out / "recording.rrd"
+    events = read_text_events(path, "/curriculum", timeline="global_step")
+    stages = [(text, times["global_step"]) for entity, text, times in events if entity == "/curriculum/stage"]
+    assert [text.split(",")[0] for text, _ in stages] == ["stage 1: A", "stage 2: C"]
+    assert [step for _, step in stages] == [0, 300]  # the stages share one global_step axis
+    evaluations = [text for entity, text, _ in events if entity == "/curriculum/evaluation"]
+    assert [e.split(":")[0] for e in evaluations] == ["A", "C"]
+    verify = subprocess.run([str(Path(sys.executable).parent / "rerun"), "rrd", "verify", str(path)])
+    assert verify.returncode == 0

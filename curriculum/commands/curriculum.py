@@ -47,9 +47,8 @@ def run_curriculum(args: argparse.Namespace) -> int:
     hooks = None
     if args.rerun:
         from agents.recording import RunRecorder
-        from marine_zoo.observations import make_observation
+        from curriculum.runner import make_env
 
-        obs_type = make_observation(config.obs_type, 400, 400, config.obs_options)
-        hooks = RunRecorder(args.out, obs_type)
+        hooks = RunRecorder(args.out, make_env(config, config.tasks[0]))  # its obs type picks the layout
     run(config, args.out, progress=not args.no_progress, hooks=hooks)
     return 0
