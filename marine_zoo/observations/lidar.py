@@ -37,10 +37,11 @@ class LidarObservation(ObservationType):
         if not max_range > 0:
             raise ValueError(f"max_range must be > 0 (px), got {max_range!r}")
         self.n_rays, self.max_range = int(n_rays), float(max_range)
-        angles = 2 * np.pi * np.arange(self.n_rays) / self.n_rays  # in the ship's frame
+        #: each ray's angle in the ship's frame (radians, counter-clockwise from ahead)
+        self.angles = 2 * np.pi * np.arange(self.n_rays) / self.n_rays
         # Row 0's cosine is each ray's x component, row 1's (shifted a quarter turn) its y component. The
         # cosine of a float is never exactly 0, so no ray is ever exactly parallel to a wall.
-        self._phases = np.stack([angles, angles - np.pi / 2])
+        self._phases = np.stack([self.angles, self.angles - np.pi / 2])
         self._size = np.array([[self.width], [self.height]])
         self.space = spaces.Box(-1.0, 1.0, shape=(self.n_rays + len(OWN_FEATURES),), dtype=np.float32)
         self._obstacles = np.zeros((0, 3))
