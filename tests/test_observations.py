@@ -184,8 +184,9 @@ def test_lidar_ray_grazing_an_obstacle_off_centre():
 def test_lidar_rays_turn_with_the_ship_and_see_ships():
     # Heading east: ray 0 points east, ray 1 (counter-clockwise) north. A target ship due north of it.
     scenario = {"own_ship": own(100, 100, heading=0.0), "targets": [target(100, 250, heading=0.0)]}
-    _, obs = lidar_obs(scenario, task="C", n_rays=4)
+    env, obs = lidar_obs(scenario, task="C", n_rays=4)
     assert obs[:4] * 400 == pytest.approx([300.0, 140.0, 100.0, 100.0], rel=1e-5)
+    assert env.obs_type.angles == pytest.approx([0, math.pi / 2, math.pi, 3 * math.pi / 2])  # ship frame
 
 
 def test_lidar_clips_at_max_range():
