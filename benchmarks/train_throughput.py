@@ -5,11 +5,17 @@ Each cost is printed next to its floor measured in the same run: `learn` beside 
 net on tensors already in memory.
 
     .venv/bin/python benchmarks/train_throughput.py [--quick]
+
+``--learning SEED [SEED ...]`` runs the learning check instead: the cpu preset (with any ``--set
+key=json`` overrides) on Task A kinematics for ``--steps`` steps per seed, printing every 10,000 steps
+the success rate of the last 100 training episodes and of 100 greedy episodes on seeds 10000..10099,
+then the success rate over 500 evaluation episodes (seeds 0..499) and the wall time.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 
 import gymnasium as gym
@@ -18,7 +24,7 @@ import torch
 import torch.nn.functional as F
 
 import marine_zoo  # noqa: F401  (registers the envs)
-from agents import DQNAgent, DQNConfig
+from agents import DQNAgent, DQNConfig, evaluate
 from agents.replay import make_replay
 
 
@@ -90,11 +96,41 @@ def filled_agent(space, config: DQNConfig) -> DQNAgent:
     return agent
 
 
+def learning_check(seed: int, steps: int, changes: dict) -> None:
+    env = gym.make("marine_zoo/TaskA-v0", obs_type="kinematics")
+    agent = DQNAgent(env.observation_space, env.action_space, DQNConfig.cpu().replace(**changes), seed, "cpu")
+    rows = []
+    t0 = time.perf_counter()
+    for target in range(10_000, steps + 1, 10_000):
+        agent.learn(env, target, callback=lambda a, row: rows.append(row["success"]), progress=False)
+        probe = evaluate(agent, env, episodes=100, seed=10_000).success_rate.value
+        recent = rows[-100:]
+        print(
+            f"seed {seed} step {target:>7,}: train success (last 100) {sum(recent) / len(recent):.2f}, "
+            f"greedy success (100 probe episodes) {probe:.2f}, {time.perf_counter() - t0:.0f} s",
+            flush=True,
+        )
+    final = evaluate(agent, env, episodes=500, seed=0).success_rate
+    print(
+        f"seed {seed} FINAL: success over 500 episodes {final.value:.3f} [{final.lo:.3f}, {final.hi:.3f}], "
+        f"{time.perf_counter() - t0:.0f} s (probes included)",
+        flush=True,
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
+    parser.add_argument("--learning", type=int, nargs="+", metavar="SEED", help="run the learning check")
+    parser.add_argument("--steps", type=int, default=100_000, help="steps per seed of the learning check")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=JSON", help="cpu preset override")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    if args.learning:
+        changes = {k: json.loads(v) for k, _, v in (item.partition("=") for item in args.set)}
+        for seed in args.learning:
+            learning_check(seed, args.steps, changes)
+        return
     n = 1 if args.quick else 5
     print(f"torch {torch.__version__}, {torch.get_num_threads()} thread, CPU")
 
