@@ -6,10 +6,15 @@ Training: ``DQNAgent.learn`` on Task A, kinematics, ``DQNConfig.cpu()``, seed 0,
 once bare and once through :class:`agents.recording.RunRecorder` (curves of every episode, sent in
 batches, plus every ``--every``-th training episode recorded in full). The learner is deterministic, so
 both runs take the same actions and the same updates: the difference is the recording. The two are timed
-in pairs (``--repeats`` of them, which one runs first alternating, to spread the shared machine's noise
-over both), in wall time and in CPU time of all the process's threads (rerun writes from its own; CPU time
-is the steadier measure on a loaded machine). Each pair's overhead is ``recorded / bare - 1``; the budget
-is 5% (the median pair).
+side by side in pairs (``--repeats`` of them, which one runs first alternating, to spread drifts in the
+machine's load over both), in wall time and in CPU time of all the process's threads. Each pair's
+overhead is ``recorded / bare - 1``; the budget is 5% (the median pair).
+
+On a machine shared with other jobs the pairs scatter by more than the recording costs, so the recorded
+run also accounts for its recording directly: the wall time spent inside the recording code on the
+learner's thread (recorder calls, the learn callback, opening and closing the file) plus the CPU time of
+every other thread (rerun's writer). That sum over the bare run's wall time is the direct overhead (it
+leaves out the wrapper passing unrecorded steps through: one Python call per step).
 
 Per step: the cost of recording one env step (scene, observation, action and reward) for each observation
 type, against the bare env step, on Task D with a straight-ahead policy.
@@ -28,20 +33,58 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # run as a script: fin
 from common import markdown_table, single_threaded  # noqa: E402
 
 from agents import DQNAgent, DQNConfig, StraightPolicy  # noqa: E402
-from agents.recording import RunRecorder  # noqa: E402
+from agents.recording import RunRecorder, TrainingRecorder  # noqa: E402
 from marine_zoo import OwnShipEnv  # noqa: E402
-from marine_zoo.recording import RecordEpisodes, Recording  # noqa: E402
+from marine_zoo.recording import EpisodeRecorder, RecordEpisodes, Recording  # noqa: E402
 
 BUDGET = 0.05
 
 
-def train(steps: int, every: int | None) -> tuple[float, float, int, int]:
-    """Wall and CPU seconds (all threads: rerun writes from its own) of one training run, recorded every
-    ``every`` episodes or bare, its episodes, and the scene rows it recorded."""
+class Stopwatch:
+    """Wall time spent inside some methods, counting nested calls once (``step`` calls ``flush``)."""
+
+    def __init__(self, methods: list[tuple[type, str]]) -> None:
+        self.methods, self.seconds, self._depth = methods, 0.0, 0
+
+    def __enter__(self) -> Stopwatch:
+        self._saved = [(cls, name, getattr(cls, name)) for cls, name in self.methods]
+        for cls, name, method in self._saved:
+            setattr(cls, name, self._timed(method))
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for cls, name, method in self._saved:
+            setattr(cls, name, method)
+
+    def _timed(self, method):
+        def timed(*args, **kwargs):
+            self._depth += 1
+            start = time.perf_counter()
+            try:
+                return method(*args, **kwargs)
+            finally:
+                self._depth -= 1
+                if self._depth == 0:
+                    self.seconds += time.perf_counter() - start
+
+        return timed
+
+
+#: every entry point of the recording code a training run goes through
+RECORDING_CODE = [
+    *((Recording, name) for name in ("__init__", "close")),
+    *((EpisodeRecorder, name) for name in ("start", "step", "flush")),
+    *((TrainingRecorder, name) for name in ("__call__", "flush", "stage", "event")),
+]
+
+
+def train(steps: int, every: int | None) -> dict:
+    """One training run, recorded every ``every`` episodes or bare: wall and CPU seconds (all threads),
+    episodes, the scene rows recorded, and the recording's own cost (see the module's docstring)."""
     env = OwnShipEnv(task="A")
     agent = DQNAgent(env.observation_space, env.action_space, DQNConfig.cpu(), seed=0, device="cpu")
-    with tempfile.TemporaryDirectory() as run_dir:
-        start, cpu = time.perf_counter(), time.process_time()
+    with tempfile.TemporaryDirectory() as run_dir, Stopwatch(RECORDING_CODE) as inside:
+        start, cpu, own_cpu = time.perf_counter(), time.process_time(), time.thread_time()
         scene_rows = 0
         if every is None:
             agent.learn(env, total_steps=steps, progress=False)
@@ -51,7 +94,10 @@ def train(steps: int, every: int | None) -> tuple[float, float, int, int]:
                     recorder.training_env(env, agent), steps, callback=recorder.callback, progress=False
                 )
             scene_rows = recorder.recording.step
-        return time.perf_counter() - start, time.process_time() - cpu, agent.episode, scene_rows
+        cpu = time.process_time() - cpu
+        other_threads = cpu - (time.thread_time() - own_cpu)
+        return {"wall": time.perf_counter() - start, "cpu": cpu, "episodes": agent.episode,
+                "scene_rows": scene_rows, "recording": inside.seconds + other_threads}  # fmt: skip
 
 
 def rollout(env, episodes: int) -> int:
@@ -84,42 +130,37 @@ def main() -> None:
     args = parser.parse_args()
     single_threaded()
 
-    cost_rows, cost = [], {}
+    cost_rows = []
     for obs_type in ("kinematics", "lidar", "pixels"):
         bare = step_cost(obs_type, args.episodes, record=False)
         recorded = step_cost(obs_type, args.episodes, record=True)
-        cost[obs_type] = recorded - bare
         cost_rows.append([obs_type, f"{bare:.0f}", f"{recorded:.0f}", f"{recorded - bare:.0f}"])
     print(f"Per env step, Task D, straight ahead, {args.episodes} episodes:\n")
     print(markdown_table(["obs_type", "bare us/step", "recorded us/step", "recording us/step"], cost_rows))
 
     train(1_000, args.every)  # warm-up: imports, allocations, rerun's first stream
-    rows, wall, cpu = [], [], []
+    rows, wall, cpu, direct = [], [], [], []
     for pair in range(args.repeats):
         # Alternate which runs first, so a drift in the machine's load favours neither.
         order = (None, args.every) if pair % 2 == 0 else (args.every, None)
         runs = {every: train(args.steps, every) for every in order}
-        bare_wall, bare_cpu, n_episodes, _ = runs[None]
-        rec_wall, rec_cpu, _, scene_rows = runs[args.every]
-        wall.append(rec_wall / bare_wall - 1)
-        cpu.append(rec_cpu / bare_cpu - 1)
-        rows.append([pair, "bare" if order[0] is None else "recorded", n_episodes, scene_rows,
-                     f"{bare_wall:.2f}", f"{rec_wall:.2f}", f"{wall[-1]:+.1%}",
-                     f"{bare_cpu:.2f}", f"{rec_cpu:.2f}", f"{cpu[-1]:+.1%}"])  # fmt: skip
+        bare, rec = runs[None], runs[args.every]
+        wall.append(rec["wall"] / bare["wall"] - 1)
+        cpu.append(rec["cpu"] / bare["cpu"] - 1)
+        direct.append(rec["recording"] / bare["wall"])
+        first = "bare" if order[0] is None else "recorded"
+        rows.append([pair, first, bare["episodes"], rec["scene_rows"], f"{bare['wall']:.2f}",
+                     f"{rec['wall']:.2f}", f"{wall[-1]:+.1%}", f"{bare['cpu']:.2f}", f"{rec['cpu']:.2f}",
+                     f"{cpu[-1]:+.1%}", f"{rec['recording']:.3f}", f"{direct[-1]:+.2%}"])  # fmt: skip
     print(f"\nTraining, Task A kinematics, cpu preset, {args.steps:,} steps, a recorded episode every "
           f"{args.every}:\n")  # fmt: skip
     headers = ["pair", "first", "episodes", "scene rows", "bare wall s", "recorded wall s", "wall overhead",
-               "bare CPU s", "recorded CPU s", "CPU overhead"]  # fmt: skip
+               "bare CPU s", "recorded CPU s", "CPU overhead", "recording s", "direct overhead"]  # fmt: skip
     print(markdown_table(headers, rows))
-    for name, overheads in (("wall", wall), ("CPU", cpu)):
+    for name, overheads in (("wall", wall), ("CPU", cpu), ("direct", direct)):
         median = statistics.median(overheads)
         verdict = "ok" if median <= BUDGET else "OVER"
-        print(f"\nmedian {name} overhead {median:+.1%} (budget {BUDGET:.0%}): {verdict}")
-    # The pairs' spread on a shared machine is wider than the recording's cost; its expected share is
-    # the recorded scene rows at the measured per-step cost.
-    expected = scene_rows * cost["kinematics"] * 1e-6 / bare_wall
-    per_row = cost["kinematics"]
-    print(f"expected from the per-step cost: {scene_rows} rows x {per_row:.0f} us = {expected:+.1%}")
+        print(f"median {name} overhead {median:+.2%} (budget {BUDGET:.0%}): {verdict}")
 
 
 if __name__ == "__main__":
