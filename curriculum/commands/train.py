@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 
 import gymnasium as gym
+import torch
 
 from agents import DQNAgent, DQNConfig, TransferConfig
 from agents.checkpoint import FINAL_NAME, RESUME_NAME, write_json
@@ -60,6 +61,7 @@ def register(subparsers) -> None:
     p.add_argument("--concavity", type=float, default=2.0, help="epsilon curve exponent (default: 2)")
     p.add_argument("--checkpoint-every", type=int, default=10_000, help="steps between checkpoints")
     p.add_argument("--device", default="auto", help="cpu, cuda or auto (default)")
+    p.add_argument("--threads", type=int, help="torch CPU threads (default: torch's choice)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)  # fmt: skip
 
@@ -94,6 +96,8 @@ def make_env(run: dict) -> gym.Env:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.threads is not None:
+        torch.set_num_threads(args.threads)
     config = dqn_config(args)
     transfer = transfer_config(args, config)
     wanted = {"task": args.task, "obs": args.obs, "reward": args.reward, "seed": args.seed,
