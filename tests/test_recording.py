@@ -80,7 +80,7 @@ def record_straight(path, obs_type="kinematics", episodes=1, task="D"):
 
 def test_an_episode_is_one_scene_row_per_step_with_the_envs_positions(tmp_path):
     path = tmp_path / "d.rrd"
-    env, positions, infos, _ = record_straight(path, episodes=2)
+    env, positions, infos, last_obs = record_straight(path, episodes=2)
     verify(path)
     assert set(SCENE) | {"/world", "/obs/vector", "/agent/action", "/agent/source", "/reward/total",
                          "/event"} <= entities(path)  # fmt: skip
@@ -101,6 +101,9 @@ def test_an_episode_is_one_scene_row_per_step_with_the_envs_positions(tmp_path):
     actions = rows(path, "/agent/action", "Scalars:scalars")
     assert [r["step"] for r in actions] == [r["step"] for r in ships if r["step"] not in starts]
     assert {r["Scalars:scalars"][0] for r in actions} == {3.0}
+    observed = rows(path, "/obs/vector", "Scalars:scalars")  # the kinematics vector, one series per value
+    assert [r["step"] for r in observed] == [r["step"] for r in ships]
+    np.testing.assert_array_equal(observed[-1]["Scalars:scalars"], last_obs)
     assert all(len(r["Arrows2D:vectors"]) == 3 for r in rows(path, "/world/headings", "Arrows2D:vectors"))
     ends = read_text_events(path, "/event")
     assert len(ends) == 2 and ends[0][1].startswith(f"episode 0: {infos[len(positions[0]) - 2]['event']}")
