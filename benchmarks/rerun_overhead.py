@@ -73,7 +73,7 @@ class Stopwatch:
 #: every entry point of the recording code a training run goes through
 RECORDING_CODE = [
     *((Recording, name) for name in ("__init__", "close")),
-    *((EpisodeRecorder, name) for name in ("start", "step", "flush")),
+    *((EpisodeRecorder, name) for name in ("reset", "step", "flush")),
     *((TrainingRecorder, name) for name in ("__call__", "flush", "stage", "event")),
 ]
 

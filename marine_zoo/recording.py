@@ -47,7 +47,9 @@ import gymnasium as gym
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
+from pettingzoo.utils import BaseParallelWrapper
 
+from marine_zoo.env import OWN
 from marine_zoo.rendering import RGB_PALETTE
 
 APPLICATION_ID = "marine-zoo"
@@ -169,40 +171,55 @@ def blueprint(obs_kind: str = "vector", training: bool = False) -> rrb.Blueprint
 
 
 class EpisodeRecorder:
-    """Logs a marine_zoo ParallelEnv's episodes into a :class:`Recording`: call ``start`` after each reset
-    and ``step`` after each env step. It reads the env's world; it never changes the env.
+    """Logs a marine_zoo ParallelEnv's episodes into a :class:`Recording`: call ``reset`` after each env
+    reset and ``step`` after each env step. It reads the env's world; it never changes the env.
 
-    ``source_fn()`` names the last action's source (``"transfer"``, ``"explore"`` or ``"exploit"``;
-    default: always ``"exploit"``, a greedy rollout). ``global_step_fn()``, if given, is asked at each
-    episode's start for the global step there; every row then carries ``global_step`` too (the start's
-    plus the steps into the episode), so a training episode's scene lines up with the curves.
+    Episodes are numbered from ``first_episode`` by the resets; episode n is recorded when n % every == 0,
+    and the others cost nothing. ``label`` prefixes the end event's text. ``source_fn()`` names the last
+    action's source (``"transfer"``, ``"explore"`` or ``"exploit"``; default: always ``"exploit"``, a
+    greedy rollout). ``global_step_fn()``, if given, is asked at each recorded episode's start for the
+    global step there; every row then carries ``global_step`` too (the start's plus the steps into the
+    episode), so a training episode's scene lines up with the curves.
     """
 
     def __init__(
         self,
         recording: Recording,
         par_env,
+        every: int = 1,
+        first_episode: int = 0,
         source_fn: Callable[[], str] | None = None,
         global_step_fn: Callable[[], int] | None = None,
+        label: str = "",
     ) -> None:
+        if not isinstance(every, int) or isinstance(every, bool) or every < 1:
+            raise ValueError(f"every must be an int >= 1, got {every!r}")
         self.recording, self.stream, self.par = recording, recording.stream, par_env
+        self.every, self.label = every, label
         self.source_fn = source_fn or (lambda: "exploit")
         self.global_step_fn = global_step_fn
         self.kind = observation_kind(par_env.obs_type)
         self._obs_ndim = len(par_env.obs_type.space.shape)
         self._scalars: dict[str, tuple[list[int], list]] = {}  # entity -> (row numbers, values)
+        self.episode = first_episode - 1  # the episode in progress; the first reset starts first_episode
+        self.recording_now = False
         recording.recorders.append(self)
 
-    def start(self, episode: int, obs, label: str = "") -> None:
-        """Log an episode's first row: its static scene and the start state."""
+    def reset(self, obs) -> None:
+        """A new episode started with observation ``obs``; if it is one to record, log its first row."""
         self.flush()  # an episode cut short (the env reset before it ended) keeps what it logged
-        self.episode, self.label = int(episode), label
+        self.episode += 1
+        self.recording_now = self.episode % self.every == 0
+        if self.recording_now:
+            self._start(obs)
+
+    def _start(self, obs) -> None:
+        """The episode's static scene and its start state."""
         self.ret, self.length = 0.0, 0
         self.global_start = None if self.global_step_fn is None else int(self.global_step_fn())
         self._times: list[tuple[int, int | None]] = []  # (step, global_step) of each row
         w = self.par.world
-        n = len(w.ships)
-        self._trails = np.empty((self.par.max_cycles + 1, n, 2))
+        self._trails = np.empty((self.par.max_cycles + 1, len(w.ships), 2))
         self._set_time()
         log = self.stream.log
         log("world", rr.Transform3D(translation=[0.0, w.height, 0.0], scale=[1.0, -1.0, 1.0]))
@@ -232,6 +249,8 @@ class EpisodeRecorder:
 
         The step's scalars and texts are buffered and sent in one batch per entity when the episode ends
         (or at :meth:`flush`): a log call per value would cost more than the env step itself."""
+        if not self.recording_now:
+            return
         self.ret += float(reward)
         self.length += 1
         self._set_time()
@@ -247,6 +266,7 @@ class EpisodeRecorder:
             what = f"{self.label} episode" if self.label else "episode"
             text = f"{what} {self.episode}: {event} after {self.length} steps, return {self.ret:.1f}"
             self.stream.log("event", rr.TextLog(text, level="INFO" if event == "goal" else "WARN"))
+            self.recording_now = False
 
     def flush(self) -> None:
         """Send the buffered scalars and texts of the episode so far."""
@@ -341,11 +361,8 @@ def parallel_env_of(env: gym.Env):
 
 
 class RecordEpisodes(gym.Wrapper):
-    """Records every ``every``-th episode of a marine_zoo Gymnasium env (``OwnShipEnv`` or ``gym.make``'s).
-
-    Episodes are numbered from ``first_episode`` by the resets the wrapper sees; episode n is recorded
-    when n % every == 0. Other episodes pass through untouched. ``label`` prefixes the end event's text.
-    """
+    """Records every ``every``-th episode of a marine_zoo Gymnasium env (``OwnShipEnv`` or ``gym.make``'s);
+    the arguments are :class:`EpisodeRecorder`'s. Other episodes pass through untouched."""
 
     def __init__(
         self,
@@ -358,27 +375,44 @@ class RecordEpisodes(gym.Wrapper):
         label: str = "",
     ) -> None:
         super().__init__(env)
-        par = parallel_env_of(env)
-        if not isinstance(every, int) or isinstance(every, bool) or every < 1:
-            raise ValueError(f"every must be an int >= 1, got {every!r}")
-        self.recorder = EpisodeRecorder(recording, par, source_fn, global_step_fn)
-        self.every, self.label = every, label
-        self.episode = first_episode - 1  # the episode in progress; the first reset starts first_episode
-        self.recording_now = False
+        self.recorder = EpisodeRecorder(
+            recording, parallel_env_of(env), every, first_episode, source_fn, global_step_fn, label
+        )
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs, info = self.env.reset(seed=seed, options=options)
-        self.episode += 1
-        self.recording_now = self.episode % self.every == 0
-        if self.recording_now:
-            self.recorder.start(self.episode, obs, self.label)
+        self.recorder.reset(obs)
         return obs, info
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
-        if self.recording_now:
-            self.recorder.step(action, obs, reward, info, terminated or truncated)
+        self.recorder.step(action, obs, reward, info, terminated or truncated)
         return obs, reward, terminated, truncated, info
+
+
+class RecordParallelEpisodes(BaseParallelWrapper):
+    """Records every ``every``-th episode of the marine_zoo PettingZoo ParallelEnv: the scene with every
+    ship (learning targets included), and the own ship's observation, action and reward."""
+
+    def __init__(
+        self, env, recording: Recording, every: int = 1, first_episode: int = 0, label: str = ""
+    ) -> None:
+        super().__init__(env)
+        if not hasattr(env.unwrapped, "world"):
+            raise ValueError(f"a marine_zoo ParallelEnv is needed, got {env.unwrapped!r}")
+        self.recorder = EpisodeRecorder(recording, env.unwrapped, every, first_episode, label=label)
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        observations, infos = self.env.reset(seed=seed, options=options)
+        self.recorder.reset(observations[OWN])
+        return observations, infos
+
+    def step(self, actions: dict):
+        observations, rewards, terminations, truncations, infos = self.env.step(actions)
+        if OWN in rewards:  # the own ship was live this step
+            done = terminations[OWN] or truncations[OWN]
+            self.recorder.step(actions[OWN], observations[OWN], rewards[OWN], infos[OWN], done)
+        return observations, rewards, terminations, truncations, infos
 
 
 def record_episodes(policy, env: gym.Env, episodes: int = 1, seed: int = 0) -> list[str]:

@@ -12,6 +12,7 @@ import pytest
 import torch
 from rerun.chunk import RrdReader
 
+import marine_zoo
 from agents import DQNAgent, DQNConfig, StraightPolicy, TransferConfig
 from agents.dqn import SOURCES
 from agents.recording import RunRecorder, TrainingRecorder
@@ -20,6 +21,7 @@ from marine_zoo import OwnShipEnv
 from marine_zoo.recording import (
     RecordEpisodes,
     Recording,
+    RecordParallelEpisodes,
     blueprint,
     observation_kind,
     read_text_events,
@@ -148,6 +150,26 @@ def test_lidar_is_logged_as_rays_from_the_own_ship(tmp_path):
     np.testing.assert_allclose(length, expected, rtol=1e-4, atol=1e-3)
     ray0 = last[0, 1] - last[0, 0]  # ray 0 points along the heading
     assert math.isclose(math.atan2(ray0[1], ray0[0]) % (2 * math.pi), own.heading, abs_tol=1e-4)
+
+
+def test_the_parallel_env_records_its_learning_targets_too(tmp_path):
+    path = tmp_path / "par.rrd"
+    env = marine_zoo.parallel_env(task="D", learning_targets=1)
+    with Recording(path) as rec:
+        wrapped = RecordParallelEpisodes(env, rec)
+        wrapped.reset(seed=4)
+        positions, steps = [[(s.x, s.y) for s in env.world.ships]], 0
+        while wrapped.agents:
+            wrapped.step({agent: 3 for agent in wrapped.agents})
+            positions.append([(s.x, s.y) for s in env.world.ships])
+            steps += 1
+    verify(path)
+    ships = rows(path, "/world/ships", "Points2D:positions")
+    np.testing.assert_allclose([r["Points2D:positions"] for r in ships], positions, rtol=1e-6)
+    assert len(rows(path, "/agent/action", "Scalars:scalars")) == steps
+    assert len(read_text_events(path, "/event")) == 1
+    with Recording(tmp_path / "x.rrd") as rec, pytest.raises(ValueError, match="marine_zoo ParallelEnv"):
+        RecordParallelEpisodes(OwnShipEnv(task="A"), rec)
 
 
 def test_only_every_nth_episode_is_recorded(tmp_path):
