@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 from conftest import NORTH, own, target
+from pettingzoo.test import parallel_api_test
 
 import marine_zoo
 from marine_zoo.observations import make_observation
@@ -143,6 +144,14 @@ def test_every_task_shares_one_observation_space(obs_type, options):
         for t in marine_zoo.TASKS
     ]
     assert all(s == spaces[0] for s in spaces)
+
+
+@pytest.mark.parametrize(
+    "obs_type, options", [("pixels", {}), ("pixels", {"pipeline": "paper"}), ("lidar", {})]
+)
+def test_parallel_api_with_a_learning_target(obs_type, options):
+    env = marine_zoo.parallel_env(task="D", obs_type=obs_type, obs_options=options, learning_targets=1)
+    parallel_api_test(env, num_cycles=100)
 
 
 # ------------------------------------------------------------------ lidar
