@@ -55,7 +55,7 @@ from marine_zoo.rendering import RGB_PALETTE
 APPLICATION_ID = "marine-zoo"
 #: what ``obs/`` holds, by the kind of observation
 OBS_KINDS = ("image", "rays", "vector")
-_FINISHED_COLOUR = (150, 150, 150)  # a learning target that reached its goal and left the water
+_FINISHED_COLOUR = (150, 150, 150)  # a learning target that finished and left the water
 _HEADING_LENGTH = 1.8  # heading arrows are this many radii long
 _RAY_COLOUR = (60, 120, 220)
 
@@ -241,7 +241,7 @@ class EpisodeRecorder:
         log("world/ships", rr.Points2D.from_fields(radii=self.radii, labels=labels))
         if self.kind == "rays":
             log("obs/rays", rr.Transform3D(translation=[0.0, w.height, 0.0], scale=[1.0, -1.0, 1.0]))
-        self._alive = None
+        self._finished = None
         self._log_state(obs)
 
     def step(self, action, obs, reward: float, info: dict, done: bool) -> None:
@@ -313,14 +313,14 @@ class EpisodeRecorder:
         headings = np.array([s.heading for s in ships])
         vectors = (_HEADING_LENGTH * self.radii)[:, None] * np.stack([np.cos(headings), np.sin(headings)], 1)
         self._trails[self.length] = positions
-        alive = tuple(s.alive for s in ships)
-        if alive != self._alive:  # colours change only when a learning target leaves the water
-            self._alive = alive
+        # Colours change only when a learning target finishes and leaves the water (the own ship's end
+        # ends the episode, and it keeps its colour to the last row).
+        finished = tuple(s.index > 0 and not s.alive for s in ships)
+        if finished != self._finished:
+            self._finished = finished
             colours = [
-                (RGB_PALETTE["ego"] if s.index == 0 else RGB_PALETTE["other"])
-                if s.alive
-                else _FINISHED_COLOUR
-                for s in ships
+                _FINISHED_COLOUR if done else RGB_PALETTE["ego"] if s.index == 0 else RGB_PALETTE["other"]
+                for s, done in zip(ships, finished, strict=True)
             ]
             log("world/ships", rr.Points2D.from_fields(colors=colours))
             log("world/headings", rr.Arrows2D.from_fields(colors=colours))

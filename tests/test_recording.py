@@ -27,6 +27,7 @@ from marine_zoo.recording import (
     read_text_events,
     record_episodes,
 )
+from marine_zoo.rendering import RGB_PALETTE
 
 RERUN = Path(sys.executable).parent / "rerun"
 SCENE = ["/world/boundary", "/world/goal", "/world/obstacles", "/world/ships", "/world/headings",
@@ -55,6 +56,12 @@ def rows(path, entity: str, component: str, timeline: str = "step") -> list[dict
             table = chunk.to_record_batch().to_pydict()
             out += [{k: v[i] for k, v in table.items()} for i in range(chunk.num_rows)]
     return sorted((r for r in out if r.get(component) is not None), key=lambda r: r.get(timeline, 0))
+
+
+def rgba(rgb) -> int:
+    """A colour as rerun stores it: 0xRRGGBBAA."""
+    r, g, b = rgb
+    return r << 24 | g << 16 | b << 8 | 0xFF
 
 
 def entities(path) -> set[str]:
@@ -98,6 +105,9 @@ def test_an_episode_is_one_scene_row_per_step_with_the_envs_positions(tmp_path):
     sizes = rows(path, "/world/ships", "Points2D:radii")  # logged once per episode, shown with every step
     assert [r["Points2D:radii"] for r in sizes] == [[10.0, 10.0, 10.0]] * 2
     assert sizes[0]["Points2D:labels"] == ["own_ship", "target_0", "target_1"]
+    colours = rows(path, "/world/ships", "Points2D:colors")  # green own ship, red targets, all episode
+    green, red = (rgba(RGB_PALETTE[role]) for role in ("ego", "other"))
+    assert [r["Points2D:colors"] for r in colours] == [[green, red, red]] * 2
     # Each env step's action sits on the scene row it led to (not on the episodes' start rows).
     starts = {ships[0]["step"], ships[len(positions[0])]["step"]}
     actions = rows(path, "/agent/action", "Scalars:scalars")
