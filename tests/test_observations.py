@@ -2,6 +2,7 @@
 
 import math
 
+import cv2
 import numpy as np
 import pytest
 from conftest import NORTH, own, target
@@ -77,6 +78,18 @@ def test_heading_slice_shows_which_way_the_ship_points(pipeline):
     north, south = frame(NORTH), frame(-NORTH)
     ahead, behind = (69, 41), (71, 41)
     assert north[ahead] < south[ahead] - 20 and south[behind] < north[behind] - 20
+
+
+def test_paper_pipeline_is_the_rendered_window_downsized_then_gray():
+    # The paper's preprocessing, applied to exactly the window render() shows.
+    env = marine_zoo.parallel_env(
+        task="D", obs_type="pixels", obs_options={"pipeline": "paper"}, render_mode="rgb_array"
+    )
+    obs = env.reset(seed=4)[0]["own_ship"]
+    for _ in range(3):
+        small = cv2.resize(env.render(), (84, 84), interpolation=cv2.INTER_AREA)
+        np.testing.assert_array_equal(obs, cv2.cvtColor(small, cv2.COLOR_RGB2GRAY))
+        obs = env.step({"own_ship": 1})[0]["own_ship"]
 
 
 def _ego_centroid(frame):
