@@ -25,8 +25,10 @@ class DQNConfig:
     learning_starts: int = 10_000
     #: environment steps per gradient update (Table 3: one update per step)
     train_freq: int = 1
-    #: steps between hard copies of the online net into the target net (ours: Nature DQN's 10,000)
+    #: steps between updates of the target net (ours: Nature DQN's 10,000)
     target_update_interval: int = 10_000
+    #: each target update moves the target net this fraction towards the online net (1: a hard copy)
+    tau: float = 1.0
     eps_start: float = 1.0  # Table 3
     eps_end: float = 0.01  # Table 3
     #: steps over which epsilon falls linearly from eps_start to eps_end (Table 3: 1 M frames)
@@ -54,6 +56,7 @@ class DQNConfig:
                 f"DQNConfig.batch_size ({self.batch_size}) must not exceed buffer_size ({self.buffer_size})"
             )
         _check_float("gamma", self.gamma, 0.0, 1.0)
+        _check_float("tau", self.tau, 0.0, 1.0)
         _check_float("eps_start", self.eps_start, 0.0, 1.0)
         _check_float("eps_end", self.eps_end, 0.0, self.eps_start)
         _check_float("max_grad_norm", self.max_grad_norm, 0.0, math.inf)

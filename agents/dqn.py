@@ -211,7 +211,7 @@ class DQNAgent:
                     ep.loss_sum = loss if ep.loss_sum is None else ep.loss_sum + loss
                     ep.loss_n += 1
                 if not self.two_networks and self.step % cfg.target_update_interval == 0:
-                    self.target_net.load_state_dict(self.q_net.state_dict())
+                    self._update_target()
 
                 stop = False
                 if terminated or truncated:
@@ -239,6 +239,14 @@ class DQNAgent:
         if run_dir is not None:
             self.save(run_dir / checkpoint.RESUME_NAME)
         return self
+
+    @torch.no_grad()
+    def _update_target(self) -> None:
+        if self.config.tau == 1.0:
+            self.target_net.load_state_dict(self.q_net.state_dict())
+        else:
+            for target, online in zip(self.target_net.parameters(), self.q_net.parameters()):
+                target.lerp_(online, self.config.tau)
 
     def _update(self) -> torch.Tensor:
         cfg = self.config

@@ -63,6 +63,18 @@ def test_spaces_the_learner_cannot_take_are_refused():
         DQNAgent(spaces.Box(-1, 1, (3,)), spaces.Box(-1, 1, (2,)), TINY)
 
 
+def test_a_soft_target_update_moves_the_target_net_by_tau():
+    agent = DQNAgent(task_a().observation_space, task_a().action_space, TINY.replace(tau=0.25), device="cpu")
+    with torch.no_grad():
+        for p, t in zip(agent.q_net.parameters(), agent.target_net.parameters()):
+            p.fill_(1.0)
+            t.fill_(0.0)
+    agent._update_target()
+    assert all(torch.all(t == 0.25) for t in agent.target_net.parameters())
+    with pytest.raises(ValueError, match="tau"):
+        DQNConfig(tau=1.5)
+
+
 # ----------------------------------------------------------------------------------------- resume
 @pytest.mark.parametrize("double", ["target", "two_networks"])
 def test_n_steps_save_load_m_steps_equals_n_plus_m_straight(tmp_path, double):
