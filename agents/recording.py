@@ -97,6 +97,7 @@ class TrainingRecorder:
         stopped). Logs ``text`` as the stage event."""
         self.flush()
         self.step_offset = self.global_step if step_offset is None else int(step_offset)
+        self.global_step = self.step_offset  # events before the stage's first episode sit at its start
         self._recent.clear()  # success_rate is the new stage's
         self._clock = time.perf_counter()  # steps/s must not count the evaluation between stages
         self.event("stage", text, self.step_offset)

@@ -220,6 +220,7 @@ def test_training_recording_has_one_row_per_episode_and_the_stage_events(tmp_pat
     seen = []
     with RunRecorder(tmp_path, env, episode_every=2) as recorder:
         recorder.stage("stage 0: A from scratch", step_offset=1000)
+        recorder.event("evaluation", "expert: none")
 
         def callback(agent, row):
             seen.append(row)
@@ -241,6 +242,7 @@ def test_training_recording_has_one_row_per_episode_and_the_stage_events(tmp_pat
     curriculum = read_text_events(path, "/curriculum", timeline="global_step")
     assert [(e, t, times) for e, t, times in curriculum] == [
         ("/curriculum/stage", "stage 0: A from scratch", {"global_step": 1000}),
+        ("/curriculum/evaluation", "expert: none", {"global_step": 1000}),
         ("/curriculum/evaluation", "A: success 0.00", {"global_step": 1000 + seen[-1]["step"]}),
         ("/curriculum/promotion", "A mastered", {"global_step": 1000 + seen[-1]["step"]}),
     ]
