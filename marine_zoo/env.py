@@ -71,6 +71,7 @@ from pettingzoo import ParallelEnv
 
 from marine_zoo.actions import make_actions
 from marine_zoo.observations import make_observation
+from marine_zoo.rendering import render_rgb
 from marine_zoo.rewards import make_reward
 from marine_zoo.scenario import parse_scenario, sample_placement
 from marine_zoo.spec import MAX_OBSTACLES, MAX_SHIPS, MAX_SPEED, MAX_TURN, TaskSpec, get_task
@@ -279,8 +280,6 @@ class MarineZooEnv(ParallelEnv):
             return None
         if self.world is None:
             raise ValueError("render() called before reset()")
-        from marine_zoo.rendering import render_rgb  # imported lazily: cv2 is only needed to render
-
         return render_rgb(self.world)
 
     def close(self) -> None:
