@@ -177,6 +177,7 @@ class MarineZooEnv(ParallelEnv):
         self.world = World(t.width, t.height, t.goal_band)
         self.world.load(placement, self.np_random)
         self.agents = list(self.possible_agents)
+        self._live = set(self.agents)
         self.steps = 0
         n = len(self.possible_agents)
         self.min_distance = [math.inf] * n
@@ -193,14 +194,11 @@ class MarineZooEnv(ParallelEnv):
         if not self.agents:
             raise ValueError("step() called with no live agents; call reset() first")
         w = self.world
+        if actions.keys() != self._live:
+            self._check_actions(actions)
         for agent in self.agents:
-            if agent not in actions:
-                raise ValueError(f"no action for live agent {agent!r}; actions are needed for {self.agents}")
             ship = self._ships[agent]
             ship.cmd_v, ship.cmd_w = self.actions_type.command(actions[agent], agent)
-        extra = set(actions) - set(self.agents)
-        if extra:
-            raise ValueError(f"actions for agent(s) {sorted(extra)} that are not live; live: {self.agents}")
 
         w.step()
         self.steps += 1
@@ -212,15 +210,16 @@ class MarineZooEnv(ParallelEnv):
             gap, hit = w.closest_approach(ship)
             if gap < self.min_distance[i]:
                 self.min_distance[i] = gap
+            remaining = w.remaining(ship)
             if gap <= 0.0:
                 event = "collision"
-            elif w.goal_distance(ship) <= 0.0:
+            elif remaining <= ship.goal_fraction:
                 event = "goal"
             elif w.out_of_bounds(ship):
                 event = "out_of_bounds"
             else:
                 event = None
-            reward, components = self.reward_fn(event, w.remaining(ship), w.deviation(ship))
+            reward, components = self.reward_fn(event, remaining, w.deviation(ship))
             rewards[agent] = reward
             terminations[agent] = event is not None
             truncations[agent] = event is None and truncate_all
@@ -245,7 +244,15 @@ class MarineZooEnv(ParallelEnv):
                 infos[agent]["efficiency"] = self.straight_steps[ship.index] / self.steps if goal else 0.0
                 w.remove(ship)
         self.agents = [a for a in self.agents if not (terminations[a] or truncations[a])]
+        self._live = set(self.agents)
         return observations, rewards, terminations, truncations, infos
+
+    def _check_actions(self, actions: dict) -> None:
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"no action for live agent(s) {missing}; actions are needed for {self.agents}")
+        extra = sorted(set(actions) - self._live)
+        raise ValueError(f"actions for agent(s) {extra} that are not live; live: {self.agents}")
 
     @staticmethod
     def _name(what) -> str:

@@ -27,7 +27,7 @@ class Ship:
 
     __slots__ = (
         "index", "x", "y", "prev_x", "prev_y", "heading", "speed", "turn", "vx", "vy", "radius",
-        "cmd_v", "cmd_w", "speed_gain", "turn_gain", "behavior", "goal", "alive", "body",
+        "cmd_v", "cmd_w", "speed_gain", "turn_gain", "behavior", "goal", "goal_fraction", "alive", "body",
     )  # fmt: skip
 
     def __init__(self, index: int, p: ShipPlacement) -> None:
@@ -42,6 +42,7 @@ class Ship:
         self.speed_gain, self.turn_gain = DYNAMICS[p.dynamics].gains()
         self.behavior = None if p.behavior is None else make_behavior(p.behavior)
         self.goal = p.goal
+        self.goal_fraction = 0.0  # the goal band's depth over the area's size along the goal axis (by World)
         self.alive = True
         self.body = pymunk.Body(1.0, float("inf"))  # dynamic, so pymunk integrates its velocity
         self.body.position = (self.x, self.y)
@@ -75,6 +76,9 @@ class World:
             shape = pymunk.Circle(self.space.static_body, o.radius, offset=(o.x, o.y))
             shape.sensor = True
             self.space.add(shape)
+        for s in self.ships:
+            if s.goal is not None:
+                s.goal_fraction = self.goal_band / self.size[GOAL_AXES[s.goal][0]]
         self.n_ships = len(self.ships)
         self.np_random = np_random
         self.live = list(self.ships)
@@ -98,6 +102,7 @@ class World:
             s.vx, s.vy = s.speed * math.cos(s.heading), s.speed * math.sin(s.heading)
             s.prev_x, s.prev_y = s.x, s.y
             s.body.velocity = (s.vx, s.vy)
+        # (pymunk.batch's bulk get/set was measured no faster for a handful of bodies.)
         self.space.step(1.0)
         for s in self.live:
             s.x, s.y = s.body.position
@@ -159,9 +164,8 @@ class World:
         return abs(s.y / self.height - 0.5)
 
     def goal_distance(self, s: Ship) -> float:
-        """Pixels from the ship's centre to its goal band."""
-        axis = GOAL_AXES[s.goal][0]
-        return self.remaining(s) * self.size[axis] - self.goal_band
+        """Pixels from the ship's centre to its goal band (<= 0 once inside it)."""
+        return (self.remaining(s) - s.goal_fraction) * self.size[GOAL_AXES[s.goal][0]]
 
     def out_of_bounds(self, s: Ship) -> bool:
         return not (0.0 <= s.x <= self.width and 0.0 <= s.y <= self.height)

@@ -51,7 +51,7 @@ def test_continuous_action_outside_the_box():
 def test_missing_or_extra_agent_actions():
     env = marine_zoo.parallel_env(task="C", learning_targets=1)
     env.reset(seed=0)
-    with pytest.raises(ValueError, match="no action for live agent 'target_0'"):
+    with pytest.raises(ValueError, match=r"no action for live agent\(s\) \[.target_0.\]"):
         env.step({"own_ship": 3})
     with pytest.raises(ValueError, match=r"actions for agent\(s\) \['target_5'\] that are not live"):
         env.step({"own_ship": 3, "target_0": 3, "target_5": 3})
