@@ -8,7 +8,8 @@ batches, plus every ``--every``-th training episode recorded in full). The learn
 both runs take the same actions and the same updates: the difference is the recording. The two are timed
 side by side in pairs (``--repeats`` of them, which one runs first alternating, to spread drifts in the
 machine's load over both), in wall time and in CPU time of all the process's threads. Each pair's
-overhead is ``recorded / bare - 1``; the budget is 5% (the median pair).
+overhead is ``recorded / bare - 1``; the budget is 5% (the median pair). Since other jobs only ever slow
+a run down, the fastest run of each side is also compared (best of ``--repeats``).
 
 On a machine shared with other jobs the pairs scatter by more than the recording costs, so the recorded
 run also accounts for its recording directly: the wall time spent inside the recording code on the
@@ -139,12 +140,14 @@ def main() -> None:
     print(markdown_table(["obs_type", "bare us/step", "recorded us/step", "recording us/step"], cost_rows))
 
     train(1_000, args.every)  # warm-up: imports, allocations, rerun's first stream
-    rows, wall, cpu, direct = [], [], [], []
+    rows, wall, cpu, direct, bares, recorded = [], [], [], [], [], []
     for pair in range(args.repeats):
         # Alternate which runs first, so a drift in the machine's load favours neither.
         order = (None, args.every) if pair % 2 == 0 else (args.every, None)
         runs = {every: train(args.steps, every) for every in order}
         bare, rec = runs[None], runs[args.every]
+        bares.append(bare)
+        recorded.append(rec)
         wall.append(rec["wall"] / bare["wall"] - 1)
         cpu.append(rec["cpu"] / bare["cpu"] - 1)
         direct.append(rec["recording"] / bare["wall"])
@@ -161,6 +164,10 @@ def main() -> None:
         median = statistics.median(overheads)
         verdict = "ok" if median <= BUDGET else "OVER"
         print(f"median {name} overhead {median:+.2%} (budget {BUDGET:.0%}): {verdict}")
+    # Other jobs only ever slow a run down, so each side's fastest run is its least disturbed one.
+    best = min(r["wall"] for r in recorded) / min(r["wall"] for r in bares) - 1
+    verdict = "ok" if best <= BUDGET else "OVER"
+    print(f"best-of-{args.repeats} wall overhead {best:+.2%} (budget {BUDGET:.0%}): {verdict}")
 
 
 if __name__ == "__main__":
