@@ -144,9 +144,11 @@ class RunRecorder:
         )
         self.curves = TrainingRecorder(self.recording)
         self.episode_every = episode_every
+        self._agent = None  # the stage's learner, once training_env has seen it
 
     def training_env(self, env, agent) -> RecordEpisodes:
         """``env`` wrapped so that every ``episode_every``-th of ``agent``'s episodes is recorded."""
+        self._agent = agent
         return RecordEpisodes(
             env,
             self.recording,
@@ -169,10 +171,14 @@ class RunRecorder:
         return record_episodes(policy, wrapped, episodes=1, seed=seed)[0]
 
     def stage(self, text: str, step_offset: int | None = None) -> None:
+        """A stage starts (see :meth:`TrainingRecorder.stage`)."""
+        self._agent = None
         self.curves.stage(text, step_offset)
 
     def event(self, kind: str, text: str) -> None:
-        self.curves.event(kind, text)
+        """A curriculum event at the stage learner's current step (before its training: the stage's start)."""
+        at = None if self._agent is None else self.curves.step_offset + self._agent.step
+        self.curves.event(kind, text, at)
 
     def close(self) -> None:
         self.curves.flush()

@@ -243,8 +243,8 @@ def test_training_recording_has_one_row_per_episode_and_the_stage_events(tmp_pat
     assert [(e, t, times) for e, t, times in curriculum] == [
         ("/curriculum/stage", "stage 0: A from scratch", {"global_step": 1000}),
         ("/curriculum/evaluation", "expert: none", {"global_step": 1000}),
-        ("/curriculum/evaluation", "A: success 0.00", {"global_step": 1000 + seen[-1]["step"]}),
-        ("/curriculum/promotion", "A mastered", {"global_step": 1000 + seen[-1]["step"]}),
+        ("/curriculum/evaluation", "A: success 0.00", {"global_step": 1400}),  # where training stopped
+        ("/curriculum/promotion", "A mastered", {"global_step": 1400}),
     ]
     ends = [text for _, text, _ in read_text_events(path, "/event")]
     recorded = [f"training episode {i}:" for i in range(0, len(seen), 2)]
