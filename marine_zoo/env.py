@@ -71,10 +71,11 @@ from pettingzoo import ParallelEnv
 
 from marine_zoo.actions import make_actions
 from marine_zoo.observations import make_observation
+from marine_zoo.observations.base import pose
 from marine_zoo.rendering import render_rgb
 from marine_zoo.rewards import make_reward
 from marine_zoo.scenario import parse_scenario, sample_placement
-from marine_zoo.spec import MAX_OBSTACLES, MAX_SHIPS, MAX_SPEED, MAX_TURN, TaskSpec, get_task
+from marine_zoo.spec import MAX_OBSTACLES, MAX_SHIPS, MAX_SPEED, TaskSpec, get_task
 from marine_zoo.world import Obstacle, World
 
 OWN = "own_ship"
@@ -267,16 +268,7 @@ class MarineZooEnv(ParallelEnv):
         out = np.zeros(self.state_space.shape, dtype=np.float32)
         ships = out[: MAX_SHIPS * _SHIP_STATE].reshape(MAX_SHIPS, _SHIP_STATE)
         for row, s in zip(ships, w.ships):
-            row[:] = (
-                s.alive,
-                min(max(s.x / w.width, 0.0), 1.0),
-                min(max(s.y / w.height, 0.0), 1.0),
-                math.cos(s.heading),
-                math.sin(s.heading),
-                min(s.speed / _STATE_SPEED_SCALE, 1.0),
-                min(max(s.turn / MAX_TURN, -1.0), 1.0),
-                min(s.radius / _STATE_RADIUS_SCALE, 1.0),
-            )
+            row[:] = [s.alive, *pose(w, s, _STATE_SPEED_SCALE), min(s.radius / _STATE_RADIUS_SCALE, 1.0)]
         obstacles = out[MAX_SHIPS * _SHIP_STATE :].reshape(MAX_OBSTACLES, _OBSTACLE_STATE)
         for row, o in zip(obstacles, w.obstacles):
             row[:] = (1.0, o.x / w.width, o.y / w.height, min(o.radius / _STATE_RADIUS_SCALE, 1.0))

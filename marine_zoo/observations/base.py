@@ -33,18 +33,24 @@ class ObservationType:
         """Called after every reset, before the first observe (for stateful or cached types)."""
 
 
-def own_state(world, ship) -> list[float]:
-    """The ship's own-state features (OWN_FEATURES), each in [-1, 1]."""
+def pose(world, ship, speed_scale: float = MAX_SPEED) -> list[float]:
+    """Position over the area, heading as cos/sin, speed over ``speed_scale``, turn rate: each in [-1, 1]."""
     return [
         min(max(ship.x / world.width, 0.0), 1.0),
         min(max(ship.y / world.height, 0.0), 1.0),
         math.cos(ship.heading),
         math.sin(ship.heading),
-        min(ship.speed / MAX_SPEED, 1.0),
+        min(ship.speed / speed_scale, 1.0),
         min(max(ship.turn / MAX_TURN, -1.0), 1.0),
-        min(max(world.remaining(ship), -1.0), 1.0),
-        min(world.deviation(ship), 1.0),
     ]
+
+
+def own_state(world, ship) -> list[float]:
+    """The ship's own-state features (OWN_FEATURES), each in [-1, 1]."""
+    values = pose(world, ship)
+    values.append(min(max(world.remaining(ship), -1.0), 1.0))
+    values.append(min(world.deviation(ship), 1.0))
+    return values
 
 
 OBSERVATIONS: dict[str, type[ObservationType]] = {}
