@@ -146,7 +146,9 @@ def run(config: CurriculumConfig, out: str | Path, progress: bool = True, hooks=
             agent = train(config, stage, stage_dir, expert_dir, progress, hooks)
             trained_here += agent.step - step_before
             evaluation = evaluate_stage(config, stage.task, agent, stage_dir, rundir)
-            hooks.record_evaluation(agent, make_env(config, stage.task), seed=config.eval_seed)
+            hooks.record_evaluation(
+                agent, make_env(config, stage.task), seed=config.eval_seed, label=f"evaluation {stage.task}"
+            )
             success = evaluation["agent"]["success_rate"]["value"]
             record.update(
                 done=True,
