@@ -93,7 +93,7 @@ class DQNConfig:
             target_update_interval=2_000,
             exploration_steps=30_000,
             eps_end=0.02,
-            hidden_sizes=(256, 256),
+            hidden_sizes=(128, 128),
             max_grad_norm=1.0,
             reward_scale=0.01,
         )
