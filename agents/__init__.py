@@ -8,7 +8,13 @@
 
 from agents.config import DQNConfig
 from agents.dqn import DQNAgent
-from agents.evaluation import EvaluationResult, evaluate, evaluate_with_references, format_table
+from agents.evaluation import (
+    EvaluationResult,
+    StopWhenMastered,
+    evaluate,
+    evaluate_with_references,
+    format_table,
+)
 from agents.policies import RandomPolicy, StraightPolicy
 from agents.schedule import BeliefSchedule
 from agents.transfer import Expert, TransferConfig
@@ -20,6 +26,7 @@ __all__ = [
     "EvaluationResult",
     "Expert",
     "RandomPolicy",
+    "StopWhenMastered",
     "StraightPolicy",
     "TransferConfig",
     "evaluate",

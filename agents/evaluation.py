@@ -131,3 +131,41 @@ def _cell(e: Estimate, attr: str) -> str:
         return "-"
     fmt = ".1f" if attr in ("goal_time", "mean_return") else ".3f"
     return f"{e.value:{fmt}} [{e.lo:{fmt}}, {e.hi:{fmt}}]"
+
+
+class StopWhenMastered:
+    """A `learn` callback: every ``every`` steps, a greedy evaluation on ``env``; stop at ``threshold``
+    (None: only record).
+
+    ``env`` must be its own env, not the one being trained on. The probe seeds (default 10000..) are
+    kept apart from the protocol's evaluation seeds (0..499), so that a final evaluation after
+    stopping is not the one that chose the stopping point. ``history`` holds (step, success rate).
+    """
+
+    def __init__(
+        self,
+        env,
+        threshold: float | None = 0.95,
+        every: int = 10_000,
+        episodes: int = 200,
+        seed: int = 10_000,
+    ):
+        if threshold is not None and not 0.0 < threshold <= 1.0:
+            raise ValueError(f"threshold must be None (never stop) or in (0, 1], got {threshold!r}")
+        if not isinstance(every, int) or every < 1:
+            raise ValueError(f"every must be an int >= 1, got {every!r}")
+        self.env, self.threshold, self.every, self.episodes, self.seed = env, threshold, every, episodes, seed
+        self.next_check = every
+        self.history: list[tuple[int, float]] = []
+        self.mastered_at: int | None = None
+
+    def __call__(self, agent, row: dict) -> bool:
+        if agent.step < self.next_check:
+            return True
+        self.next_check = (agent.step // self.every + 1) * self.every
+        rate = evaluate(agent, self.env, self.episodes, self.seed).success_rate.value
+        self.history.append((agent.step, rate))
+        if self.threshold is not None and rate >= self.threshold:
+            self.mastered_at = agent.step
+            return False
+        return True

@@ -5,9 +5,19 @@ import math
 
 import gymnasium as gym
 import pytest
+import torch
 
 import marine_zoo  # noqa: F401  (registers the envs)
-from agents import RandomPolicy, StraightPolicy, evaluate, evaluate_with_references, format_table
+from agents import (
+    DQNAgent,
+    DQNConfig,
+    RandomPolicy,
+    StopWhenMastered,
+    StraightPolicy,
+    evaluate,
+    evaluate_with_references,
+    format_table,
+)
 from curriculum.cli import main
 from marine_zoo.spec import STRAIGHT_ACTION
 
@@ -62,6 +72,30 @@ def test_every_result_is_reported_beside_random_and_straight():
 def test_bad_episode_counts_are_refused():
     with pytest.raises(ValueError, match="episodes must be an int >= 1, got 0"):
         evaluate(StraightPolicy(), task_a(), episodes=0)
+
+
+def straight_agent():
+    """A DQNAgent whose greedy action is a4 (no updates happen: learning starts later than any test)."""
+    env = task_a()
+    agent = DQNAgent(env.observation_space, env.action_space, DQNConfig.cpu().replace(learning_starts=10**6))
+    with torch.no_grad():
+        agent.q_net.head.advantage.weight.zero_()
+        agent.q_net.head.advantage.bias.copy_(torch.eye(7)[STRAIGHT_ACTION] * 10)
+    return agent
+
+
+def test_stop_when_mastered_stops_at_the_first_probe_reaching_the_threshold():
+    agent = straight_agent()
+    straight_rate = evaluate(StraightPolicy(), task_a(), episodes=20, seed=10_000).success_rate.value
+    assert 0.2 < straight_rate < 0.8
+    probe = StopWhenMastered(task_a(), threshold=straight_rate, every=300, episodes=20)
+    agent.learn(task_a(), 5_000, callback=probe, progress=False)
+    assert probe.history == [(agent.step, straight_rate)] and probe.mastered_at == agent.step >= 300
+    record_only = StopWhenMastered(task_a(), threshold=None, every=300, episodes=20)
+    agent.learn(task_a(), agent.step + 1_000, callback=record_only, progress=False)
+    assert len(record_only.history) >= 3 and record_only.mastered_at is None
+    with pytest.raises(ValueError, match="threshold"):
+        StopWhenMastered(task_a(), threshold=1.5)
 
 
 def test_train_then_evaluate_from_the_command_line(tmp_path, capsys):
