@@ -20,7 +20,7 @@ from pathlib import Path
 import gymnasium as gym
 import torch
 
-from agents import DQNAgent, DQNConfig, TransferConfig
+from agents import DQNAgent, DQNConfig, StopWhenMastered, TransferConfig
 from agents.checkpoint import FINAL_NAME, RESUME_NAME, write_json
 from agents.metrics_log import read_metrics
 from marine_zoo.spec import TASKS
@@ -60,6 +60,12 @@ def register(subparsers) -> None:
     p.add_argument("--t-expl", type=int, help="exploration period T_expl (default: the preset's)")
     p.add_argument("--concavity", type=float, default=2.0, help="epsilon curve exponent (default: 2)")
     p.add_argument("--checkpoint-every", type=int, default=10_000, help="steps between checkpoints")
+    p.add_argument(
+        "--stop-at",
+        type=float,
+        metavar="RATE",
+        help="stop once 200 greedy probe episodes (seeds 10000..) succeed at RATE, checked every 10000 steps",
+    )
     p.add_argument("--device", default="auto", help="cpu, cuda or auto (default)")
     p.add_argument("--threads", type=int, help="torch CPU threads (default: torch's choice)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -117,8 +123,12 @@ def run(args: argparse.Namespace) -> int:
         agent = DQNAgent(env.observation_space, env.action_space, config, args.seed, args.device, transfer)
     write_json(out / "config.json", {**wanted, "steps": args.steps})
     started = time.monotonic()
-    agent.learn(env, args.steps, run_dir=out, progress=not args.no_progress,
+    probe = StopWhenMastered(make_env(wanted), args.stop_at) if args.stop_at is not None else None
+    agent.learn(env, args.steps, run_dir=out, callback=probe, progress=not args.no_progress,
                 checkpoint_every=args.checkpoint_every)  # fmt: skip
+    if probe is not None and probe.mastered_at is not None:
+        print(f"mastered: probe success {probe.history[-1][1]:.0%} at step {probe.mastered_at:,}")
+
     agent.save(out / FINAL_NAME, include_replay=False)
     rows = read_metrics(out / "metrics.csv")[-100:]
     success = sum(int(r["success"]) for r in rows) / max(len(rows), 1)
