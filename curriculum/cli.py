@@ -20,13 +20,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
-        try:
-            module = importlib.import_module(f"curriculum.commands.{name}")
-        except ModuleNotFoundError as e:
-            if e.name != f"curriculum.commands.{name}":
-                raise
-            continue  # a command not built yet
-        module.register(sub)
+        importlib.import_module(f"curriculum.commands.{name}").register(sub)
     return parser
 
 
