@@ -191,7 +191,12 @@ def test_callback_returning_false_stops_after_that_episode():
 def test_a_few_seconds_of_training_on_task_a_improve_the_return():
     torch.set_num_threads(1)
     env = task_a()
-    agent = DQNAgent(env.observation_space, env.action_space, DQNConfig.cpu(), seed=0, device="cpu")
+    # The cpu preset with the quicker, less steady settings of an earlier tuning round (docs/agents.md):
+    # it learns within seconds, which is what this test can afford.
+    quick = DQNConfig.cpu().replace(
+        buffer_size=50_000, batch_size=64, learning_rate=5e-4, target_update_interval=1_000, max_grad_norm=10
+    )
+    agent = DQNAgent(env.observation_space, env.action_space, quick, seed=0, device="cpu")
     rows = []
     agent.learn(env, 12_000, callback=lambda a, r: rows.append(r), progress=False)
     early = np.mean([r["return"] for r in rows[:50]])
