@@ -209,13 +209,15 @@ def test_a_few_seconds_of_training_on_task_a_improve_the_return():
 def test_cpu_preset_masters_task_a_within_100k_steps(seed):
     """DESIGN's learning number: >= 95% success over 500 evaluation episodes within 100,000 steps.
 
-    Training stops once 200 probe episodes (seeds 10000..) reach 95%, as a curriculum stage does at
-    mastery; the 500 evaluation episodes (seeds 0..499) then judge the stopped agent.
+    Training stops once 200 probe episodes (seeds 10000..) reach 98%, checked every 10,000 steps, as a
+    curriculum stage stops at mastery; the 500 evaluation episodes (seeds 0..499) then judge the agent.
+    (A run that has mastered Task A can lose it again later: docs/agents.md, "How the cpu preset was
+    tuned".)
     """
     torch.set_num_threads(1)
     env = task_a()
     agent = DQNAgent(env.observation_space, env.action_space, DQNConfig.cpu(), seed=seed, device="cpu")
-    probe = StopWhenMastered(task_a(), threshold=0.95)
+    probe = StopWhenMastered(task_a(), threshold=0.98)
     agent.learn(env, 100_000, callback=probe, progress=False)
     assert probe.mastered_at is not None, probe.history
     result = evaluate(agent, env, episodes=500, seed=0)
