@@ -23,6 +23,14 @@ TINY = DQNConfig.cpu().replace(
 )
 
 
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    """One torch thread per test: the suite shares 2 cores, and more threads only contend."""
+    before = torch.get_num_threads()
+    yield
+    torch.set_num_threads(before)
+
+
 def task_a():
     return gym.make("marine_zoo/TaskA-v0", obs_type="kinematics")
 
@@ -189,7 +197,6 @@ def test_callback_returning_false_stops_after_that_episode():
 
 # ---------------------------------------------------------------------------------------- learning
 def test_a_few_seconds_of_training_on_task_a_improve_the_return():
-    torch.set_num_threads(1)
     env = task_a()
     # The cpu preset with the quicker, less steady settings of an earlier tuning round (docs/agents.md):
     # it learns within seconds, which is what this test can afford.
@@ -214,7 +221,6 @@ def test_cpu_preset_masters_task_a_within_100k_steps(seed):
     (A run that has mastered Task A can lose it again later: docs/agents.md, "How the cpu preset was
     tuned".)
     """
-    torch.set_num_threads(1)
     env = task_a()
     agent = DQNAgent(env.observation_space, env.action_space, DQNConfig.cpu(), seed=seed, device="cpu")
     probe = StopWhenMastered(task_a(), threshold=0.98)
