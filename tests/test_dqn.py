@@ -27,6 +27,7 @@ TINY = DQNConfig.cpu().replace(
 def one_torch_thread():
     """One torch thread per test: the suite shares 2 cores, and more threads only contend."""
     before = torch.get_num_threads()
+    torch.set_num_threads(1)
     yield
     torch.set_num_threads(before)
 
