@@ -144,10 +144,11 @@ def main() -> None:
         f"one update per {cpu.train_freq} steps, batch {cpu.batch_size})"
     )
 
+    paper = DQNConfig.paper().replace(buffer_size=2_000)
+    pixels = gym.spaces.Box(0, 255, (4, 84, 84), np.uint8)
     cases = [
-        ("MLP (128, 128), batch 64, cpu preset", env.observation_space, cpu, 200 * n),
-        ("Nature CNN 4x84x84, batch 32, paper preset", gym.spaces.Box(0, 255, (4, 84, 84), np.uint8),
-         DQNConfig.paper().replace(buffer_size=2_000), 4 * n),
+        (f"MLP {cpu.hidden_sizes}, batch {cpu.batch_size}, cpu preset", env.observation_space, cpu, 200 * n),
+        (f"Nature CNN 4x84x84, batch {paper.batch_size}, paper preset", pixels, paper, 4 * n),
     ]  # fmt: skip
     for name, space, config, reps in cases:
         agent = filled_agent(space, config)
