@@ -149,7 +149,7 @@ def main() -> None:
     cases = [
         (f"MLP {cpu.hidden_sizes}, batch {cpu.batch_size}, cpu preset", env.observation_space, cpu, 200 * n),
         (f"Nature CNN 4x84x84, batch {paper.batch_size}, paper preset", pixels, paper, 4 * n),
-    ]  # fmt: skip
+    ]
     for name, space, config, reps in cases:
         agent = filled_agent(space, config)
         ours = per_call(agent._update, reps)
