@@ -229,3 +229,14 @@ def test_cpu_preset_masters_task_a_within_100k_steps(seed):
     assert probe.mastered_at is not None, probe.history
     result = evaluate(agent, env, episodes=500, seed=0)
     assert result.success_rate.value >= 0.95, (result.success_rate, probe.history)
+
+
+def test_the_own_ship_pixel_env_stores_each_frame_once():
+    env = gym.make("marine_zoo/TaskA-v0", obs_type="pixels")
+    config = DQNConfig.paper().replace(buffer_size=1_000, learning_starts=10**6)
+    agent = DQNAgent(env.observation_space, env.action_space, config, device="cpu")
+    agent.learn(env, 300, progress=False)
+    episodes_started = agent.episode + 1
+    assert agent.replay.n_frames == 300 + 4 * episodes_started  # one new frame a step, 4 per reset
+    b = agent.replay.sample(config.batch_size, np.random.default_rng(0))
+    assert b.obs.shape == (32, 4, 84, 84) and np.array_equal(b.obs[:, 1:], b.next_obs[:, :-1])
