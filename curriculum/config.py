@@ -38,7 +38,7 @@ class CurriculumConfig:
     #: overrides of the preset's DQNConfig fields
     dqn: dict = field(default_factory=dict)
     #: training steps per stage (the budget); ``stage_steps`` overrides it per task
-    steps: int = 30_000
+    steps: int = 60_000
     stage_steps: dict = field(default_factory=dict)
     #: evaluation episodes per stage, on seeds eval_seed .. eval_seed + eval_episodes - 1
     eval_episodes: int = 200
@@ -48,6 +48,11 @@ class CurriculumConfig:
     seed: int = 0
     weights: tuple[float, float, float] = PAPER_WEIGHTS
     policy: tuple[PolicyRow, ...] = DEFAULT_POLICY
+    #: end a stage early once a greedy probe (probe_episodes on seeds 10000.., apart from the evaluation
+    #: seeds) every probe_every steps reaches this success rate; 0 trains every stage to its full budget
+    stop_at: float = 0.98
+    probe_every: int = 10_000
+    probe_episodes: int = 100
     #: also train each transfer stage from scratch on the same budget and seed, to measure the transfer
     scratch_baseline: bool = False
     checkpoint_every: int = 5_000
@@ -61,7 +66,7 @@ class CurriculumConfig:
             get_task(t)  # unknown task -> ValueError naming it
         set_(self, "weights", check_weights(self.weights))
         set_(self, "policy", check_policy(self.policy))
-        for name in ("steps", "eval_episodes", "checkpoint_every"):
+        for name in ("steps", "eval_episodes", "checkpoint_every", "probe_every", "probe_episodes"):
             _check_int(name, getattr(self, name), 1)
         _check_int("eval_seed", self.eval_seed, 0)
         _check_int("seed", self.seed, 0)
@@ -71,6 +76,10 @@ class CurriculumConfig:
             _check_int(f"stage_steps.{task}", n, 1)
         if not (isinstance(self.threshold, (int, float)) and 0.0 < self.threshold <= 1.0):
             raise ValueError(f"threshold must be a number in (0, 1], got {self.threshold!r}")
+        if not (isinstance(self.stop_at, (int, float)) and 0.0 <= self.stop_at <= 1.0):
+            raise ValueError(
+                f"stop_at must be a number in [0, 1] (0: never stop early), got {self.stop_at!r}"
+            )
         if not isinstance(self.scratch_baseline, bool):
             raise ValueError(f"scratch_baseline must be true or false, got {self.scratch_baseline!r}")
         self.dqn_config()  # unknown preset or DQN key -> ValueError naming it

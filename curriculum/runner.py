@@ -16,7 +16,7 @@ import gymnasium as gym
 
 from agents import DQNAgent, evaluate_with_references
 from agents.checkpoint import FINAL_NAME, RESUME_NAME, resolve
-from agents.evaluation import format_table
+from agents.evaluation import StopWhenMastered, format_table
 from agents.transfer import TransferConfig
 from agents.transfer_metrics import curve_from_metrics, transfer_report
 from curriculum.config import CurriculumConfig
@@ -55,17 +55,26 @@ def train(config: CurriculumConfig, stage: Stage, out: Path, expert_dir: Path | 
             env.observation_space, env.action_space, config.dqn_config(), config.seed, transfer=transfer
         )
     env = hooks.training_env(env, agent)
+    callbacks = [c for c in (hooks.callback, _stopper(config, stage.task)) if c is not None]
     agent.learn(
         env,
         total_steps=config.budget(stage.task),
         run_dir=out,
-        callback=hooks.callback,
+        callback=lambda agent, row: all([c(agent, row) is not False for c in callbacks]),
         progress=progress,
         checkpoint_every=config.checkpoint_every,
     )
     agent.save(out / FINAL_NAME, include_replay=False)
     env.close()
     return agent
+
+
+def _stopper(config: CurriculumConfig, task: str) -> StopWhenMastered | None:
+    """Stop a stage once mastered: a DQN here can master a task and lose it again within 10,000 steps."""
+    if not config.stop_at:
+        return None
+    probe = make_env(config, task)
+    return StopWhenMastered(probe, config.stop_at, config.probe_every, config.probe_episodes)
 
 
 def evaluate_stage(config: CurriculumConfig, task: str, agent, out: Path, rundir: RunDir) -> dict:

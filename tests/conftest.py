@@ -3,6 +3,7 @@
 import math
 
 import pytest
+import torch
 
 import marine_zoo
 
@@ -27,3 +28,12 @@ def make_scenario_env():
         return env, observations
 
     return make
+
+
+@pytest.fixture(autouse=True)
+def one_torch_thread():
+    """One torch thread per test: the suite shares 2 cores, and more threads only contend."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)

@@ -160,6 +160,7 @@ def test_kill_and_resume(tmp_path):
         ({"threshold": 1.5}, r"threshold must be a number in \(0, 1\]"),
         ({"dqn": {"lr": 0.1}}, r"unknown DQNConfig key\(s\) \['lr'\]"),
         ({"stage_steps": {"D": 10}}, "stage_steps names task 'D', which is not in tasks"),
+        ({"stop_at": 2}, r"stop_at must be a number in \[0, 1\]"),
     ],
 )
 def test_bad_config_raises_naming_the_value(tmp_path, changes, message):

@@ -23,15 +23,6 @@ TINY = DQNConfig.cpu().replace(
 )
 
 
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """One torch thread per test: the suite shares 2 cores, and more threads only contend."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
 def task_a():
     return gym.make("marine_zoo/TaskA-v0", obs_type="kinematics")
 

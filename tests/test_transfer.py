@@ -17,15 +17,6 @@ CONFIG = DQNConfig.cpu().replace(
 )  # fmt: skip
 
 
-@pytest.fixture(autouse=True)
-def one_torch_thread():
-    """One torch thread per test: the suite shares 2 cores, and more threads only contend."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
 def env(task="A"):
     return gym.make(f"marine_zoo/Task{task}-v0", obs_type="kinematics")
 
