@@ -45,6 +45,14 @@ def episode_seed(seed: int, episode: int) -> int:
     return int(np.random.SeedSequence([seed, episode]).generate_state(1)[0])
 
 
+def chain_callbacks(*callbacks):
+    """One ``learn`` callback calling each given one (None ones skipped); False from any stops training."""
+    live = [c for c in callbacks if c is not None]
+    if not live:
+        return None
+    return lambda agent, row: all([c(agent, row) is not False for c in live])  # a list: every one runs
+
+
 def resolve_device(device: str | torch.device) -> torch.device:
     if device == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")

@@ -16,6 +16,7 @@ import gymnasium as gym
 
 from agents import DQNAgent, evaluate_with_references
 from agents.checkpoint import FINAL_NAME, RESUME_NAME, resolve
+from agents.dqn import chain_callbacks
 from agents.evaluation import StopWhenMastered, format_table
 from agents.transfer import TransferConfig
 from agents.transfer_metrics import curve_from_metrics, transfer_report
@@ -55,12 +56,11 @@ def train(config: CurriculumConfig, stage: Stage, out: Path, expert_dir: Path | 
             env.observation_space, env.action_space, config.dqn_config(), config.seed, transfer=transfer
         )
     env = hooks.training_env(env, agent)
-    callbacks = [c for c in (hooks.callback, _stopper(config, stage.task)) if c is not None]
     agent.learn(
         env,
         total_steps=config.budget(stage.task),
         run_dir=out,
-        callback=lambda agent, row: all([c(agent, row) is not False for c in callbacks]),
+        callback=chain_callbacks(hooks.callback, _stopper(config, stage.task)),
         progress=progress,
         checkpoint_every=config.checkpoint_every,
     )

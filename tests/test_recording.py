@@ -15,6 +15,7 @@ from rerun.chunk import RrdReader
 import marine_zoo
 from agents import DQNAgent, DQNConfig, StraightPolicy, TransferConfig
 from agents.dqn import SOURCES
+from agents.metrics_log import read_metrics
 from agents.recording import RunRecorder, TrainingRecorder
 from curriculum.cli import main
 from marine_zoo import OwnShipEnv
@@ -365,3 +366,15 @@ def test_record_takes_the_observation_from_a_run_directory(tmp_path):
 def test_record_needs_exactly_one_policy(tmp_path, capsys):
     assert main(["record", "--out", str(tmp_path / "x.rrd")]) == 2
     assert "give either a CHECKPOINT or --policy" in capsys.readouterr().err
+
+
+def test_train_command_with_rerun_records_curves_and_an_evaluation_episode(tmp_path):
+    out = tmp_path / "a"
+    argv = ["train", "--task", "A", "--steps", "300", "--out", str(out), "--rerun", "--no-progress"]
+    assert main([*argv, "--set", "learning_starts=100"]) == 0
+    path = out / "recording.rrd"
+    verify(path)
+    episodes = len(read_metrics(out / "metrics.csv"))
+    assert len(rows(path, "/train/return", "Scalars:scalars", "global_step")) == episodes
+    ends = [text for _, text, _ in read_text_events(path, "/event")]
+    assert ends[-1].startswith("evaluation A episode 0: ")

@@ -22,6 +22,7 @@ import torch
 
 from agents import DQNAgent, DQNConfig, StopWhenMastered, TransferConfig
 from agents.checkpoint import FINAL_NAME, RESUME_NAME, write_json
+from agents.dqn import chain_callbacks
 from agents.metrics_log import read_metrics
 from marine_zoo.spec import TASKS
 
@@ -69,6 +70,11 @@ def register(subparsers) -> None:
     p.add_argument("--device", default="auto", help="cpu, cuda or auto (default)")
     p.add_argument("--threads", type=int, help="torch CPU threads (default: torch's choice)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--rerun",
+        action="store_true",
+        help="write recording.rrd in the run directory: curves, one episode in 100, an evaluation episode",
+    )
     p.set_defaults(func=run)  # fmt: skip
 
 
@@ -124,8 +130,17 @@ def run(args: argparse.Namespace) -> int:
     write_json(out / "config.json", {**wanted, "steps": args.steps})
     started = time.monotonic()
     probe = StopWhenMastered(make_env(wanted), args.stop_at) if args.stop_at is not None else None
-    agent.learn(env, args.steps, run_dir=out, callback=probe, progress=not args.no_progress,
-                checkpoint_every=args.checkpoint_every)  # fmt: skip
+    recorder = None
+    if args.rerun:
+        from agents.recording import RunRecorder
+
+        recorder = RunRecorder(out, env)
+        env = recorder.training_env(env, agent)
+    agent.learn(env, args.steps, run_dir=out, callback=chain_callbacks(probe, recorder and recorder.callback),
+                progress=not args.no_progress, checkpoint_every=args.checkpoint_every)  # fmt: skip
+    if recorder is not None:
+        recorder.record_evaluation(agent, make_env(wanted), seed=0, label=f"evaluation {args.task}")
+        recorder.close()
     if probe is not None and probe.mastered_at is not None:
         print(f"mastered: probe success {probe.history[-1][1]:.0%} at step {probe.mastered_at:,}")
 
