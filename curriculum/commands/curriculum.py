@@ -29,12 +29,19 @@ def register(subparsers) -> None:
     )
     run.add_argument("--rerun", action="store_true", help="write recording.rrd in the run directory")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.add_argument(
+        "--threads", type=int, default=1, help="torch CPU threads (default 1: faster for these small nets)"
+    )
     run.set_defaults(func=run_curriculum)
 
 
 def run_curriculum(args: argparse.Namespace) -> int:
+    import torch
+
     from curriculum.config import CurriculumConfig
     from curriculum.runner import run
+
+    torch.set_num_threads(args.threads)
 
     overrides = {
         key: value
