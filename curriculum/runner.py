@@ -15,7 +15,7 @@ from pathlib import Path
 import gymnasium as gym
 
 from agents import DQNAgent, evaluate_with_references
-from agents.checkpoint import FINAL_NAME, RESUME_NAME, resolve
+from agents.checkpoint import FINAL_NAME, RESUME_NAME
 from agents.dqn import chain_callbacks
 from agents.evaluation import StopWhenMastered, format_table
 from agents.transfer import TransferConfig
@@ -46,7 +46,7 @@ def transfer_config(config: CurriculumConfig, stage: Stage, expert_dir: Path | N
 
 
 def train(config: CurriculumConfig, stage: Stage, out: Path, expert_dir: Path | None, progress: bool, hooks):
-    """Train (or resume) one learner into ``out`` for its stage's budget; return the agent."""
+    """Train (or resume) a learner into ``out`` for its stage budget; return it and the steps trained here."""
     env = make_env(config, stage.task)
     if (out / RESUME_NAME).is_file():
         agent = DQNAgent.load(out / RESUME_NAME, env=env)
@@ -55,6 +55,7 @@ def train(config: CurriculumConfig, stage: Stage, out: Path, expert_dir: Path | 
         agent = DQNAgent(
             env.observation_space, env.action_space, config.dqn_config(), config.seed, transfer=transfer
         )
+    start = agent.step
     env = hooks.training_env(env, agent)
     agent.learn(
         env,
@@ -66,7 +67,7 @@ def train(config: CurriculumConfig, stage: Stage, out: Path, expert_dir: Path | 
     )
     agent.save(out / FINAL_NAME, include_replay=False)
     env.close()
-    return agent
+    return agent, agent.step - start
 
 
 def _stopper(config: CurriculumConfig, task: str) -> StopWhenMastered | None:
@@ -151,9 +152,8 @@ def run(config: CurriculumConfig, out: str | Path, progress: bool = True, hooks=
 
             t0 = time.monotonic()
             stage_dir = rundir.stage_dir(stage.task)
-            step_before = _step_of(stage_dir)
-            agent = train(config, stage, stage_dir, expert_dir, progress, hooks)
-            trained_here += agent.step - step_before
+            agent, trained = train(config, stage, stage_dir, expert_dir, progress, hooks)
+            trained_here += trained
             evaluation = evaluate_stage(config, stage.task, agent, stage_dir, rundir)
             hooks.record_evaluation(
                 agent, make_env(config, stage.task), seed=config.eval_seed, label=f"evaluation {stage.task}"
@@ -195,7 +195,7 @@ def _baseline(config: CurriculumConfig, stage: Stage, rundir: RunDir, progress: 
     scratch = Stage(stage.task, None, None, 1, 0.0, 0.0, stage.complexity, stage.features)
     out = rundir.stage_dir(stage.task, baseline=True)
     if not (out / "evaluation.json").is_file():
-        agent = train(config, scratch, out, None, progress, NoHooks())
+        agent, _ = train(config, scratch, out, None, progress, NoHooks())
         evaluate_stage(config, stage.task, agent, out, rundir)
     evaluation = rundir.read_json(out / "evaluation.json")
     report = transfer_report(
@@ -204,13 +204,6 @@ def _baseline(config: CurriculumConfig, stage: Stage, rundir: RunDir, progress: 
         threshold=config.threshold,
     )
     return {"evaluation": evaluation, "transfer": report.to_dict()}
-
-
-def _step_of(stage_dir: Path) -> int:
-    try:
-        return int(DQNAgent.load(resolve(stage_dir)).step)
-    except FileNotFoundError:
-        return 0
 
 
 def _clock(seconds: float) -> str:

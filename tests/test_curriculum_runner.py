@@ -105,10 +105,10 @@ def test_transfer_stage_trains_from_the_expert(tiny_run, tmp_path):
     stage = Stage("C", "A", 0.366, 3, 0.5, 0.5, 3.808, (2, 1, 1))
     tc = transfer_config(config, stage, out / "stages" / "A")
     assert (tc.path, tc.beta0, tc.t_trans) == (3, 0.5, 200)  # half of the 400-step budget
-    student = train(config, stage, tmp_path, out / "stages" / "A", False, NoHooks())
+    student, trained = train(config, stage, tmp_path, out / "stages" / "A", False, NoHooks())
     rows = list(csv.DictReader(open(tmp_path / "metrics.csv")))
     assert sum(int(r["n_transfer"]) for r in rows) > 0
-    assert student.step == 400
+    assert student.step == trained == 400
 
 
 def test_kill_and_resume(tmp_path):
