@@ -15,6 +15,7 @@ from agents.evaluation import (
     evaluate_with_references,
     format_table,
 )
+from agents.planner import PlannerPolicy
 from agents.policies import RandomPolicy, StraightPolicy
 from agents.schedule import BeliefSchedule
 from agents.transfer import Expert, TransferConfig
@@ -25,6 +26,7 @@ __all__ = [
     "DQNConfig",
     "EvaluationResult",
     "Expert",
+    "PlannerPolicy",
     "RandomPolicy",
     "StopWhenMastered",
     "StraightPolicy",

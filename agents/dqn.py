@@ -34,7 +34,7 @@ from agents.metrics_log import MetricsLog, Progress
 from agents.networks import build_q_network, double_dqn_target
 from agents.replay import make_replay
 from agents.schedule import BeliefSchedule
-from agents.transfer import Expert, TransferConfig
+from agents.transfer import Expert, PlannerExpert, TransferConfig, expert_from_state_dict, load_expert
 
 TRANSFER, EXPLORE, EXPLOIT = 0, 1, 2  # action sources, also indices into the per-episode counts
 SOURCES = ("transfer", "explore", "exploit")
@@ -101,16 +101,19 @@ class DQNAgent:
         self.n_actions = int(action_space.n)
         with torch.random.fork_rng(devices=[]):  # seed the init without touching the caller's torch RNG
             torch.manual_seed(seed)
-            self.q_net = build_q_network(observation_space, self.n_actions, cfg.hidden_sizes).to(self.device)
-            self.target_net = build_q_network(observation_space, self.n_actions, cfg.hidden_sizes).to(
-                self.device
-            )
+            self.q_net = build_q_network(
+                observation_space, self.n_actions, cfg.hidden_sizes, cfg.layer_norm
+            ).to(self.device)
+            self.target_net = build_q_network(
+                observation_space, self.n_actions, cfg.hidden_sizes, cfg.layer_norm
+            ).to(self.device)
         self.two_networks = cfg.double == "two_networks"
         self.transfer = transfer or TransferConfig()
         self.schedule: BeliefSchedule = self.transfer.schedule(cfg)
-        self.expert: Expert | None = None
+        self.expert: Expert | PlannerExpert | None = None
         if self.transfer.path > 1:
-            self.expert = Expert.load(self.transfer.expert, self.device)
+            self.expert = load_expert(self.transfer.expert, self.device)
+        if isinstance(self.expert, Expert):
             self.expert.check_student(observation_space, action_space, cfg)
             self.expert.copy_into(
                 self.q_net, self.target_net if self.two_networks else None, self.transfer.copy_layers
@@ -126,6 +129,7 @@ class DQNAgent:
         self.rng = np.random.default_rng(seed)
         self._predict_rng = np.random.default_rng([seed, 1])  # predict() must not shift learn()'s draws
         self.replay = None  # allocated by the first learn(): predicting needs no 400 MB buffer
+        self._symmetry = None  # the training env's mirror, bound by learn()
         self.step = 0  # global env steps taken in learn
         self.episode = 0  # episodes finished
         self.updates = 0
@@ -162,11 +166,15 @@ class DQNAgent:
             counts[EXPLOIT] += 1
             return int(self._greedy(self._input(obs))[0])
         x = self._input(obs)
-        own, expert = int(self._greedy(x)[0]), int(self.expert.greedy(x)[0])
-        counts[3] += own != expert
+        own = int(self._greedy(x)[0])
+        expert = None if self.expert.costly else int(self.expert.greedy(x)[0])
         if u < p1:
+            expert = int(self.expert.greedy(x)[0]) if expert is None else expert
+            counts[3] += own != expert
             counts[TRANSFER] += 1
             return expert
+        if expert is not None:
+            counts[3] += own != expert
         if u < p1 + p2:
             counts[EXPLORE] += 1
             return int(self.rng.integers(self.n_actions))
@@ -195,9 +203,12 @@ class DQNAgent:
         if not isinstance(checkpoint_every, int) or checkpoint_every < 1:
             raise ValueError(f"checkpoint_every must be an int >= 1, got {checkpoint_every!r}")
         self._check_env(env)
+        if isinstance(self.expert, PlannerExpert):
+            self.expert.bind(env)
         cfg = self.config
+        self._symmetry = _symmetry(env) if cfg.mirror_augment else None
         if self.replay is None:
-            self.replay = make_replay(self.observation_space, cfg.buffer_size, cfg.batch_size)
+            self.replay = self._make_replay()
         run_dir = Path(run_dir) if run_dir is not None else None
         log = MetricsLog(run_dir, self.step) if run_dir is not None else None
         bar = Progress(self.step, total_steps, progress)
@@ -248,6 +259,13 @@ class DQNAgent:
             self.save(run_dir / checkpoint.RESUME_NAME)
         return self
 
+    def _make_replay(self):
+        cfg = self.config
+        return make_replay(
+            self.observation_space, cfg.buffer_size, cfg.batch_size,
+            n_step=cfg.n_step, gamma=cfg.gamma, priority_alpha=cfg.priority_alpha,
+        )  # fmt: skip
+
     @torch.no_grad()
     def _update_target(self) -> None:
         if self.config.tau == 1.0:
@@ -258,28 +276,50 @@ class DQNAgent:
 
     def _update(self) -> torch.Tensor:
         cfg = self.config
-        b = self.replay.sample(cfg.batch_size, self.rng)
+        beta = cfg.priority_beta + (1.0 - cfg.priority_beta) * min(
+            self.step / max(cfg.priority_beta_steps, 1), 1.0
+        )
+        b = self.replay.sample(cfg.batch_size, self.rng, beta)
+        if self._symmetry is not None:  # the batch arrays are the replay's scratch copies: edit in place
+            flip = self.rng.random(cfg.batch_size) < 0.5
+            for part in (b.obs, b.next_obs):
+                mirrored = part[flip]
+                self._symmetry.observations(mirrored)
+                part[flip] = mirrored
+            b.actions[flip] = self._symmetry.actions[b.actions[flip]]
         obs = torch.from_numpy(b.obs).to(self.device)
         next_obs = torch.from_numpy(b.next_obs).to(self.device)
         actions = torch.from_numpy(b.actions).to(self.device).unsqueeze(1)
         rewards = torch.from_numpy(b.rewards).to(self.device)
         terminated = torch.from_numpy(b.terminated).to(self.device)
+        discounts = torch.from_numpy(b.discounts).to(self.device)  # gamma^k of each n-step return
         with torch.no_grad():
             next_online, next_other = self.q_net(next_obs), self.target_net(next_obs)
         q = self.q_net(obs).gather(1, actions).squeeze(1)
-        y = double_dqn_target(rewards, terminated, cfg.gamma, next_online, next_other)
+        y = double_dqn_target(rewards, terminated, discounts, next_online, next_other)
         if self.two_networks:
             # Each experience updates one of the two nets at random, valued by the other one.
             q_twin = self.target_net(obs).gather(1, actions).squeeze(1)
-            y_twin = double_dqn_target(rewards, terminated, cfg.gamma, next_other, next_online)
+            y_twin = double_dqn_target(rewards, terminated, discounts, next_other, next_online)
             pick = torch.from_numpy(self.rng.random(cfg.batch_size) < 0.5).to(self.device)
-            loss = torch.where(
+            per_sample = torch.where(
                 pick,
                 F.smooth_l1_loss(q, y, reduction="none"),
                 F.smooth_l1_loss(q_twin, y_twin, reduction="none"),
-            ).mean()
+            )
+            td = torch.where(pick, q - y, q_twin - y_twin)
         else:
-            loss = F.smooth_l1_loss(q, y)
+            per_sample, td = F.smooth_l1_loss(q, y, reduction="none"), q - y
+        if self.replay.priorities is None:
+            loss = per_sample.mean()
+        else:
+            loss = (torch.from_numpy(b.weights).to(self.device) * per_sample).mean()
+            self.replay.update_priorities(b.slots, td.detach().cpu().numpy())
+        if cfg.lr_decay_steps:
+            frac = min(self.step / cfg.lr_decay_steps, 1.0)
+            self.optimizer.param_groups[0]["lr"] = cfg.learning_rate * (
+                1.0 - frac * (1.0 - cfg.lr_end_factor)
+            )
         self.optimizer.zero_grad(set_to_none=False)
         loss.backward()
         if cfg.max_grad_norm > 0:
@@ -412,7 +452,7 @@ class DQNAgent:
         agent.transfer = TransferConfig.from_dict(payload["transfer"])
         agent.schedule = BeliefSchedule.from_dict(payload["schedule"])
         if payload["expert"] is not None:
-            agent.expert = Expert.from_state_dict(payload["expert"], agent.device)
+            agent.expert = expert_from_state_dict(payload["expert"], agent.device)
         agent.q_net.load_state_dict(payload["q_net"])
         agent.target_net.load_state_dict(payload["target_net"])
         agent.optimizer.load_state_dict(payload["optimizer"])
@@ -431,11 +471,18 @@ class DQNAgent:
             obs=e["obs"].numpy() if e["obs"] is not None else None,
         )
         if payload["replay"] is not None:
-            agent.replay = make_replay(
-                agent.observation_space, agent.config.buffer_size, agent.config.batch_size
-            )
+            agent.replay = agent._make_replay()
             agent.replay.load_state_dict(payload["replay"])
         return agent
+
+
+def _symmetry(env):
+    """The env's declared mirror symmetry, if its observations are the unwrapped env's own."""
+    base = getattr(env, "unwrapped", env)
+    symmetry = getattr(base, "symmetry", None)
+    if symmetry is None or base.observation_space != env.observation_space:
+        return None
+    return symmetry
 
 
 def _torch_dtype(space: spaces.Box) -> torch.dtype:

@@ -97,8 +97,8 @@ def evaluate(policy, env, episodes: int = 500, seed: int = 0) -> EvaluationResul
 def evaluate_with_references(
     policy, env, episodes: int = 500, seed: int = 0, name: str = "agent"
 ) -> dict[str, EvaluationResult]:
-    """``policy`` beside `random` and `straight`, all on the same seeds: ``{name: result, ...}``."""
-    policies = {name: policy, **reference_policies(env.action_space, seed)}
+    """``policy`` beside `random`, `straight` and `planner` on the same seeds: ``{name: result, ...}``."""
+    policies = {name: policy, **reference_policies(env, seed)}
     return {label: evaluate(p, env, episodes, seed) for label, p in policies.items()}
 
 

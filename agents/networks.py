@@ -44,14 +44,24 @@ class QNetwork(nn.Module):
         return self.head(self.torso(x))
 
     def layers(self) -> list[nn.Module]:
-        """The parameterised layers in forward order; the dueling head is the last."""
-        return [m for m in self.torso if isinstance(m, (nn.Linear, nn.Conv2d))] + [self.head]
+        """The parameterised layers in forward order; the dueling head is the last. A LayerNorm belongs
+        to the Linear before it, so copying a layer copies its normalisation too."""
+        out: list[nn.Module] = []
+        for m in self.torso:
+            if isinstance(m, (nn.Linear, nn.Conv2d)):
+                out.append(m)
+            elif isinstance(m, nn.LayerNorm):
+                out[-1] = nn.ModuleList([out[-1], m])
+        return [*out, self.head]
 
 
 def build_q_network(
-    observation_space: spaces.Space, n_actions: int, hidden_sizes: tuple[int, ...]
+    observation_space: spaces.Space, n_actions: int, hidden_sizes: tuple[int, ...], layer_norm: bool = False
 ) -> QNetwork:
-    """The Nature CNN for a uint8 (C, H, W) Box, an MLP with ``hidden_sizes`` for a 1-D Box."""
+    """The Nature CNN for a uint8 (C, H, W) Box, an MLP with ``hidden_sizes`` for a 1-D Box.
+
+    ``layer_norm`` puts a LayerNorm after each hidden Linear of the MLP (it counts as part of that layer).
+    """
     if not isinstance(observation_space, spaces.Box):
         raise ValueError(f"observation space must be a gymnasium Box, got {observation_space!r}")
     shape = observation_space.shape
@@ -75,7 +85,7 @@ def build_q_network(
         layers: list[nn.Module] = []
         width = shape[0]
         for h in hidden_sizes:
-            layers += [nn.Linear(width, h), nn.ReLU()]
+            layers += [nn.Linear(width, h), *([nn.LayerNorm(h)] if layer_norm else []), nn.ReLU()]
             width = h
         return QNetwork(nn.Sequential(*layers), width, n_actions, scale=None)
     raise ValueError(
@@ -99,11 +109,13 @@ def copy_layers(source: QNetwork, target: QNetwork, n: int | None = None) -> Non
 def double_dqn_target(
     rewards: torch.Tensor,
     terminated: torch.Tensor,
-    gamma: float,
+    gamma: float | torch.Tensor,
     q_next_select: torch.Tensor,
     q_next_evaluate: torch.Tensor,
 ) -> torch.Tensor:
     """y = r + gamma * (1 - terminated) * Q_eval(s', argmax_a Q_select(s', a)).
+
+    ``gamma`` is one discount or one per sample (gamma^k for a k-step return, see `agents.replay`).
 
     The selecting net picks the next action and the other values it (double DQN). A terminated
     transition does not bootstrap; a truncated one does (its ``terminated`` is False).

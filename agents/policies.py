@@ -1,6 +1,8 @@
-"""Reference policies every learned result is reported beside: `random` and `straight`.
+"""Reference policies every learned result is reported beside: `random`, `straight` and `planner`.
 
-They share the learners' interface, ``predict(obs, deterministic=True) -> int``.
+They share the learners' interface, ``predict(obs, deterministic=True) -> int``. `random` and `straight`
+are the floor a learned policy must beat; the privileged `planner` (`agents.planner`) is the ceiling
+it is judged against.
 """
 
 from __future__ import annotations
@@ -8,7 +10,11 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
+from agents.planner import PlannerPolicy
 from marine_zoo.spec import STRAIGHT_ACTION
+
+#: the names of the reference policies, in table order
+REFERENCES = ("random", "straight", "planner")
 
 
 class RandomPolicy:
@@ -35,6 +41,11 @@ class StraightPolicy:
         return STRAIGHT_ACTION
 
 
-def reference_policies(action_space: spaces.Discrete, seed: int = 0) -> dict:
-    """``{"random": ..., "straight": ...}``, the two references of every evaluation table."""
-    return {"random": RandomPolicy(action_space, seed), "straight": StraightPolicy()}
+def reference_policies(env, seed: int = 0) -> dict:
+    """``{"random": ..., "straight": ..., "planner": ...}`` for ``env``, the references of every
+    evaluation table (the planner is bound to ``env`` and reads its state)."""
+    return {
+        "random": RandomPolicy(env.action_space, seed),
+        "straight": StraightPolicy(),
+        "planner": PlannerPolicy(env),
+    }

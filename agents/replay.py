@@ -1,8 +1,21 @@
 """Experience replay: vectors stored flat, pixel frames stored once.
 
-Both buffers are rings of transitions (obs, action, reward, next_obs, terminated). Only
-``terminated`` is kept for learning: a terminated transition does not bootstrap, a truncated one
-does, so truncation needs no column of its own.
+Both buffers are rings of one-step transitions (obs, action, reward, next_obs, terminated, ended),
+stored in the order they happened. A terminated transition does not bootstrap, a truncated one does;
+``ended`` (terminated or truncated) marks where an episode stops.
+
+n-step returns are built when a batch is sampled, not when it is stored: from a sampled transition t the
+ring is read forward for up to n steps, stopping after the first one that ends its episode (or at the
+newest transition), so the target is r_t + gamma r_{t+1} + ... + gamma^(k-1) r_{t+k-1} + gamma^k Q(s_{t+k})
+with k <= n, and no bootstrap when step t+k-1 terminated. ``Batch.discounts`` carries gamma^k per sample.
+Storing one-step transitions keeps the frame buffer's one-frame-per-step layout and makes n a setting of
+the sampler alone.
+
+Prioritized replay (Schaul et al. 2016), with ``priority_alpha > 0``: transition i is drawn with
+probability p_i^alpha / sum_k p_k^alpha (stratified over a sum tree), new transitions enter at the
+highest priority seen, ``update_priorities`` sets p_i = |TD error| + 1e-3 after an update, and
+``Batch.weights`` carries the importance-sampling correction (N P(i))^-beta over its batch maximum.
+With ``priority_alpha = 0`` sampling is uniform and the weights are 1.
 
 `FrameReplay` keeps each distinct frame of a (C, H, W) uint8 stack once and each transition as C + C
 frame ids, so a stack is rebuilt by indexing. When the next stack is the previous one shifted by one
@@ -26,16 +39,79 @@ class Batch(NamedTuple):
     rewards: np.ndarray
     next_obs: np.ndarray
     terminated: np.ndarray
+    discounts: np.ndarray  # gamma^k of each sample's bootstrap (k = the steps its return spans)
+    weights: np.ndarray  # importance-sampling weights (1 without prioritized replay)
+    slots: np.ndarray  # where the samples live, for update_priorities
+
+
+class SumTree:
+    """Priorities in the leaves of a binary tree whose nodes hold their children's sum: O(log n) updates
+    and prefix-sum searches, done for a whole batch at once."""
+
+    def __init__(self, capacity: int):
+        self.size = 1 << max(capacity - 1, 1).bit_length()
+        self.tree = np.zeros(2 * self.size, np.float64)
+
+    @property
+    def total(self) -> float:
+        return float(self.tree[1])
+
+    def set(self, slot: int, value: float) -> None:
+        i = slot + self.size
+        self.tree[i] = value
+        i //= 2
+        while i >= 1:
+            self.tree[i] = self.tree[2 * i] + self.tree[2 * i + 1]
+            i //= 2
+
+    def set_many(self, slots: np.ndarray, values: np.ndarray) -> None:
+        i = slots + self.size
+        self.tree[i] = values
+        for _ in range(self.size.bit_length() - 1):  # level by level; a repeated parent gets the same sum
+            i //= 2
+            self.tree[i] = self.tree[2 * i] + self.tree[2 * i + 1]
+
+    def find(self, mass: np.ndarray) -> np.ndarray:
+        """The leaf of each prefix-sum value in [0, total)."""
+        i = np.ones(len(mass), np.int64)
+        mass = mass.copy()
+        while i[0] < self.size:
+            left = 2 * i
+            value = self.tree[left]
+            right = mass >= value
+            mass -= value * right
+            i = left + right
+        return i - self.size
+
+    def get(self, slots: np.ndarray) -> np.ndarray:
+        return self.tree[slots + self.size]
 
 
 class _Ring:
     """The scalar columns and the [tail, head) window of valid transitions (absolute counts)."""
 
-    def __init__(self, capacity: int, batch_size: int):
+    def __init__(
+        self,
+        capacity: int,
+        batch_size: int,
+        n_step: int = 1,
+        gamma: float = 0.99,
+        priority_alpha: float = 0.0,
+    ):
+        if not isinstance(n_step, int) or isinstance(n_step, bool) or n_step < 1:
+            raise ValueError(f"n_step must be an int >= 1, got {n_step!r}")
+        if not 0.0 <= priority_alpha <= 1.0:
+            raise ValueError(f"priority_alpha must be in [0, 1], got {priority_alpha!r}")
         self.capacity = capacity
+        self.n_step, self.gamma = n_step, float(gamma)
+        self.alpha = float(priority_alpha)
+        self.priorities = SumTree(capacity) if self.alpha > 0 else None
+        self.max_priority = 1.0
+        self._weights = np.ones(batch_size, np.float32)
         self.actions = np.zeros(capacity, np.int64)
         self.rewards = np.zeros(capacity, np.float32)
         self.terminated = np.zeros(capacity, np.bool_)
+        self.ended = np.zeros(capacity, np.bool_)
         self.head = 0  # transitions ever added
         self.tail = 0  # absolute index of the oldest transition still held
         # sample() fills these in place: one update must not allocate what the next one reuses
@@ -43,33 +119,96 @@ class _Ring:
         self._actions = np.zeros(batch_size, np.int64)
         self._rewards = np.zeros(batch_size, np.float32)
         self._terminated = np.zeros(batch_size, np.bool_)
+        self._discounts = np.zeros(batch_size, np.float32)
+        self._open = np.zeros(batch_size, np.bool_)  # n-step: the return has not hit an episode end yet
+        self._step = np.zeros(batch_size, np.int64)
+        self._ended = np.zeros(batch_size, np.bool_)
 
     def __len__(self) -> int:
         return self.head - self.tail
 
-    def _push(self, action: int, reward: float, terminated: bool) -> int:
+    def _drop_oldest(self) -> None:
+        if self.priorities is not None:
+            self.priorities.set(self.tail % self.capacity, 0.0)
+        self.tail += 1
+
+    def _push(self, action: int, reward: float, terminated: bool, truncated: bool) -> int:
         if len(self) == self.capacity:
-            self.tail += 1
+            self._drop_oldest()
         slot = self.head % self.capacity
+        if self.priorities is not None:
+            self.priorities.set(slot, self.max_priority**self.alpha)
         self.actions[slot] = action
         self.rewards[slot] = reward
         self.terminated[slot] = terminated
+        self.ended[slot] = terminated or truncated
         self.head += 1
         return slot
 
-    def _sample_slots(self, batch_size: int, rng: np.random.Generator) -> np.ndarray:
+    def _sample_slots(
+        self, batch_size: int, rng: np.random.Generator, beta: float = 1.0
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Draw transitions; fill actions, n-step rewards, terminated, discounts and weights in place.
+
+        Returns (slots of the sampled transitions, slots whose next_obs is the bootstrap state).
+        """
         if len(self) == 0:
             raise ValueError("cannot sample from an empty replay buffer")
         if batch_size != len(self._slots):
             raise ValueError(f"this buffer samples batches of {len(self._slots)}, got {batch_size}")
         slots = self._slots
-        slots[:] = rng.integers(0, len(self), batch_size)
-        slots += self.tail
-        slots %= self.capacity
+        if self.priorities is None:
+            slots[:] = rng.integers(0, len(self), batch_size)
+            slots += self.tail
+            slots %= self.capacity
+        else:  # one draw per equal slice of the total priority: stratified, as Schaul et al.
+            total = self.priorities.total
+            mass = (np.arange(batch_size) + rng.random(batch_size)) * (total / batch_size)
+            slots[:] = self.priorities.find(np.minimum(mass, np.nextafter(total, 0.0)))
+            p = self.priorities.get(slots)
+            if not p.all():  # a rounding slip into an empty leaf: take the newest transition instead
+                slots[p == 0] = (self.head - 1) % self.capacity
+                p = self.priorities.get(slots)
+            p /= total
+            w = (len(self) * p) ** -beta
+            self._weights[:] = w / w.max()
         np.take(self.actions, slots, out=self._actions)
         np.take(self.rewards, slots, out=self._rewards)
         np.take(self.terminated, slots, out=self._terminated)
-        return slots
+        if self.n_step == 1:
+            self._discounts.fill(self.gamma)
+            return slots, slots
+        return slots, self._extend(slots)
+
+    def _extend(self, slots: np.ndarray) -> np.ndarray:
+        """Add up to n - 1 later rewards to each sampled one; return the slots of the last steps used."""
+        last, step, open_, ended = slots.copy(), self._step, self._open, self._ended
+        np.take(self.ended, slots, out=open_)
+        np.logical_not(open_, out=open_)
+        newest = (self.head - 1) % self.capacity
+        open_ &= slots != newest
+        self._discounts.fill(self.gamma)
+        for j in range(1, self.n_step):
+            if not open_.any():
+                break
+            np.add(last, 1, out=step)
+            step %= self.capacity
+            np.copyto(last, step, where=open_)
+            self._rewards[open_] += self.gamma**j * self.rewards[step[open_]]
+            self._discounts[open_] *= self.gamma
+            np.take(self.terminated, last, out=ended)
+            np.copyto(self._terminated, ended, where=open_)
+            np.take(self.ended, last, out=ended)
+            open_ &= ~ended & (last != newest)
+        return last
+
+    def update_priorities(self, slots: np.ndarray, td_errors: np.ndarray) -> None:
+        """After an update: each sampled transition's priority becomes |TD error| + 1e-3."""
+        if self.priorities is None:
+            return
+        p = np.abs(td_errors).astype(np.float64) + 1e-3
+        self.max_priority = max(self.max_priority, float(p.max()))
+        self.priorities.set_many(slots, p**self.alpha)
 
     def _columns(self) -> dict:
         n = min(self.head, self.capacity)  # slots ever written; the rest are still zeros
@@ -79,13 +218,25 @@ class _Ring:
             "actions": torch.from_numpy(self.actions[:n].copy()),
             "rewards": torch.from_numpy(self.rewards[:n].copy()),
             "terminated": torch.from_numpy(self.terminated[:n].copy()),
+            "ended": torch.from_numpy(self.ended[:n].copy()),
+            "max_priority": self.max_priority,
+            "priorities": None if self.priorities is None else torch.from_numpy(self.priorities.tree.copy()),
         }
 
     def _load_columns(self, state: dict) -> None:
         self.head, self.tail = int(state["head"]), int(state["tail"])
-        for name in ("actions", "rewards", "terminated"):
+        for name in ("actions", "rewards", "terminated", "ended"):
             values = state[name].numpy()
             getattr(self, name)[: len(values)] = values
+        self.max_priority = state["max_priority"]
+        if self.priorities is not None:
+            self.priorities.tree[:] = state["priorities"].numpy()
+
+    def _batch(self) -> Batch:
+        return Batch(
+            self._obs, self._actions, self._rewards, self._next_obs, self._terminated, self._discounts,
+            self._weights, self._slots,
+        )  # fmt: skip
 
     @property
     def nbytes(self) -> int:
@@ -94,24 +245,27 @@ class _Ring:
 
 
 class VectorReplay(_Ring):
-    def __init__(self, obs_shape: tuple[int, ...], capacity: int, batch_size: int, dtype=np.float32):
-        super().__init__(capacity, batch_size)
+    def __init__(
+        self, obs_shape: tuple[int, ...], capacity: int, batch_size: int, dtype=np.float32, **n_step_kwargs
+    ):
+        super().__init__(capacity, batch_size, **n_step_kwargs)
         self.obs = np.zeros((capacity, *obs_shape), dtype)
         self.next_obs = np.zeros((capacity, *obs_shape), dtype)
         self._obs = np.zeros((batch_size, *obs_shape), dtype)
         self._next_obs = np.zeros((batch_size, *obs_shape), dtype)
 
     def add(self, obs, action: int, reward: float, next_obs, terminated: bool, truncated: bool) -> None:
-        slot = self._push(action, reward, terminated)
+        slot = self._push(action, reward, terminated, truncated)
         self.obs[slot] = obs
         self.next_obs[slot] = next_obs
 
-    def sample(self, batch_size: int, rng: np.random.Generator) -> Batch:
-        """A batch of arrays that the next call overwrites (copy them to keep them)."""
-        slots = self._sample_slots(batch_size, rng)
+    def sample(self, batch_size: int, rng: np.random.Generator, beta: float = 1.0) -> Batch:
+        """A batch of arrays that the next call overwrites (copy them to keep them); ``beta`` is the
+        importance-sampling exponent of prioritized replay."""
+        slots, last = self._sample_slots(batch_size, rng, beta)
         np.take(self.obs, slots, axis=0, out=self._obs)
-        np.take(self.next_obs, slots, axis=0, out=self._next_obs)
-        return Batch(self._obs, self._actions, self._rewards, self._next_obs, self._terminated)
+        np.take(self.next_obs, last, axis=0, out=self._next_obs)
+        return self._batch()
 
     def relink(self, obs: np.ndarray) -> None:
         """Nothing to do: vectors are stored whole (the same call as FrameReplay's)."""
@@ -131,8 +285,8 @@ class VectorReplay(_Ring):
 
 
 class FrameReplay(_Ring):
-    def __init__(self, obs_shape: tuple[int, int, int], capacity: int, batch_size: int):
-        super().__init__(capacity, batch_size)
+    def __init__(self, obs_shape: tuple[int, int, int], capacity: int, batch_size: int, **n_step_kwargs):
+        super().__init__(capacity, batch_size, **n_step_kwargs)
         c, h, w = obs_shape
         # Room for one new frame per transition, plus 1/16 spare for the C frames of each episode start;
         # with episodes of >= ~50 steps the buffer still holds `capacity` transitions.
@@ -152,7 +306,7 @@ class FrameReplay(_Ring):
         overwritten = frame_id - self.frame_capacity
         # ids grow along the ring, so the transitions that lose a frame are the oldest ones
         while len(self) and self.obs_ids[self.tail % self.capacity, 0] <= overwritten:
-            self.tail += 1
+            self._drop_oldest()
         self.frames[frame_id % self.frame_capacity] = frame
         self.n_frames += 1
         return frame_id
@@ -166,19 +320,20 @@ class FrameReplay(_Ring):
             next_ids = np.append(obs_ids[1:], self._write_frame(next_obs[-1]))
         else:
             next_ids = np.array([self._write_frame(f) for f in next_obs], np.int64)
-        slot = self._push(action, reward, terminated)
+        slot = self._push(action, reward, terminated, truncated)
         self.obs_ids[slot] = obs_ids
         self.next_ids[slot] = next_ids
         self._last_next, self._last_next_ids[:] = next_obs, next_ids
 
-    def sample(self, batch_size: int, rng: np.random.Generator) -> Batch:
-        """A batch of arrays that the next call overwrites (copy them to keep them)."""
-        slots = self._sample_slots(batch_size, rng)
-        for ids, out in ((self.obs_ids, self._obs), (self.next_ids, self._next_obs)):
-            np.take(ids, slots, axis=0, out=self._ids)
+    def sample(self, batch_size: int, rng: np.random.Generator, beta: float = 1.0) -> Batch:
+        """A batch of arrays that the next call overwrites (copy them to keep them); ``beta`` is the
+        importance-sampling exponent of prioritized replay."""
+        slots, last = self._sample_slots(batch_size, rng, beta)
+        for ids, at, out in ((self.obs_ids, slots, self._obs), (self.next_ids, last, self._next_obs)):
+            np.take(ids, at, axis=0, out=self._ids)
             self._ids %= self.frame_capacity
             np.take(self.frames, self._ids.ravel(), axis=0, out=out.reshape(-1, *self.frames.shape[1:]))
-        return Batch(self._obs, self._actions, self._rewards, self._next_obs, self._terminated)
+        return self._batch()
 
     def relink(self, obs: np.ndarray) -> None:
         """After a load: mark ``obs`` (the env's current stack) as the last next_obs, if it is, so the
@@ -207,9 +362,12 @@ class FrameReplay(_Ring):
         self._last_next = None  # until relink() names the env's current stack
 
 
-def make_replay(observation_space: spaces.Box, capacity: int, batch_size: int) -> VectorReplay | FrameReplay:
-    """A frame buffer for uint8 (C, H, W) observations, a flat one otherwise."""
+def make_replay(
+    observation_space: spaces.Box, capacity: int, batch_size: int, **options
+) -> VectorReplay | FrameReplay:
+    """A frame buffer for uint8 (C, H, W) observations, a flat one otherwise. ``options``: ``n_step``,
+    ``gamma``, ``priority_alpha``."""
     shape = observation_space.shape
     if observation_space.dtype == np.uint8 and len(shape) == 3:
-        return FrameReplay(shape, capacity, batch_size)
-    return VectorReplay(shape, capacity, batch_size)
+        return FrameReplay(shape, capacity, batch_size, **options)
+    return VectorReplay(shape, capacity, batch_size, **options)

@@ -9,6 +9,10 @@
 The student is an ordinary `DQNAgent` built with a `TransferConfig`; the expert comes from a checkpoint,
 is frozen (eval mode, no gradients, never handed to an optimiser) and travels inside the student's
 checkpoints, so a student resumes without the expert's file.
+
+``expert="planner"`` consults the privileged `agents.PlannerPolicy` instead (L-Path3 only: there is no
+network to copy). The learner binds it to the env it trains on; as it costs milliseconds a decision, it
+is asked only on transfer steps, so its disagreement count covers those steps.
 """
 
 from __future__ import annotations
@@ -25,6 +29,8 @@ from agents.networks import QNetwork, build_q_network, copy_layers
 from agents.schedule import BeliefSchedule
 
 PATHS = (1, 2, 3)
+#: the expert name of the privileged planner (consult only)
+PLANNER = "planner"
 
 
 @dataclass(frozen=True)
@@ -52,6 +58,10 @@ class TransferConfig:
             )
         if self.path > 1 and self.expert is None:
             raise ValueError(f"L-Path{self.path} copies an expert: give TransferConfig.expert a checkpoint")
+        if self.path == 2 and self.expert == PLANNER:
+            raise ValueError(
+                "the planner has no network to copy: L-Path2 needs a checkpoint; consult it with path 3"
+            )
         if self.copy_layers is not None and (
             not isinstance(self.copy_layers, int)
             or isinstance(self.copy_layers, bool)
@@ -82,6 +92,8 @@ class TransferConfig:
 
 class Expert:
     """A trained agent's Q-network(s), frozen. ``greedy(x)`` is its greedy action for an input batch."""
+
+    costly = False  # cheap: asked every step, so disagreement covers every step
 
     def __init__(
         self,
@@ -118,7 +130,9 @@ class Expert:
         obs_space = checkpoint.space_from_description(observation_space)
         nets = []
         for sd in state_dicts:
-            net = build_q_network(obs_space, action_space["n"], config.hidden_sizes).to(device)
+            net = build_q_network(obs_space, action_space["n"], config.hidden_sizes, config.layer_norm).to(
+                device
+            )
             net.load_state_dict(sd)
             nets.append(net)
         return cls(nets, observation_space, action_space, config, source)
@@ -161,14 +175,48 @@ class Expert:
             problem = checkpoint.space_mismatch(what, stored, actual)
             if problem:
                 raise ValueError(f"expert {self.source!r} does not fit the student's env: {problem}")
-        if config.hidden_sizes != self.config.hidden_sizes:
-            raise ValueError(
-                f"expert {self.source!r} has hidden_sizes {self.config.hidden_sizes}, the student "
-                f"{config.hidden_sizes}: copy expert needs the same network"
-            )
+        for name in ("hidden_sizes", "layer_norm"):
+            mine, theirs = getattr(self.config, name), getattr(config, name)
+            if mine != theirs:
+                raise ValueError(
+                    f"expert {self.source!r} has {name} {mine}, the student {theirs}: "
+                    "copy expert needs the same network"
+                )
 
     def copy_into(self, q_net: QNetwork, twin: QNetwork | None, n_layers: int | None) -> None:
         """Copy expert: the first ``n_layers`` (all when None) into the student's net (and its twin)."""
         copy_layers(self.nets[0], q_net, n_layers)
         if twin is not None:
             copy_layers(self.nets[-1], twin, n_layers)
+
+
+class PlannerExpert:
+    """The privileged planner as a consult-only expert; ``bind(env)`` before asking it."""
+
+    source = PLANNER
+    costly = True  # asked on transfer steps only
+
+    def __init__(self) -> None:
+        self.policy = None
+
+    def bind(self, env) -> None:
+        from agents.planner import PlannerPolicy
+
+        self.policy = PlannerPolicy(env)
+
+    def greedy(self, x: torch.Tensor) -> torch.Tensor:
+        if self.policy is None:
+            raise RuntimeError("the planner expert is bound to its env by learn(); call bind(env) first")
+        return torch.tensor([self.policy.predict(None)])
+
+    def state_dict(self) -> dict:
+        return {"source": PLANNER}
+
+
+def load_expert(source: str, device: str | torch.device = "cpu") -> Expert | PlannerExpert:
+    """The expert named by a TransferConfig: ``"planner"``, else a checkpoint file or run directory."""
+    return PlannerExpert() if source == PLANNER else Expert.load(source, device)
+
+
+def expert_from_state_dict(state: dict, device: str | torch.device = "cpu") -> Expert | PlannerExpert:
+    return PlannerExpert() if state["source"] == PLANNER else Expert.from_state_dict(state, device)

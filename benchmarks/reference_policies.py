@@ -1,6 +1,7 @@
-"""The `random` and `straight` reference policies on every task, on DESIGN's evaluation seeds.
+"""The `random`, `straight` and `planner` reference policies on every task, on DESIGN's evaluation seeds.
 
-A learned policy is only interesting where it beats these. Run:
+A learned policy is only interesting where it beats `straight`, and it is judged by how close it comes to
+the privileged `planner`. Prints each task's table and the planner's decisions per second. Run:
 
     .venv/bin/python benchmarks/reference_policies.py --episodes 500
 """
@@ -8,6 +9,7 @@ A learned policy is only interesting where it beats these. Run:
 from __future__ import annotations
 
 import argparse
+import time
 
 import gymnasium as gym
 
@@ -24,11 +26,27 @@ def main() -> None:
     args = parser.parse_args()
     for task in args.tasks.split(","):
         env = gym.make(f"marine_zoo/Task{task}-v0")
-        results = {
-            name: evaluate(policy, env, args.episodes, args.seed)
-            for name, policy in reference_policies(env.action_space, args.seed).items()
-        }
-        print(f"## Task {task} {marine_zoo.TASKS[task].features}\n\n{format_table(results)}\n", flush=True)
+        results, rate = {}, ""
+        for name, policy in reference_policies(env, args.seed).items():
+            counted = Counted(policy)
+            start = time.process_time()
+            results[name] = evaluate(counted, env, args.episodes, args.seed)
+            if name == "planner":
+                per_s = counted.calls / (time.process_time() - start)
+                rate = f"planner: {per_s:,.0f} decisions/s (env steps included)"
+        features = marine_zoo.TASKS[task].features
+        print(f"## Task {task} {features}\n\n{format_table(results)}\n{rate}\n", flush=True)
+
+
+class Counted:
+    """A policy that counts its decisions."""
+
+    def __init__(self, policy):
+        self.policy, self.calls = policy, 0
+
+    def predict(self, obs, deterministic: bool = True) -> int:
+        self.calls += 1
+        return self.policy.predict(obs, deterministic)
 
 
 if __name__ == "__main__":

@@ -81,7 +81,7 @@ class RunDir:
     def summary_markdown(summary: dict) -> str:
         header = [
             "task", "expert", "similarity", "path", "steps", "success", "goal time", "efficiency",
-            "straight", "random", "scratch", "mastered",
+            "straight", "random", "planner", "scratch", "mastered",
         ]  # fmt: skip
         rows = []
         for r in summary["stages"]:
@@ -97,13 +97,14 @@ class RunDir:
                     f"{r['efficiency']:.3f}",
                     f"{r['straight_success']:.3f}",
                     f"{r['random_success']:.3f}",
+                    f"{r['planner_success']:.3f}",
                     "-" if r.get("scratch_success") is None else f"{r['scratch_success']:.3f}",
                     "yes" if r["mastered"] else "no",
                 ]
             )
         note = (
             f"\nSuccess rates over {summary['eval_episodes']} evaluation episodes (95% Wilson interval), "
-            f"beside the straight and random references on the same seeds; mastered at >= "
+            f"beside the straight, random and planner references on the same seeds; mastered at >= "
             f"{summary['threshold']:g}."
         )
         return "# Curriculum summary\n\n" + markdown_table(header, rows) + "\n" + note + "\n"
@@ -129,6 +130,7 @@ def _summary_row(record: dict, config: CurriculumConfig) -> dict:
         "collision_rate": agent["collision_rate"]["value"],
         "straight_success": ev["straight"]["success_rate"]["value"],
         "random_success": ev["random"]["success_rate"]["value"],
+        "planner_success": ev["planner"]["success_rate"]["value"],
         "mastered": record["mastered"],
     }
     if "baseline" in record:

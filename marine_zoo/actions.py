@@ -14,6 +14,8 @@ class DiscreteActions:
     def __init__(self) -> None:
         self.space = spaces.Discrete(len(ACTIONS))
         self._commands = [(float(v), float(w)) for v, w in ACTIONS]  # Python floats: cheaper in the step
+        #: the action of the mirrored ship: the same speed, the opposite turn (Table 1 is symmetric)
+        self.mirror = np.array([int(np.flatnonzero((ACTIONS == (v, -w)).all(axis=1))[0]) for v, w in ACTIONS])
 
     def command(self, action, agent: str) -> tuple[float, float]:
         try:

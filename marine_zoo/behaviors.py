@@ -26,13 +26,19 @@ class Behavior:
     def command(self, world: World, ship: Ship) -> tuple[float, float]:
         return self.speed, 0.0
 
+    def expected_command(self, ship: Ship) -> tuple[float, float]:
+        """The behaviour's own model of its coming commands, for a planner: the mean command, with no
+        draw from the world's random generator."""
+        return self.speed, 0.0
+
 
 class Constant(Behavior):
     """Constant velocity, reflecting off the boundary (the paper's moving obstacles)."""
 
 
 class RandomWalk(Behavior):
-    """Constant speed with a turn rate drawn uniformly from [-max_turn, max_turn] each step."""
+    """Constant speed with a turn rate drawn uniformly from [-max_turn, max_turn] each step (expected:
+    straight on)."""
 
     max_turn = 0.1
 

@@ -274,6 +274,13 @@ class MarineZooEnv(ParallelEnv):
             row[:] = (1.0, o.x / w.width, o.y / w.height, min(o.radius / _STATE_RADIUS_SCALE, 1.0))
         return out
 
+    def snapshot(self):
+        """A read-only :class:`~marine_zoo.world.WorldSnapshot` of every ship and obstacle now: what a
+        privileged planner (``agents.PlannerPolicy``) sees. Changing it changes nothing in the env."""
+        if self.world is None:
+            raise ValueError("snapshot() called before reset()")
+        return self.world.snapshot()
+
     def render(self):
         if self.render_mode is None:
             return None

@@ -16,6 +16,9 @@ targets' observations are stacked the same way, so a policy trained as the own s
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import NamedTuple
+
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
@@ -52,6 +55,7 @@ class OwnShipEnv(gym.Env):
                 dtype=inner.dtype,
             )
         self._stacks = {a: FrameStack(inner, self.frame_stack) for a in self.par.possible_agents}
+        self.symmetry = self._symmetry()
         self._target_obs: dict = {}
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -77,11 +81,32 @@ class OwnShipEnv(gym.Env):
             infos[OWN],
         )
 
+    def _symmetry(self) -> Symmetry | None:
+        """The mirror x -> W - x maps this env's transitions to transitions of the same env (its walls,
+        goal edge, rewards and scripted ships are symmetric), whatever the task's spawn regions. Not with
+        learning targets: their policy need not be symmetric, and left/right goals swap."""
+        actions = getattr(self.par.actions_type, "mirror", None)
+        if self.targets or actions is None:
+            return None
+        return Symmetry(self.par.obs_type.mirror, actions)
+
+    def snapshot(self):
+        """The ParallelEnv's read-only world snapshot (see ``MarineZooEnv.snapshot``)."""
+        return self.par.snapshot()
+
     def render(self):
         return self.par.render()
 
     def close(self) -> None:
         self.par.close()
+
+
+class Symmetry(NamedTuple):
+    """A mirror symmetry of an env: ``observations(batch)`` mirrors observations in place (any leading
+    axes), ``actions[a]`` is the mirrored action of a."""
+
+    observations: Callable[[np.ndarray], None]
+    actions: np.ndarray
 
 
 class FrameStack:

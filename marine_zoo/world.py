@@ -11,7 +11,9 @@ touch at any moment inside the step counts.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
+import numpy as np
 import pymunk
 
 from marine_zoo.behaviors import make_behavior
@@ -95,10 +97,9 @@ class World:
         for s in self.live:
             if s.behavior is not None:
                 s.cmd_v, s.cmd_w = s.behavior.command(self, s)
-            # First-order lag towards the command (gain 1 = immediate, the small ship).
-            s.speed += s.speed_gain * (s.cmd_v - s.speed)
-            s.turn += s.turn_gain * (s.cmd_w - s.turn)
-            s.heading = (s.heading + s.turn) % TAU
+            s.speed, s.turn, s.heading = follow(
+                s.speed, s.turn, s.heading, s.cmd_v, s.cmd_w, s.speed_gain, s.turn_gain
+            )
             s.vx, s.vy = s.speed * math.cos(s.heading), s.speed * math.sin(s.heading)
             s.prev_x, s.prev_y = s.x, s.y
             s.body.velocity = (s.vx, s.vy)
@@ -110,17 +111,9 @@ class World:
                 self._reflect(s)
 
     def _reflect(self, s: Ship) -> None:
-        """Mirror a scripted ship that crossed the boundary back inside, turning its heading."""
-        r, moved = s.radius, False
-        hx, hy = math.cos(s.heading), math.sin(s.heading)
-        if s.x < r or s.x > self.width - r:
-            s.x = 2 * r - s.x if s.x < r else 2 * (self.width - r) - s.x
-            hx, moved = -hx, True
-        if s.y < r or s.y > self.height - r:
-            s.y = 2 * r - s.y if s.y < r else 2 * (self.height - r) - s.y
-            hy, moved = -hy, True
-        if moved:
-            s.heading = math.atan2(hy, hx) % TAU
+        x, y, heading = reflect(s.x, s.y, s.heading, s.radius, self.width, self.height)
+        if heading is not None:
+            s.x, s.y, s.heading = x, y, heading
             s.body.position = (s.x, s.y)
 
     def remove(self, s: Ship) -> None:
@@ -129,6 +122,21 @@ class World:
         s.speed = s.vx = s.vy = 0.0
         self.space.remove(s.body, *s.body.shapes)
         self.live = [t for t in self.ships if t.alive]
+
+    def snapshot(self) -> WorldSnapshot:
+        """Every ship's and obstacle's state now, as immutable records (a planner's view of the world)."""
+        ships = tuple(
+            ShipState(
+                s.index, s.alive, s.x, s.y, s.heading, s.speed, s.turn, s.vx, s.vy, s.radius,
+                s.speed_gain, s.turn_gain, s.goal,
+                None if s.behavior is None else type(s.behavior).__name__.lower(),
+                None if s.behavior is None else s.behavior.expected_command(s),
+                s.behavior is not None and s.behavior.reflects,
+            )
+            for s in self.ships
+        )  # fmt: skip
+        obstacles = tuple(ObstacleState(o.index, o.x, o.y, o.radius) for o in self.obstacles)
+        return WorldSnapshot(self.width, self.height, self.goal_band, ships, obstacles)
 
     # ------------------------------------------------------------------ queries
     def closest_approach(self, s: Ship) -> tuple[float, Ship | Obstacle | None]:
@@ -169,6 +177,79 @@ class World:
 
     def out_of_bounds(self, s: Ship) -> bool:
         return not (0.0 <= s.x <= self.width and 0.0 <= s.y <= self.height)
+
+
+class ShipState(NamedTuple):
+    """One ship in a `WorldSnapshot`. ``expected_command`` is a scripted ship's behaviour's own model of
+    its next (v, omega) commands (None for an agent); ``reflects``: it mirrors off the boundary."""
+
+    index: int
+    alive: bool
+    x: float
+    y: float
+    heading: float
+    speed: float
+    turn: float
+    vx: float
+    vy: float
+    radius: float
+    speed_gain: float
+    turn_gain: float
+    goal: str | None
+    behavior: str | None
+    expected_command: tuple[float, float] | None
+    reflects: bool
+
+
+class ObstacleState(NamedTuple):
+    index: int
+    x: float
+    y: float
+    radius: float
+
+
+class WorldSnapshot(NamedTuple):
+    """A read-only copy of the world's state: ``ships[0]`` is the own ship, then the target ships."""
+
+    width: float
+    height: float
+    goal_band: float
+    ships: tuple[ShipState, ...]
+    obstacles: tuple[ObstacleState, ...]
+
+
+def follow(speed, turn, heading, cmd_v, cmd_w, speed_gain, turn_gain):
+    """One step of a ship's dynamics: a first-order lag of speed and turn rate towards the command (gain 1
+    follows at once, the small ship), then the heading turns. Works on floats and on numpy arrays alike,
+    so the world and the planner share this one rule."""
+    speed = speed + speed_gain * (cmd_v - speed)
+    turn = turn + turn_gain * (cmd_w - turn)
+    return speed, turn, (heading + turn) % TAU
+
+
+def reflect(x: float, y: float, heading: float, r: float, width: float, height: float):
+    """Mirror a ship of radius r that crossed the boundary back inside: (x, y, new heading), or
+    (x, y, None) when it is inside."""
+    moved = False
+    hx, hy = math.cos(heading), math.sin(heading)
+    if x < r or x > width - r:
+        x = 2 * r - x if x < r else 2 * (width - r) - x
+        hx, moved = -hx, True
+    if y < r or y > height - r:
+        y = 2 * r - y if y < r else 2 * (height - r) - y
+        hy, moved = -hy, True
+    return x, y, (math.atan2(hy, hx) % TAU if moved else None)
+
+
+def swept_gaps(x0, y0, x1, y1, reach):
+    """The numpy twin of `_swept_gap` over arrays (the planner tests many motions at once); a test
+    checks that both give the same gaps."""
+    dx, dy = x1 - x0, y1 - y0
+    dd = dx * dx + dy * dy
+    safe = np.where(dd == 0.0, 1.0, dd)
+    t = np.where(dd == 0.0, 0.0, np.clip(-(x0 * dx + y0 * dy) / safe, 0.0, 1.0))
+    cx, cy = x0 + t * dx, y0 + t * dy
+    return np.sqrt(cx * cx + cy * cy) - reach
 
 
 def _swept_gap(x0: float, y0: float, x1: float, y1: float, reach: float) -> float:

@@ -61,12 +61,13 @@ def test_evaluation_is_reproducible_and_json_ready():
         assert math.isnan(a.goal_time.value) and data["goal_time"]["value"] is None
 
 
-def test_every_result_is_reported_beside_random_and_straight():
+def test_every_result_is_reported_beside_random_straight_and_planner():
     results = evaluate_with_references(StraightPolicy(), task_a(), episodes=5, name="mine")
-    assert list(results) == ["mine", "random", "straight"]
+    assert list(results) == ["mine", "random", "straight", "planner"]
     assert results["mine"] == results["straight"]  # same policy, same seeds, same outcome
+    assert results["planner"].success_rate.value == 1.0
     table = format_table(results)
-    assert "| mine |" in table and "| random |" in table and "seeds 0..4" in table
+    assert "| mine |" in table and "| random |" in table and "| planner |" in table and "seeds 0..4" in table
 
 
 def test_bad_episode_counts_are_refused():

@@ -10,6 +10,8 @@ from pettingzoo.test import parallel_api_test
 
 import marine_zoo
 from marine_zoo.observations import make_observation
+from marine_zoo.observations.base import OWN_FEATURES
+from marine_zoo.observations.kinematics import OBJECT_FEATURES
 from marine_zoo.observations.pixels import AGREEMENT
 from marine_zoo.rendering import GRAY_PALETTE
 
@@ -229,3 +231,42 @@ def test_lidar_options_are_checked():
     for bad in ({"n_rays": 0}, {"n_rays": 2.5}, {"max_range": -1.0}):
         with pytest.raises(ValueError, match=next(iter(bad))):
             marine_zoo.parallel_env(obs_type="lidar", obs_options=bad)
+
+
+def _first_row(scenario_target, action=3):
+    env = marine_zoo.parallel_env(task="C")
+    env.reset(seed=0, options={"scenario": {"own_ship": own(), "targets": [scenario_target]}})
+    obs = env.step({"own_ship": action})[0]["own_ship"]
+    return dict(zip(OBJECT_FEATURES, obs[len(OWN_FEATURES) : len(OWN_FEATURES) + len(OBJECT_FEATURES)]))
+
+
+def test_kinematics_layout_is_8_own_features_then_k_rows_of_9():
+    space = marine_zoo.parallel_env(task="D").observation_space("own_ship")
+    assert space.shape == (8 + 4 * 9,) and len(OWN_FEATURES) == 8 and len(OBJECT_FEATURES) == 9
+
+
+def test_tcpa_and_dcpa_of_a_head_on_target():
+    # After one a4 step the own ship is at (200, 40) doing 10 px/step north; the target at (200, 110)
+    # does 20 px/step south: closing at 30 px/step from 70 px, centres meet in 7/3 steps.
+    row = _first_row(target(200, 130, -NORTH))
+    assert row["tcpa"] == pytest.approx((70 / 30) / 20, abs=1e-6)
+    assert row["dcpa"] == pytest.approx(-20 / 100, abs=1e-6)  # centres meet: -(10 + 10) px
+
+
+def test_tcpa_and_dcpa_of_a_crossing_target():
+    # Target from (300, 100) west at 20 px/step: relative position (80, 60), velocity (-20, -10).
+    row = _first_row(target(300, 100, math.pi))
+    t = (80 * 20 + 60 * 10) / (20**2 + 10**2)
+    assert row["tcpa"] == pytest.approx(t / 20, abs=1e-6)
+    assert row["dcpa"] == pytest.approx((math.hypot(80 - 20 * t, 60 - 10 * t) - 20) / 100, abs=1e-6)
+
+
+def test_a_target_moving_away_has_negative_tcpa_and_its_current_gap_as_dcpa():
+    row = _first_row(target(200, 100, NORTH, speed=20))  # ahead, running away faster than we follow
+    assert row["tcpa"] < 0
+    assert row["dcpa"] == pytest.approx((120 - 40 - 20) / 100, abs=1e-6)
+
+
+def test_kinematics_scales_are_checked():
+    with pytest.raises(ValueError, match="tcpa_scale must be > 0, got 0"):
+        marine_zoo.parallel_env(task="A", obs_options={"tcpa_scale": 0})

@@ -79,7 +79,7 @@ def test_pixels_are_stacked_four_deep_newest_last():
 
 
 def test_vector_observations_are_not_stacked_unless_asked():
-    assert gym.make("marine_zoo/TaskA-v0").observation_space.shape == (36,)
+    assert gym.make("marine_zoo/TaskA-v0").observation_space.shape == (44,)
     env = gym.make("marine_zoo/TaskA-v0", obs_type="lidar", frame_stack=3)
     assert env.observation_space.shape == (3, 40)
     assert env.reset(seed=0)[0].shape == (3, 40)
@@ -134,11 +134,11 @@ def test_vector_envs_step_reset_and_keep_final_infos(vector):
     envs = vector([lambda: gym.make("marine_zoo/TaskD-v0") for _ in range(2)])
     try:
         obs, _ = envs.reset(seed=0)
-        assert obs.shape == (2, 36)
+        assert obs.shape == (2, 44)
         since_end = {}  # copy -> steps since its first episode ended
         for _ in range(300):  # full ahead: each copy meets its end (goal or a target ship) in time
             obs, rewards, terminated, truncated, infos = envs.step(np.full(2, marine_zoo.STRAIGHT_ACTION))
-            assert obs.shape == (2, 36) and rewards.shape == (2,)
+            assert obs.shape == (2, 44) and rewards.shape == (2,)
             for i in list(since_end):
                 since_end[i] += 1
                 if since_end[i] == 1:  # the step after an end resets that copy: its info is the reset's

@@ -120,3 +120,100 @@ def test_state_dict_round_trip_samples_the_same(kind):
     sa, sb = a.sample(32, np.random.default_rng(3)), b.sample(32, np.random.default_rng(3))
     for x, y in zip(sa, sb):
         assert np.array_equal(x, y)
+
+
+def test_n_step_returns_match_a_hand_computed_sequence():
+    """Episode 1: 4 steps, terminated; episode 2: 3 steps, truncated; then 2 steps still running."""
+    gamma = 0.5
+    buf = VectorReplay((1,), capacity=16, batch_size=9, n_step=3, gamma=gamma)
+    rewards = [1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0, 128.0, 256.0]
+    ends = [(False, False), (False, False), (False, False), (True, False),  # terminated
+            (False, False), (False, False), (False, True),  # truncated
+            (False, False), (False, False)]  # fmt: skip
+    for i, (r, (term, trunc)) in enumerate(zip(rewards, ends)):
+        buf.add(np.array([i], np.float32), i, r, np.array([i + 1], np.float32), term, trunc)
+    b = buf.sample(9, np.random.default_rng(0))
+    # key -> (n-step return, terminated, bootstrap state, discount)
+    expected = {
+        0: (1 + 0.5 * 2 + 0.25 * 4, False, 3, 0.125),
+        1: (2 + 0.5 * 4 + 0.25 * 8, True, 4, 0.125),  # ends on the terminal step: no bootstrap
+        2: (4 + 0.5 * 8, True, 4, 0.25),
+        3: (8, True, 4, 0.5),
+        4: (16 + 0.5 * 32 + 0.25 * 64, False, 7, 0.125),  # truncated at its third step: bootstraps
+        5: (32 + 0.5 * 64, False, 7, 0.25),
+        6: (64, False, 7, 0.5),
+        7: (128 + 0.5 * 256, False, 9, 0.25),  # the newest transition cuts the return short
+        8: (256, False, 9, 0.5),
+    }
+    for j, key in enumerate(b.actions):
+        ret, term, state, discount = expected[int(key)]
+        assert b.rewards[j] == pytest.approx(ret) and bool(b.terminated[j]) == term, key
+        assert b.next_obs[j, 0] == state and b.discounts[j] == pytest.approx(discount), key
+        assert b.obs[j, 0] == key
+
+
+def test_one_step_batches_discount_by_gamma():
+    buf = VectorReplay((1,), capacity=4, batch_size=4, n_step=1, gamma=0.9)
+    for i in range(4):
+        buf.add(np.array([i], np.float32), i, 1.0, np.array([i + 1], np.float32), i == 1, False)
+    b = buf.sample(4, np.random.default_rng(0))
+    assert np.allclose(b.discounts, 0.9) and np.array_equal(b.next_obs[:, 0], b.obs[:, 0] + 1)
+
+
+def test_frame_replay_builds_the_same_n_step_targets_as_vector_replay():
+    transitions = list(stacked_episodes([5, 11, 4]))
+    frames = FrameReplay((C, H, W), capacity=32, batch_size=32, n_step=3, gamma=0.9)
+    flat = VectorReplay((C, H, W), capacity=32, batch_size=32, dtype=np.uint8, n_step=3, gamma=0.9)
+    fill(frames, transitions)
+    fill(flat, transitions)
+    a, b = frames.sample(32, np.random.default_rng(5)), flat.sample(32, np.random.default_rng(5))
+    for x, y in zip(a, b):
+        assert np.array_equal(x, y)
+
+
+def test_n_step_must_be_a_positive_int():
+    with pytest.raises(ValueError, match="n_step must be an int >= 1, got 0"):
+        VectorReplay((1,), capacity=4, batch_size=2, n_step=0)
+
+
+def test_prioritized_replay_samples_in_proportion_to_priority():
+    from scipy.stats import chisquare
+
+    buf = VectorReplay((1,), capacity=8, batch_size=64, priority_alpha=1.0)
+    for i in range(4):
+        buf.add(np.array([i], np.float32), i, 0.0, np.array([i + 1], np.float32), False, False)
+    b = buf.sample(64, np.random.default_rng(0))
+    buf.update_priorities(np.arange(4), np.array([1.0, 2.0, 3.0, 4.0]) - 1e-3)  # priorities 1, 2, 3, 4
+    rng, counts = np.random.default_rng(1), np.zeros(4)
+    for _ in range(200):
+        b = buf.sample(64, rng)
+        counts += np.bincount(b.actions, minlength=4)
+    assert chisquare(counts, counts.sum() * np.array([1, 2, 3, 4]) / 10).pvalue > 0.01
+    # importance weights (N P(i))^-beta over the batch maximum: the rarest sample weighs 1
+    b = buf.sample(64, rng, beta=1.0)
+    expected = (1.0 / (4 * np.array([1, 2, 3, 4])[b.actions] / 10)) / (1.0 / (4 * 1 / 10))
+    np.testing.assert_allclose(b.weights, expected / expected.max(), rtol=1e-6)
+
+
+def test_prioritized_replay_enters_new_transitions_at_the_top_priority_and_forgets_old_ones():
+    buf = VectorReplay((1,), capacity=3, batch_size=2, priority_alpha=0.5)
+    add = lambda i: buf.add(np.array([i], np.float32), i, 0.0, np.array([i], np.float32), False, False)  # noqa: E731
+    for i in range(3):
+        add(i)
+    buf.update_priorities(np.array([0, 1]), np.array([8.999, 0.0]))
+    add(3)  # overwrites slot 0 (action 0) at the highest priority seen, 9
+    assert buf.priorities.get(np.array([0]))[0] == pytest.approx(9.0**0.5)
+    assert buf.priorities.total == pytest.approx(9.0**0.5 + 0.001**0.5 + 1.0)
+    seen = {int(a) for _ in range(50) for a in buf.sample(2, np.random.default_rng(_)).actions}
+    assert seen <= {1, 2, 3}
+
+
+def test_prioritized_state_dict_round_trip_samples_the_same():
+    a, b = (VectorReplay((1,), capacity=16, batch_size=8, priority_alpha=0.6, n_step=3) for _ in range(2))
+    for i in range(20):
+        a.add(np.array([i], np.float32), i, float(i), np.array([i + 1], np.float32), i % 7 == 6, False)
+    a.update_priorities(np.arange(8), np.linspace(0.1, 3.0, 8))
+    b.load_state_dict(a.state_dict())
+    sa, sb = a.sample(8, np.random.default_rng(3), 0.5), b.sample(8, np.random.default_rng(3), 0.5)
+    for x, y in zip(sa, sb):
+        assert np.array_equal(x, y)

@@ -143,3 +143,19 @@ def test_a_student_resumes_without_the_experts_file(expert_file, tmp_path):
     assert resumed.expert is not None and resumed.schedule == s.schedule
     resumed.learn(env("B"), 400, progress=False)
     assert resumed.totals["transfer"] > s.totals["transfer"]
+
+
+def test_the_planner_is_a_consult_only_expert(tmp_path):
+    e = env("D")
+    t = TransferConfig(path=3, expert="planner", beta0=1.0, t_trans=10_000, t_expl=10_000)
+    agent = DQNAgent(e.observation_space, e.action_space, CONFIG, seed=1, device="cpu", transfer=t)
+    rows = []
+    agent.learn(e, 150, callback=lambda a, row: rows.append(row), progress=False)
+    # p1 is about 0.99: the planner steered almost every step, and its episodes reach the goal
+    assert len(rows) >= 2 and all(r["event"] == "goal" for r in rows)
+    assert sum(r["n_transfer"] for r in rows) >= 0.95 * sum(r["length"] for r in rows)
+    agent.save(tmp_path / "s.pt")
+    again = DQNAgent.load(tmp_path / "s.pt")
+    assert again.expert.source == "planner" and again.transfer.expert == "planner"
+    with pytest.raises(ValueError, match="the planner has no network to copy"):
+        TransferConfig(path=2, expert="planner")

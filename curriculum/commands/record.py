@@ -13,13 +13,13 @@ import json
 from pathlib import Path
 
 from agents import DQNAgent
-from agents.policies import reference_policies
+from agents.policies import REFERENCES, reference_policies
 from marine_zoo import TASKS, OwnShipEnv
 from marine_zoo.observations import OBSERVATIONS
 from marine_zoo.recording import RecordEpisodes, Recording, blueprint, observation_kind, record_episodes
 from marine_zoo.rewards import REWARDS
 
-POLICIES = ("random", "straight")
+POLICIES = REFERENCES
 
 
 def register(subparsers) -> None:
@@ -55,7 +55,9 @@ def _trained_on(checkpoint: str | None) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     if (args.checkpoint is None) == (args.policy is None):
-        raise ValueError("give either a CHECKPOINT or --policy random|straight, not both and not neither")
+        raise ValueError(
+            "give either a CHECKPOINT or --policy random|straight|planner, not both and not neither"
+        )
     if args.episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
     run = _trained_on(args.checkpoint)
@@ -65,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
         reward=args.reward or run.get("reward", "typical"),
     )
     if args.policy is not None:
-        policy = reference_policies(env.action_space, seed=args.seed)[args.policy]
+        policy = reference_policies(env, seed=args.seed)[args.policy]
         name = args.policy
     else:
         policy = DQNAgent.load(args.checkpoint, env=env, device="cpu")

@@ -16,6 +16,9 @@ from marine_zoo.spec import MAX_SPEED, MAX_TURN, check_choice
 
 #: own-state features shared by the vector observations
 OWN_FEATURES = ("x", "y", "cos_heading", "sin_heading", "speed", "turn_rate", "goal_distance", "x_dev")
+#: how each own-state feature maps under the mirror x -> W - x (heading theta -> pi - theta): f -> s f + o
+OWN_MIRROR_SCALE = np.array([-1, 1, -1, 1, 1, -1, 1, 1], np.float32)
+OWN_MIRROR_OFFSET = np.array([1, 0, 0, 0, 0, 0, 0, 0], np.float32)
 
 
 class ObservationType:
@@ -31,6 +34,19 @@ class ObservationType:
 
     def reset(self, world) -> None:
         """Called after every reset, before the first observe (for stateful or cached types)."""
+
+    def mirror(self, obs: np.ndarray) -> None:
+        """Turn observations, in place, into those of the mirrored world (x -> W - x, every heading
+        theta -> pi - theta). ``obs`` holds any number of observations along its leading axes (a batch,
+        a frame stack); the last axes are this type's. The world's rules are mirror-symmetric, so a
+        learner may train on mirrored transitions too (``DQNConfig.mirror_augment``)."""
+        raise NotImplementedError(f"{type(self).__name__} defines no mirror")
+
+
+def mirror_own_state(obs: np.ndarray) -> None:
+    """Mirror the own-state features in the last axis of ``obs``, in place."""
+    obs *= OWN_MIRROR_SCALE
+    obs += OWN_MIRROR_OFFSET
 
 
 def pose(world, ship, speed_scale: float = MAX_SPEED) -> list[float]:

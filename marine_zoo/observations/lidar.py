@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
-from marine_zoo.observations.base import OWN_FEATURES, ObservationType, own_state, register
+from marine_zoo.observations.base import OWN_FEATURES, ObservationType, mirror_own_state, own_state, register
 
 #: default sensor reach in px: half the 400 px area, 10 steps of a 20 px/step target ship
 DEFAULT_MAX_RANGE = 200.0
@@ -76,6 +76,11 @@ class LidarObservation(ObservationType):
             hit = (disc >= 0.0) & (b + root >= 0.0)
             t = np.minimum(t, np.where(hit, np.maximum(b - root, 0.0), np.inf).min(axis=1))
         return t
+
+    def mirror(self, obs: np.ndarray) -> None:
+        # ray k (counter-clockwise from ahead) becomes ray -k
+        obs[..., : self.n_rays] = obs[..., (-np.arange(self.n_rays)) % self.n_rays]
+        mirror_own_state(obs[..., self.n_rays :])
 
     def observe(self, world, ship) -> np.ndarray:
         out = np.empty(self.space.shape, dtype=np.float32)

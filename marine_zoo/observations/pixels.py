@@ -66,6 +66,9 @@ class PixelsObservation(ObservationType):
             self._small = np.empty((n, n, *self._painter.canvas.shape[2:]), dtype=np.uint8)
         self._painter.set_static(world)
 
+    def mirror(self, obs: np.ndarray) -> None:
+        obs[...] = obs[..., ::-1].copy()  # the frame is north up: the mirror flips its columns
+
     def observe(self, world, ship) -> np.ndarray:
         if self._painter is None:  # observed before any reset (the env always resets first)
             self.reset(world)

@@ -1,0 +1,115 @@
+"""Learning benchmark: train from scratch over several seeds, probe along the way, evaluate at the end.
+
+Each (task, seed) trains in its own process with one torch thread. Every ``--probe-every`` steps a greedy
+probe runs on seeds 10000.. (apart from the evaluation seeds); stopping at mastery is off, so the final
+policy is what the whole budget gives. At the end: the protocol's greedy evaluation on seeds
+0..episodes-1. ``collapse`` is the best probe minus the final probe (the no-collapse check: <= 0.03).
+
+    .venv/bin/python benchmarks/learning.py --tasks D --seeds 0 1 2 --steps 300000 --out docs/results/learning
+    .venv/bin/python benchmarks/learning.py --set n_step=1 --label no-nstep ...   # an ablation row
+
+Writes ``OUT/LABEL-TASK-sSEED.json`` per run (probe curve, final evaluation) and prints a summary; runs
+whose JSON exists are skipped, so an interrupted sweep resumes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import json
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+
+def parse_overrides(items: list[str]) -> dict:
+    out = {}
+    for item in items:
+        key, _, value = item.partition("=")
+        out[key] = ast.literal_eval(value)
+    return out
+
+
+def train_one(job: dict) -> dict:
+    import torch
+
+    torch.set_num_threads(1)
+    import gymnasium as gym
+
+    import marine_zoo  # noqa: F401  (registers the ids)
+    from agents import DQNAgent, DQNConfig, evaluate
+    from agents.evaluation import StopWhenMastered
+
+    env_id = f"marine_zoo/Task{job['task']}-v0"
+    config = DQNConfig.preset(job["preset"]).replace(**job["overrides"])
+    env, probe_env, eval_env = (gym.make(env_id, obs_type=job["obs"]) for _ in range(3))
+    agent = DQNAgent(env.observation_space, env.action_space, config, seed=job["seed"], device="cpu")
+    probe = StopWhenMastered(
+        probe_env, threshold=None, every=job["probe_every"], episodes=job["probe_episodes"]
+    )
+    start = time.perf_counter()
+    agent.learn(env, total_steps=job["steps"], callback=probe, progress=False)
+    seconds = time.perf_counter() - start
+    final = evaluate(agent, eval_env, episodes=job["episodes"], seed=0)
+    name = f"{job['label']}-{job['task']}-s{job['seed']}"
+    if job["save"]:
+        Path(job["save"]).mkdir(parents=True, exist_ok=True)
+        agent.save(Path(job["save"]) / f"{name}.pt", include_replay=False)
+    rates = [r for _, r in probe.history]
+    result = {
+        **{k: job[k] for k in ("label", "task", "seed", "steps", "preset", "overrides", "obs")},
+        "train_seconds": round(seconds, 1),
+        "probes": probe.history,
+        "best_probe": max(rates) if rates else None,
+        "last_probe": rates[-1] if rates else None,
+        "final": final.to_dict(),
+    }
+    path = Path(job["out"]) / f"{name}.json"
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(result, indent=1))
+    os.replace(tmp, path)
+    return result
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--tasks", nargs="+", default=["A", "B", "C", "D"])
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--steps", type=int, default=300_000)
+    p.add_argument("--preset", default="cpu")
+    p.add_argument("--set", nargs="*", default=[], help="DQNConfig overrides, key=value (Python literals)")
+    p.add_argument("--label", default="cpu")
+    p.add_argument("--obs", default="kinematics")
+    p.add_argument("--probe-every", type=int, default=25_000)
+    p.add_argument("--probe-episodes", type=int, default=200)
+    p.add_argument("--episodes", type=int, default=500, help="final evaluation episodes (seeds 0..)")
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--out", type=Path, default=Path("docs/results/learning"))
+    p.add_argument("--save", help="also save each final agent (no replay) into this directory (not docs/)")
+    args = p.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    overrides = parse_overrides(args.set)
+    jobs = [
+        {"label": args.label, "task": t, "seed": s, "steps": args.steps, "preset": args.preset,
+         "overrides": overrides, "obs": args.obs, "probe_every": args.probe_every,
+         "probe_episodes": args.probe_episodes, "episodes": args.episodes, "out": str(args.out),
+         "save": args.save}
+        for t in args.tasks for s in args.seeds
+        if not (args.out / f"{args.label}-{t}-s{s}.json").exists()
+    ]  # fmt: skip
+    with ProcessPoolExecutor(args.workers) as pool:
+        for r in pool.map(train_one, jobs):
+            f = r["final"]["success_rate"]
+            print(
+                f"{r['label']} {r['task']} seed {r['seed']}: final {f['value']:.3f} "
+                f"best probe {r['best_probe']} last probe {r['last_probe']} ({r['train_seconds']} s)",
+                flush=True,
+            )
+
+
+if __name__ == "__main__":
+    main()

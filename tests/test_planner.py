@@ -1,0 +1,95 @@
+"""The privileged planner: the read-only snapshot it plans from, its world model, and what it achieves."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from conftest import NORTH, own, target
+
+import marine_zoo
+from agents import PlannerPolicy, evaluate
+from agents.policies import StraightPolicy
+from marine_zoo.world import _swept_gap, swept_gaps
+
+
+def test_swept_gaps_is_the_same_rule_as_the_world_contact_test():
+    rng = np.random.default_rng(0)
+    x0, y0, x1, y1 = rng.uniform(-60, 60, (4, 500))
+    x1[:20], y1[:20] = x0[:20], y0[:20]  # no relative motion
+    vector = swept_gaps(x0, y0, x1, y1, 20.0)
+    scalar = [_swept_gap(a, b, c, d, 20.0) for a, b, c, d in zip(x0, y0, x1, y1)]
+    np.testing.assert_allclose(vector, scalar, rtol=0, atol=1e-9)
+
+
+def test_snapshot_is_the_world_state_and_changing_nothing():
+    env = marine_zoo.parallel_env(task="D")
+    env.reset(seed=3)
+    snap = env.snapshot()
+    assert len(snap.ships) == 3 and snap.obstacles == () and (snap.width, snap.height) == (400, 400)
+    me, tgt = snap.ships[0], snap.ships[1]
+    assert (me.x, me.y, me.heading, me.goal, me.behavior) == (200, 30, pytest.approx(NORTH), "top", None)
+    assert tgt.behavior == "constant" and tgt.expected_command == (20.0, 0.0) and tgt.reflects
+    with pytest.raises(AttributeError):
+        me.x = 0.0  # immutable records
+
+
+def test_consulting_the_planner_does_not_change_the_episode():
+    def run(consult):
+        env = gym.make("marine_zoo/TaskD-v0")
+        planner = PlannerPolicy(env)
+        obs, _ = env.reset(seed=11)
+        trace, done = [obs], False
+        while not done:
+            if consult:
+                planner.predict(obs)
+            obs, _, terminated, truncated, _ = env.step(3)
+            trace.append(obs)
+            done = terminated or truncated
+        return np.array(trace)
+
+    np.testing.assert_array_equal(run(False), run(True))
+
+
+def test_planner_dodges_a_head_on_target_that_straight_hits(make_scenario_env):
+    scenario = {"own_ship": own(), "targets": [target(200, 330, -NORTH)]}
+    outcomes = {}
+    for name in ("straight", "planner"):
+        env, _ = make_scenario_env(scenario, task="C")
+        policy = PlannerPolicy(env) if name == "planner" else StraightPolicy()
+        info = {}
+        while env.agents:
+            info = env.step({"own_ship": policy.predict(None)})[4]["own_ship"]
+        outcomes[name] = info["event"]
+    assert outcomes == {"straight": "collision", "planner": "goal"}
+
+
+@pytest.mark.parametrize("task", ["A", "B", "C", "D", "DLarge"])
+def test_planner_succeeds_on_every_evaluation_seed_sampled(task):
+    env = gym.make(f"marine_zoo/Task{task}-v0")
+    result = evaluate(PlannerPolicy(env), env, episodes=15, seed=0)
+    assert result.success_rate.value == 1.0
+    assert result.efficiency.value > 0.8
+
+
+def test_planner_refuses_what_it_cannot_plan_for():
+    with pytest.raises(ValueError, match="needs a marine_zoo env with snapshot"):
+        PlannerPolicy(gym.make("CartPole-v1"))
+    with pytest.raises(ValueError, match="Discrete\\(7\\) Table 1 actions"):
+        PlannerPolicy(marine_zoo.parallel_env(task="C", action_type="continuous"))
+    with pytest.raises(ValueError, match="unknown agent 'target_5'"):
+        PlannerPolicy(marine_zoo.parallel_env(task="C"), agent="target_5")
+    with pytest.raises(ValueError, match="horizon must be an int >= 1, got 0"):
+        PlannerPolicy(marine_zoo.parallel_env(task="C"), horizon=0)
+    env = marine_zoo.parallel_env(task="C")
+    with pytest.raises(ValueError, match="snapshot\\(\\) called before reset"):
+        PlannerPolicy(env).predict(None)
+
+
+def test_planner_steers_a_learning_target_to_its_own_goal():
+    env = marine_zoo.parallel_env(task="C", learning_targets=1)
+    env.reset(seed=2)
+    planners = {a: PlannerPolicy(env, agent=a) for a in env.possible_agents}
+    events = {}
+    while env.agents:
+        infos = env.step({a: planners[a].predict(None) for a in env.agents})[4]
+        events.update({a: i["event"] for a, i in infos.items() if i["event"]})
+    assert events["own_ship"] == "goal" and events["target_0"] in ("goal", "truncated")
