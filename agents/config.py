@@ -45,11 +45,6 @@ class DQNConfig:
     reward_scale: float = 1.0
     #: steps each return spans before it bootstraps (1: the paper's one-step target); exact at episode ends
     n_step: int = 1
-    #: LayerNorm after each hidden Linear of the MLP (ours; pixels' CNN is unchanged)
-    layer_norm: bool = False
-    #: the learning rate falls linearly to learning_rate * lr_end_factor over this many steps (0: constant)
-    lr_decay_steps: int = 0
-    lr_end_factor: float = 0.1
     #: prioritized replay's exponent alpha (0: uniform sampling); its importance-sampling exponent beta
     #: rises linearly from priority_beta to 1 over priority_beta_steps
     priority_alpha: float = 0.0
@@ -64,7 +59,7 @@ class DQNConfig:
             object.__setattr__(self, "hidden_sizes", tuple(self.hidden_sizes))
         for name in ("buffer_size", "batch_size", "train_freq", "target_update_interval", "n_step"):
             _check_int(name, getattr(self, name), minimum=1)
-        for name in ("learning_starts", "exploration_steps", "lr_decay_steps", "priority_beta_steps"):
+        for name in ("learning_starts", "exploration_steps", "priority_beta_steps"):
             _check_int(name, getattr(self, name), minimum=0)
         if self.batch_size > self.buffer_size:
             raise ValueError(
@@ -75,12 +70,10 @@ class DQNConfig:
         _check_float("eps_start", self.eps_start, 0.0, 1.0)
         _check_float("eps_end", self.eps_end, 0.0, self.eps_start)
         _check_float("max_grad_norm", self.max_grad_norm, 0.0, math.inf)
-        _check_float("lr_end_factor", self.lr_end_factor, 0.0, 1.0)
         _check_float("priority_alpha", self.priority_alpha, 0.0, 1.0)
         _check_float("priority_beta", self.priority_beta, 0.0, 1.0)
-        for name in ("layer_norm", "mirror_augment"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"DQNConfig.{name} must be True or False, got {getattr(self, name)!r}")
+        if not isinstance(self.mirror_augment, bool):
+            raise ValueError(f"DQNConfig.mirror_augment must be True or False, got {self.mirror_augment!r}")
         if not (isinstance(self.reward_scale, (int, float)) and 0.0 < self.reward_scale < math.inf):
             raise ValueError(f"DQNConfig.reward_scale must be a number > 0, got {self.reward_scale!r}")
         if not (isinstance(self.learning_rate, (int, float)) and 0.0 < self.learning_rate < math.inf):

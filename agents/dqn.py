@@ -101,12 +101,10 @@ class DQNAgent:
         self.n_actions = int(action_space.n)
         with torch.random.fork_rng(devices=[]):  # seed the init without touching the caller's torch RNG
             torch.manual_seed(seed)
-            self.q_net = build_q_network(
-                observation_space, self.n_actions, cfg.hidden_sizes, cfg.layer_norm
-            ).to(self.device)
-            self.target_net = build_q_network(
-                observation_space, self.n_actions, cfg.hidden_sizes, cfg.layer_norm
-            ).to(self.device)
+            self.q_net, self.target_net = (
+                build_q_network(observation_space, self.n_actions, cfg.hidden_sizes).to(self.device)
+                for _ in range(2)
+            )
         self.two_networks = cfg.double == "two_networks"
         self.transfer = transfer or TransferConfig()
         self.schedule: BeliefSchedule = self.transfer.schedule(cfg)
@@ -315,11 +313,6 @@ class DQNAgent:
         else:
             loss = (torch.from_numpy(b.weights).to(self.device) * per_sample).mean()
             self.replay.update_priorities(b.slots, td.detach().cpu().numpy())
-        if cfg.lr_decay_steps:
-            frac = min(self.step / cfg.lr_decay_steps, 1.0)
-            self.optimizer.param_groups[0]["lr"] = cfg.learning_rate * (
-                1.0 - frac * (1.0 - cfg.lr_end_factor)
-            )
         self.optimizer.zero_grad(set_to_none=False)
         loss.backward()
         if cfg.max_grad_norm > 0:

@@ -44,24 +44,14 @@ class QNetwork(nn.Module):
         return self.head(self.torso(x))
 
     def layers(self) -> list[nn.Module]:
-        """The parameterised layers in forward order; the dueling head is the last. A LayerNorm belongs
-        to the Linear before it, so copying a layer copies its normalisation too."""
-        out: list[nn.Module] = []
-        for m in self.torso:
-            if isinstance(m, (nn.Linear, nn.Conv2d)):
-                out.append(m)
-            elif isinstance(m, nn.LayerNorm):
-                out[-1] = nn.ModuleList([out[-1], m])
-        return [*out, self.head]
+        """The parameterised layers in forward order; the dueling head is the last."""
+        return [m for m in self.torso if isinstance(m, (nn.Linear, nn.Conv2d))] + [self.head]
 
 
 def build_q_network(
-    observation_space: spaces.Space, n_actions: int, hidden_sizes: tuple[int, ...], layer_norm: bool = False
+    observation_space: spaces.Space, n_actions: int, hidden_sizes: tuple[int, ...]
 ) -> QNetwork:
-    """The Nature CNN for a uint8 (C, H, W) Box, an MLP with ``hidden_sizes`` for a 1-D Box.
-
-    ``layer_norm`` puts a LayerNorm after each hidden Linear of the MLP (it counts as part of that layer).
-    """
+    """The Nature CNN for a uint8 (C, H, W) Box, an MLP with ``hidden_sizes`` for a 1-D Box."""
     if not isinstance(observation_space, spaces.Box):
         raise ValueError(f"observation space must be a gymnasium Box, got {observation_space!r}")
     shape = observation_space.shape
@@ -85,7 +75,7 @@ def build_q_network(
         layers: list[nn.Module] = []
         width = shape[0]
         for h in hidden_sizes:
-            layers += [nn.Linear(width, h), *([nn.LayerNorm(h)] if layer_norm else []), nn.ReLU()]
+            layers += [nn.Linear(width, h), nn.ReLU()]
             width = h
         return QNetwork(nn.Sequential(*layers), width, n_actions, scale=None)
     raise ValueError(

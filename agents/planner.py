@@ -32,7 +32,8 @@ from gymnasium import spaces
 from marine_zoo.spec import ACTIONS, MAX_SPEED, STRAIGHT_ACTION
 from marine_zoo.world import GOAL_AXES, TAU, follow, reflect, swept_gaps
 
-_FAIL = 1e6
+#: the cost of a plan that fails (a collision or leaving the area), less its time
+FAIL_COST = 1e6
 #: heading of each goal edge's direction of travel
 _GOAL_HEADING = {"top": math.pi / 2, "bottom": -math.pi / 2, "right": 0.0, "left": math.pi}
 #: steer straight ahead (a4) once the heading error is below this (rad); the smallest turn is 0.1 rad
@@ -116,6 +117,10 @@ class PlannerPolicy:
         return tx, ty, np.array([o.radius for o in others])
 
     def _best(self, snap, me) -> int:
+        return int(self.costs(snap, me).argmin())
+
+    def costs(self, snap, me) -> np.ndarray:
+        """The cost of every plan from this state (see the module's table)."""
         tx, ty, t_radius = self._tracks(snap, me)
         obs_x = np.array([o.x for o in snap.obstacles])
         obs_y = np.array([o.y for o in snap.obstacles])
@@ -151,7 +156,7 @@ class PlannerPolicy:
             hit = live & (gap <= 0.0)
             reached = live & ~hit & (remaining <= goal_fraction)
             failed = hit | (live & ~reached & ((x < 0) | (x > snap.width) | (y < 0) | (y > snap.height)))
-            cost[failed] = _FAIL - t
+            cost[failed] = FAIL_COST - t
             cost[reached] = t + 1
             done |= failed | reached
             if done.all():
@@ -161,9 +166,9 @@ class PlannerPolicy:
             pos = x if axis == 0 else y
             left = ((size - pos) if sign > 0 else pos) - snap.goal_band
             cost[open_] = self.horizon + np.maximum(left[open_], 0.0) / MAX_SPEED
-        safe = cost < _FAIL / 2
+        safe = cost < FAIL_COST / 2
         cost[safe] += np.maximum(self.margin - min_gap[safe], 0.0)
-        return int(cost.argmin())
+        return cost
 
 
 def _closest(x, y, nx, ny, ox, oy, onx, ony, reach) -> np.ndarray:

@@ -130,9 +130,7 @@ class Expert:
         obs_space = checkpoint.space_from_description(observation_space)
         nets = []
         for sd in state_dicts:
-            net = build_q_network(obs_space, action_space["n"], config.hidden_sizes, config.layer_norm).to(
-                device
-            )
+            net = build_q_network(obs_space, action_space["n"], config.hidden_sizes).to(device)
             net.load_state_dict(sd)
             nets.append(net)
         return cls(nets, observation_space, action_space, config, source)
@@ -175,13 +173,11 @@ class Expert:
             problem = checkpoint.space_mismatch(what, stored, actual)
             if problem:
                 raise ValueError(f"expert {self.source!r} does not fit the student's env: {problem}")
-        for name in ("hidden_sizes", "layer_norm"):
-            mine, theirs = getattr(self.config, name), getattr(config, name)
-            if mine != theirs:
-                raise ValueError(
-                    f"expert {self.source!r} has {name} {mine}, the student {theirs}: "
-                    "copy expert needs the same network"
-                )
+        if config.hidden_sizes != self.config.hidden_sizes:
+            raise ValueError(
+                f"expert {self.source!r} has hidden_sizes {self.config.hidden_sizes}, the student "
+                f"{config.hidden_sizes}: copy expert needs the same network"
+            )
 
     def copy_into(self, q_net: QNetwork, twin: QNetwork | None, n_layers: int | None) -> None:
         """Copy expert: the first ``n_layers`` (all when None) into the student's net (and its twin)."""

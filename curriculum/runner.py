@@ -3,8 +3,8 @@
 For each stage, in the plan's order: pick the expert among the tasks mastered so far (the plan's choice
 when it was mastered, else the next best, else scratch), train the student for the stage's budget,
 evaluate it beside the ``random``, ``straight`` and ``planner`` references on fixed seeds, and mark it
-mastered at the success threshold. A stage that is not mastered is never used as an expert. A stage killed midway
-continues from its last checkpoint; finished stages are skipped.
+mastered at the success threshold. A stage that is not mastered is never used as an expert. A stage
+killed midway continues from its last checkpoint; finished stages are skipped.
 """
 
 from __future__ import annotations
