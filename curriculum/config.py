@@ -13,6 +13,7 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 from agents import DQNConfig
+from agents.transfer import PLANNER
 from curriculum.manager import DEFAULT_POLICY, PolicyRow, check_policy
 from curriculum.metric import PAPER_WEIGHTS, check_weights
 from marine_zoo.spec import get_task
@@ -53,6 +54,11 @@ class CurriculumConfig:
     stop_at: float = 0.98
     probe_every: int = 10_000
     probe_episodes: int = 100
+    #: per-task expert overrides: ``{"D": "planner"}`` makes the privileged planner that stage's
+    #: consult-only expert (L-Path3 with ``planner_beta0`` over ``planner_t_trans_fraction`` of its budget)
+    experts: dict = field(default_factory=dict)
+    planner_beta0: float = 0.9
+    planner_t_trans_fraction: float = 0.7
     #: also train each transfer stage from scratch on the same budget and seed, to measure the transfer
     scratch_baseline: bool = False
     checkpoint_every: int = 5_000
@@ -79,6 +85,22 @@ class CurriculumConfig:
         if not (isinstance(self.stop_at, (int, float)) and 0.0 <= self.stop_at <= 1.0):
             raise ValueError(
                 f"stop_at must be a number in [0, 1] (0: never stop early), got {self.stop_at!r}"
+            )
+        for task, expert in self.experts.items():
+            if task not in self.tasks:
+                raise ValueError(f"experts names task {task!r}, which is not in tasks {list(self.tasks)}")
+            if expert != PLANNER:
+                raise ValueError(
+                    f"experts.{task} must be {PLANNER!r} (the only expert override), got {expert!r}"
+                )
+        if not (isinstance(self.planner_beta0, (int, float)) and 0.0 < self.planner_beta0 <= 1.0):
+            raise ValueError(f"planner_beta0 must be a number in (0, 1], got {self.planner_beta0!r}")
+        if not (
+            isinstance(self.planner_t_trans_fraction, (int, float))
+            and 0.0 < self.planner_t_trans_fraction <= 1.0
+        ):
+            raise ValueError(
+                f"planner_t_trans_fraction must be a number in (0, 1], got {self.planner_t_trans_fraction!r}"
             )
         if not isinstance(self.scratch_baseline, bool):
             raise ValueError(f"scratch_baseline must be true or false, got {self.scratch_baseline!r}")

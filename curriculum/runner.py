@@ -10,6 +10,7 @@ killed midway continues from its last checkpoint; finished stages are skipped.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import gymnasium as gym
@@ -18,7 +19,7 @@ from agents import DQNAgent, evaluate_with_references
 from agents.checkpoint import FINAL_NAME, RESUME_NAME
 from agents.dqn import chain_callbacks
 from agents.evaluation import StopWhenMastered, format_table
-from agents.transfer import TransferConfig
+from agents.transfer import PLANNER, TransferConfig
 from agents.transfer_metrics import curve_from_metrics, transfer_report
 from curriculum.config import CurriculumConfig
 from curriculum.manager import PATHS, CurriculumManager, Stage
@@ -31,7 +32,9 @@ def make_env(config: CurriculumConfig, task: str) -> gym.Env:
     return gym.make(f"marine_zoo/Task{task}-v0", **config.env_kwargs())
 
 
-def transfer_config(config: CurriculumConfig, stage: Stage, expert_dir: Path | None) -> TransferConfig | None:
+def transfer_config(
+    config: CurriculumConfig, stage: Stage, expert_dir: Path | str | None
+) -> TransferConfig | None:
     """The learner's path for a stage; T_trans is the policy's fraction of the stage's budget."""
     if stage.path == 1:
         return None
@@ -89,6 +92,22 @@ def evaluate_stage(config: CurriculumConfig, task: str, agent, out: Path, rundir
     return data
 
 
+def pick_expert(config: CurriculumConfig, plan, planned: Stage, mastered: list[str]) -> Stage:
+    """The config's override (``experts = {D = "planner"}``) if it names one, else the plan's choice."""
+    if config.experts.get(planned.task) == PLANNER:
+        return replace(
+            planned, expert=PLANNER, similarity=None, path=3,
+            beta0=config.planner_beta0, t_trans_fraction=config.planner_t_trans_fraction,
+        )  # fmt: skip
+    return plan.expert_for(planned.task, mastered)
+
+
+def _expert_source(rundir: RunDir, stage: Stage) -> Path | str | None:
+    if stage.expert == PLANNER:
+        return PLANNER
+    return rundir.stage_dir(stage.expert) if stage.expert else None
+
+
 class NoHooks:
     """What the runner calls around training, doing nothing. ``agents.recording.RunRecorder`` (``--rerun``)
     has the same methods and records the curves, sampled episodes and stage events."""
@@ -135,13 +154,13 @@ def run(config: CurriculumConfig, out: str | Path, progress: bool = True, hooks=
             stage = (
                 Stage.from_dict(record["stage"])
                 if "stage" in record
-                else plan.expert_for(planned.task, mastered)
+                else pick_expert(config, plan, planned, mastered)
             )
             record = {"stage": stage_dict(stage), "done": False}
             state[stage.task] = record
             rundir.write_state(state)
-            expert_dir = rundir.stage_dir(stage.expert) if stage.expert else None
-            how = f"expert {stage.expert} (similarity {stage.similarity:.3f}), " if stage.expert else ""
+            expert_dir = _expert_source(rundir, stage)
+            how = _describe_expert(stage)
             print(
                 f"[{n}/{len(plan.stages)}] {stage.task}: {how}{PATHS[stage.path]}, "
                 f"{config.budget(stage.task):,} steps",
@@ -204,6 +223,14 @@ def _baseline(config: CurriculumConfig, stage: Stage, rundir: RunDir, progress: 
         threshold=config.threshold,
     )
     return {"evaluation": evaluation, "transfer": report.to_dict()}
+
+
+def _describe_expert(stage: Stage) -> str:
+    if stage.expert is None:
+        return ""
+    if stage.similarity is None:
+        return f"expert {stage.expert} (consult only), "
+    return f"expert {stage.expert} (similarity {stage.similarity:.3f}), "
 
 
 def _clock(seconds: float) -> str:

@@ -198,3 +198,18 @@ def test_rerun_recording_of_a_tiny_curriculum(tmp_path, monkeypatch):
     assert [e.split(":")[0] for e in evaluations] == ["A", "C"]
     verify = subprocess.run([str(Path(sys.executable).parent / "rerun"), "rrd", "verify", str(path)])
     assert verify.returncode == 0
+
+
+def test_a_stage_can_consult_the_planner(tmp_path):
+    config = CurriculumConfig.from_dict({**TINY, "tasks": ["C"], "experts": {"C": "planner"}})
+    summary = run(config, tmp_path, progress=False)
+    (row,) = summary["stages"]
+    assert (row["task"], row["expert"], row["similarity"], row["path"]) == ("C", "planner", None, 3)
+    state = json.loads((tmp_path / "state.json").read_text())
+    assert state["stages"]["C"]["stage"]["beta0"] == config.planner_beta0
+    metrics = list(csv.DictReader((tmp_path / "stages" / "C" / "metrics.csv").open()))
+    assert sum(int(r["n_transfer"]) for r in metrics) > 0
+    with pytest.raises(ValueError, match="experts.C must be 'planner'"):
+        CurriculumConfig.from_dict({**TINY, "experts": {"C": "A"}})
+    with pytest.raises(ValueError, match="experts names task 'D', which is not in tasks"):
+        CurriculumConfig.from_dict({**TINY, "experts": {"D": "planner"}})
