@@ -96,20 +96,23 @@ class DQNConfig:
 
     @classmethod
     def cpu(cls) -> DQNConfig:
-        """Tuned for kinematics observations on a 2-core CPU: Task A to >= 95% success in 100,000 steps."""
+        """Tuned for kinematics observations on a 2-core CPU (docs/agents.md has the ablation): from
+        scratch, Task D past 0.90 greedy success within 300,000 steps."""
         return cls(
             buffer_size=100_000,
             batch_size=128,
             gamma=0.99,
-            learning_rate=2.5e-4,
+            learning_rate=5e-4,
             learning_starts=1_000,
             train_freq=2,
-            target_update_interval=2_000,
-            exploration_steps=30_000,
+            target_update_interval=1_000,
+            exploration_steps=50_000,
             eps_end=0.02,
             hidden_sizes=(128, 128),
             max_grad_norm=1.0,
             reward_scale=0.01,
+            n_step=3,
+            mirror_augment=True,
         )
 
     @classmethod

@@ -3,7 +3,8 @@
 Each (task, seed) trains in its own process with one torch thread. Every ``--probe-every`` steps a greedy
 probe runs on seeds 10000.. (apart from the evaluation seeds); stopping at mastery is off, so the final
 policy is what the whole budget gives. At the end: the protocol's greedy evaluation on seeds
-0..episodes-1. ``collapse`` is the best probe minus the final probe (the no-collapse check: <= 0.03).
+0..episodes-1, and a last probe of the final policy on the probe seeds: ``collapse`` is the best probe minus
+that final probe (the no-collapse check: <= 0.03).
 
     .venv/bin/python benchmarks/learning.py --tasks D --seeds 0 1 2 --steps 300000 --out docs/results/learning
     .venv/bin/python benchmarks/learning.py --set n_step=1 --label no-nstep ...   # an ablation row
@@ -55,6 +56,9 @@ def train_one(job: dict) -> dict:
     agent.learn(env, total_steps=job["steps"], callback=probe, progress=False)
     seconds = time.perf_counter() - start
     final = evaluate(agent, eval_env, episodes=job["episodes"], seed=0)
+    final_probe = evaluate(
+        agent, probe_env, episodes=job["probe_episodes"], seed=probe.seed
+    ).success_rate.value
     name = f"{job['label']}-{job['task']}-s{job['seed']}"
     if job["save"]:
         Path(job["save"]).mkdir(parents=True, exist_ok=True)
@@ -66,6 +70,8 @@ def train_one(job: dict) -> dict:
         "probes": probe.history,
         "best_probe": max(rates) if rates else None,
         "last_probe": rates[-1] if rates else None,
+        "final_probe": final_probe,  # the end-of-budget policy on the probe seeds
+        "collapse": round(max(rates) - final_probe, 3) if rates else None,
         "final": final.to_dict(),
     }
     path = Path(job["out"]) / f"{name}.json"
@@ -106,7 +112,7 @@ def main() -> None:
             f = r["final"]["success_rate"]
             print(
                 f"{r['label']} {r['task']} seed {r['seed']}: final {f['value']:.3f} "
-                f"best probe {r['best_probe']} last probe {r['last_probe']} ({r['train_seconds']} s)",
+                f"best probe {r['best_probe']} final probe {r['final_probe']} ({r['train_seconds']} s)",
                 flush=True,
             )
 

@@ -76,9 +76,17 @@ def test_a_soft_target_update_moves_the_target_net_by_tau():
 
 
 # ----------------------------------------------------------------------------------------- resume
-@pytest.mark.parametrize("double", ["target", "two_networks"])
-def test_n_steps_save_load_m_steps_equals_n_plus_m_straight(tmp_path, double):
-    config = TINY.replace(double=double)
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {"double": "target"},
+        {"double": "two_networks"},
+        {"n_step": 1, "priority_alpha": 0.0, "mirror_augment": False},
+        {"n_step": 3, "priority_alpha": 0.6, "mirror_augment": True},
+    ],
+)
+def test_n_steps_save_load_m_steps_equals_n_plus_m_straight(tmp_path, changes):
+    config = TINY.replace(**changes)
     straight = DQNAgent(task_a().observation_space, task_a().action_space, config, seed=3, device="cpu")
     rows_straight = []
     straight.learn(task_a(), 700, callback=lambda a, r: rows_straight.append(r), progress=False)

@@ -56,3 +56,40 @@ def test_mirrored_actions_turn_the_other_way_at_the_same_speed():
 def test_no_symmetry_with_learning_targets():
     env = OwnShipEnv(task="C", learning_targets=1, target_policy=lambda obs: 3)
     assert env.symmetry is None
+
+
+def test_the_learner_mirrors_only_envs_that_declare_it_on_their_own_observations():
+    from agents.dqn import _symmetry
+
+    env = gym.make("marine_zoo/TaskD-v0")
+    assert _symmetry(env) is env.unwrapped.symmetry
+    assert _symmetry(gym.make("CartPole-v1")) is None
+    stacked = gym.wrappers.FrameStackObservation(gym.make("marine_zoo/TaskD-v0"), 2)
+    assert _symmetry(stacked) is None  # the observations are no longer the ones the mirror knows
+
+
+def test_mirror_augmentation_trains_on_mirrored_transitions():
+    from agents import DQNAgent, DQNConfig
+
+    env = gym.make("marine_zoo/TaskD-v0")
+    config = DQNConfig.cpu().replace(
+        buffer_size=500, batch_size=64, learning_starts=100, mirror_augment=True, hidden_sizes=(8,)
+    )
+    agent = DQNAgent(env.observation_space, env.action_space, config, seed=0, device="cpu")
+    agent.learn(env, 150, progress=False)
+    seen = []
+    original = agent.replay.sample
+
+    def spy(*args):
+        batch = original(*args)
+        stored = {tuple(o) for o in agent.replay.obs[: len(agent.replay)]}
+        seen.append(np.mean([tuple(o) in stored for o in batch.obs]))
+        return batch
+
+    agent.replay.sample = spy
+    agent._update()
+    # after the update the batch arrays hold what was trained on: about half are mirror images
+    trained = agent.replay._obs
+    stored = {tuple(o) for o in agent.replay.obs[: len(agent.replay)]}
+    share = np.mean([tuple(o) in stored for o in trained])
+    assert seen == [1.0] and 0.25 < share < 0.75
