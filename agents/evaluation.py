@@ -8,7 +8,9 @@ same scenarios. Success is the final ``info["event"] == "goal"``; efficiency is 
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 from agents.policies import reference_policies
 from agents.stats import mean_interval, wilson_interval
@@ -140,6 +142,9 @@ class StopWhenMastered:
     ``env`` must be its own env, not the one being trained on. The probe seeds (default 10000..) are
     kept apart from the protocol's evaluation seeds (0..499), so that a final evaluation after
     stopping is not the one that chose the stopping point. ``history`` holds (step, success rate).
+    With ``log``, each probe is also appended to that CSV file (flushed), and a run that resumes at
+    step S reloads the probes up to S from it. ``final(agent)`` probes the end-of-budget policy, so
+    ``collapse`` (best probe minus final probe) measures how much of its best the run kept.
     """
 
     def __init__(
@@ -149,23 +154,57 @@ class StopWhenMastered:
         every: int = 10_000,
         episodes: int = 200,
         seed: int = 10_000,
+        log: str | Path | None = None,
+        start_step: int = 0,
     ):
         if threshold is not None and not 0.0 < threshold <= 1.0:
             raise ValueError(f"threshold must be None (never stop) or in (0, 1], got {threshold!r}")
         if not isinstance(every, int) or every < 1:
             raise ValueError(f"every must be an int >= 1, got {every!r}")
         self.env, self.threshold, self.every, self.episodes, self.seed = env, threshold, every, episodes, seed
-        self.next_check = every
+        self.next_check = (start_step // every + 1) * every
         self.history: list[tuple[int, float]] = []
         self.mastered_at: int | None = None
+        self.log = Path(log) if log is not None else None
+        if self.log is not None and self.log.is_file():
+            with self.log.open() as f:
+                rows = [line.strip().split(",") for line in f.readlines()[1:] if line.strip()]
+            self.history = [(int(a), float(b)) for a, b in rows if int(a) <= start_step]
+            self._write_all()
 
     def __call__(self, agent, row: dict) -> bool:
         if agent.step < self.next_check:
             return True
         self.next_check = (agent.step // self.every + 1) * self.every
-        rate = evaluate(agent, self.env, self.episodes, self.seed).success_rate.value
-        self.history.append((agent.step, rate))
+        rate = self._probe(agent)
         if self.threshold is not None and rate >= self.threshold:
             self.mastered_at = agent.step
             return False
         return True
+
+    def final(self, agent) -> float:
+        """Probe the policy as it is now, unless the last probe was at this very step."""
+        if self.history and self.history[-1][0] == agent.step:
+            return self.history[-1][1]
+        return self._probe(agent)
+
+    @property
+    def collapse(self) -> float | None:
+        """Best probe minus the last one (after ``final``: the end-of-budget policy's)."""
+        return max(r for _, r in self.history) - self.history[-1][1] if self.history else None
+
+    def _probe(self, agent) -> float:
+        rate = evaluate(agent, self.env, self.episodes, self.seed).success_rate.value
+        self.history.append((agent.step, rate))
+        if self.log is not None:
+            new = not self.log.is_file()
+            with self.log.open("a") as f:
+                f.write("step,success\n" * new + f"{agent.step},{rate}\n")
+                f.flush()
+        return rate
+
+    def _write_all(self) -> None:
+        text = "step,success\n" + "".join(f"{a},{b}\n" for a, b in self.history)
+        tmp = self.log.with_suffix(".tmp")
+        tmp.write_text(text)
+        os.replace(tmp, self.log)

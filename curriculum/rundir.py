@@ -132,6 +132,8 @@ def _summary_row(record: dict, config: CurriculumConfig) -> dict:
         "random_success": ev["random"]["success_rate"]["value"],
         "planner_success": ev["planner"]["success_rate"]["value"],
         "mastered": record["mastered"],
+        "best_probe": max((r for _, r in record.get("probes", [])), default=None),
+        "collapse": record.get("collapse"),
     }
     if "baseline" in record:
         row["scratch_success"] = record["baseline"]["evaluation"]["agent"]["success_rate"]["value"]

@@ -25,6 +25,9 @@ from curriculum.config import CurriculumConfig
 from curriculum.manager import PATHS, CurriculumManager, Stage
 from curriculum.rundir import RunDir, stage_dict
 
+#: each stage's probe curve (step, greedy success on the probe seeds), appended as the stage trains
+PROBES_NAME = "probes.csv"
+
 
 def make_env(config: CurriculumConfig, task: str) -> gym.Env:
     import marine_zoo  # noqa: F401  (registers the ids)
@@ -60,25 +63,22 @@ def train(config: CurriculumConfig, stage: Stage, out: Path, expert_dir: Path | 
         )
     start = agent.step
     env = hooks.training_env(env, agent)
+    probe = StopWhenMastered(
+        make_env(config, stage.task), config.stop_at or None, config.probe_every, config.probe_episodes,
+        log=out / PROBES_NAME, start_step=start,
+    )  # fmt: skip
     agent.learn(
         env,
         total_steps=config.budget(stage.task),
         run_dir=out,
-        callback=chain_callbacks(hooks.callback, _stopper(config, stage.task)),
+        callback=chain_callbacks(hooks.callback, probe),
         progress=progress,
         checkpoint_every=config.checkpoint_every,
     )
+    probe.final(agent)
     agent.save(out / FINAL_NAME, include_replay=False)
     env.close()
-    return agent, agent.step - start
-
-
-def _stopper(config: CurriculumConfig, task: str) -> StopWhenMastered | None:
-    """Stop a stage once mastered: a DQN here can master a task and lose it again within 10,000 steps."""
-    if not config.stop_at:
-        return None
-    probe = make_env(config, task)
-    return StopWhenMastered(probe, config.stop_at, config.probe_every, config.probe_episodes)
+    return agent, agent.step - start, probe
 
 
 def evaluate_stage(config: CurriculumConfig, task: str, agent, out: Path, rundir: RunDir) -> dict:
@@ -171,7 +171,7 @@ def run(config: CurriculumConfig, out: str | Path, progress: bool = True, hooks=
 
             t0 = time.monotonic()
             stage_dir = rundir.stage_dir(stage.task)
-            agent, trained = train(config, stage, stage_dir, expert_dir, progress, hooks)
+            agent, trained, probe = train(config, stage, stage_dir, expert_dir, progress, hooks)
             trained_here += trained
             evaluation = evaluate_stage(config, stage.task, agent, stage_dir, rundir)
             hooks.record_evaluation(
@@ -184,6 +184,8 @@ def run(config: CurriculumConfig, out: str | Path, progress: bool = True, hooks=
                 steps=agent.step,
                 wall_s=round(time.monotonic() - t0, 1),
                 evaluation=evaluation,
+                probes=probe.history,
+                collapse=probe.collapse,
             )
             if config.scratch_baseline and stage.expert:
                 record["baseline"] = _baseline(config, stage, rundir, progress, hooks)
@@ -214,7 +216,7 @@ def _baseline(config: CurriculumConfig, stage: Stage, rundir: RunDir, progress: 
     scratch = Stage(stage.task, None, None, 1, 0.0, 0.0, stage.complexity, stage.features)
     out = rundir.stage_dir(stage.task, baseline=True)
     if not (out / "evaluation.json").is_file():
-        agent, _ = train(config, scratch, out, None, progress, NoHooks())
+        agent, _, _ = train(config, scratch, out, None, progress, NoHooks())
         evaluate_stage(config, stage.task, agent, out, rundir)
     evaluation = rundir.read_json(out / "evaluation.json")
     report = transfer_report(

@@ -105,7 +105,7 @@ def test_transfer_stage_trains_from_the_expert(tiny_run, tmp_path):
     stage = Stage("C", "A", 0.366, 3, 0.5, 0.5, 3.808, (2, 1, 1))
     tc = transfer_config(config, stage, out / "stages" / "A")
     assert (tc.path, tc.beta0, tc.t_trans) == (3, 0.5, 200)  # half of the 400-step budget
-    student, trained = train(config, stage, tmp_path, out / "stages" / "A", False, NoHooks())
+    student, trained, _ = train(config, stage, tmp_path, out / "stages" / "A", False, NoHooks())
     rows = list(csv.DictReader(open(tmp_path / "metrics.csv")))
     assert sum(int(r["n_transfer"]) for r in rows) > 0
     assert student.step == trained == 400
@@ -213,3 +213,15 @@ def test_a_stage_can_consult_the_planner(tmp_path):
         CurriculumConfig.from_dict({**TINY, "experts": {"C": "A"}})
     with pytest.raises(ValueError, match="experts names task 'D', which is not in tasks"):
         CurriculumConfig.from_dict({**TINY, "experts": {"D": "planner"}})
+
+
+def test_each_stage_records_its_probe_curve_and_collapse(tmp_path):
+    config = CurriculumConfig.from_dict({**TINY, "tasks": ["A"], "stop_at": 0, "probe_every": 150,
+                                         "probe_episodes": 3})  # fmt: skip
+    summary = run(config, tmp_path, progress=False)
+    rows = list(csv.DictReader((tmp_path / "stages" / "A" / "probes.csv").open()))
+    steps = [int(r["step"]) for r in rows]
+    assert steps[-1] == 400 and len(steps) >= 3 and steps == sorted(steps)  # the last probes the final policy
+    rates = [float(r["success"]) for r in rows]
+    (row,) = summary["stages"]
+    assert row["best_probe"] == max(rates) and row["collapse"] == pytest.approx(max(rates) - rates[-1])

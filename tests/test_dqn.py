@@ -91,10 +91,12 @@ def test_n_steps_save_load_m_steps_equals_n_plus_m_straight(tmp_path, changes):
     rows_straight = []
     straight.learn(task_a(), 700, callback=lambda a, r: rows_straight.append(r), progress=False)
 
+    # split a few steps into an episode past the learning start, so the replayed episode is exercised
+    split = next(r["step"] for r in rows_straight if r["step"] > config.learning_starts) + 3
     first = DQNAgent(task_a().observation_space, task_a().action_space, config, seed=3, device="cpu")
     rows_split = []
-    first.learn(task_a(), 350, callback=lambda a, r: rows_split.append(r), progress=False)
-    assert first._episode.actions, "350 should stop mid-episode, so the replayed episode is exercised"
+    first.learn(task_a(), split, callback=lambda a, r: rows_split.append(r), progress=False)
+    assert first._episode.actions, "the split should fall mid-episode"
     first.save(tmp_path / "mid.pt")
     second = DQNAgent.load(tmp_path / "mid.pt", env=task_a(), device="cpu")
     second.learn(task_a(), 700, callback=lambda a, r: rows_split.append(r), progress=False)
