@@ -45,11 +45,6 @@ class DQNConfig:
     reward_scale: float = 1.0
     #: steps each return spans before it bootstraps (1: the paper's one-step target); exact at episode ends
     n_step: int = 1
-    #: prioritized replay's exponent alpha (0: uniform sampling); its importance-sampling exponent beta
-    #: rises linearly from priority_beta to 1 over priority_beta_steps
-    priority_alpha: float = 0.0
-    priority_beta: float = 0.4
-    priority_beta_steps: int = 300_000
     #: train each sampled transition as itself or, with probability 1/2, as its mirror image, where the
     #: env declares a mirror symmetry (``env.unwrapped.symmetry``; ignored where it has none)
     mirror_augment: bool = False
@@ -59,7 +54,7 @@ class DQNConfig:
             object.__setattr__(self, "hidden_sizes", tuple(self.hidden_sizes))
         for name in ("buffer_size", "batch_size", "train_freq", "target_update_interval", "n_step"):
             _check_int(name, getattr(self, name), minimum=1)
-        for name in ("learning_starts", "exploration_steps", "priority_beta_steps"):
+        for name in ("learning_starts", "exploration_steps"):
             _check_int(name, getattr(self, name), minimum=0)
         if self.batch_size > self.buffer_size:
             raise ValueError(
@@ -70,8 +65,6 @@ class DQNConfig:
         _check_float("eps_start", self.eps_start, 0.0, 1.0)
         _check_float("eps_end", self.eps_end, 0.0, self.eps_start)
         _check_float("max_grad_norm", self.max_grad_norm, 0.0, math.inf)
-        _check_float("priority_alpha", self.priority_alpha, 0.0, 1.0)
-        _check_float("priority_beta", self.priority_beta, 0.0, 1.0)
         if not isinstance(self.mirror_augment, bool):
             raise ValueError(f"DQNConfig.mirror_augment must be True or False, got {self.mirror_augment!r}")
         if not (isinstance(self.reward_scale, (int, float)) and 0.0 < self.reward_scale < math.inf):

@@ -261,7 +261,7 @@ class DQNAgent:
         cfg = self.config
         return make_replay(
             self.observation_space, cfg.buffer_size, cfg.batch_size,
-            n_step=cfg.n_step, gamma=cfg.gamma, priority_alpha=cfg.priority_alpha,
+            n_step=cfg.n_step, gamma=cfg.gamma,
         )  # fmt: skip
 
     @torch.no_grad()
@@ -274,10 +274,7 @@ class DQNAgent:
 
     def _update(self) -> torch.Tensor:
         cfg = self.config
-        beta = cfg.priority_beta + (1.0 - cfg.priority_beta) * min(
-            self.step / max(cfg.priority_beta_steps, 1), 1.0
-        )
-        b = self.replay.sample(cfg.batch_size, self.rng, beta)
+        b = self.replay.sample(cfg.batch_size, self.rng)
         if self._symmetry is not None:  # the batch arrays are the replay's scratch copies: edit in place
             flip = self.rng.random(cfg.batch_size) < 0.5
             for part in (b.obs, b.next_obs):
@@ -300,19 +297,13 @@ class DQNAgent:
             q_twin = self.target_net(obs).gather(1, actions).squeeze(1)
             y_twin = double_dqn_target(rewards, terminated, discounts, next_other, next_online)
             pick = torch.from_numpy(self.rng.random(cfg.batch_size) < 0.5).to(self.device)
-            per_sample = torch.where(
+            loss = torch.where(
                 pick,
                 F.smooth_l1_loss(q, y, reduction="none"),
                 F.smooth_l1_loss(q_twin, y_twin, reduction="none"),
-            )
-            td = torch.where(pick, q - y, q_twin - y_twin)
+            ).mean()
         else:
-            per_sample, td = F.smooth_l1_loss(q, y, reduction="none"), q - y
-        if self.replay.priorities is None:
-            loss = per_sample.mean()
-        else:
-            loss = (torch.from_numpy(b.weights).to(self.device) * per_sample).mean()
-            self.replay.update_priorities(b.slots, td.detach().cpu().numpy())
+            loss = F.smooth_l1_loss(q, y)
         self.optimizer.zero_grad(set_to_none=False)
         loss.backward()
         if cfg.max_grad_norm > 0:

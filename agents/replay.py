@@ -11,12 +11,6 @@ with k <= n, and no bootstrap when step t+k-1 terminated. ``Batch.discounts`` ca
 Storing one-step transitions keeps the frame buffer's one-frame-per-step layout and makes n a setting of
 the sampler alone.
 
-Prioritized replay (Schaul et al. 2016), with ``priority_alpha > 0``: transition i is drawn with
-probability p_i^alpha / sum_k p_k^alpha (stratified over a sum tree), new transitions enter at the
-highest priority seen, ``update_priorities`` sets p_i = |TD error| + 1e-3 after an update, and
-``Batch.weights`` carries the importance-sampling correction (N P(i))^-beta over its batch maximum.
-With ``priority_alpha = 0`` sampling is uniform and the weights are 1.
-
 `FrameReplay` keeps each distinct frame of a (C, H, W) uint8 stack once and each transition as C + C
 frame ids, so a stack is rebuilt by indexing. When the next stack is the previous one shifted by one
 frame (what a frame-stacking wrapper returns), only the new frame is stored; any other stack (the first
@@ -40,74 +34,16 @@ class Batch(NamedTuple):
     next_obs: np.ndarray
     terminated: np.ndarray
     discounts: np.ndarray  # gamma^k of each sample's bootstrap (k = the steps its return spans)
-    weights: np.ndarray  # importance-sampling weights (1 without prioritized replay)
-    slots: np.ndarray  # where the samples live, for update_priorities
-
-
-class SumTree:
-    """Priorities in the leaves of a binary tree whose nodes hold their children's sum: O(log n) updates
-    and prefix-sum searches, done for a whole batch at once."""
-
-    def __init__(self, capacity: int):
-        self.size = 1 << max(capacity - 1, 1).bit_length()
-        self.tree = np.zeros(2 * self.size, np.float64)
-
-    @property
-    def total(self) -> float:
-        return float(self.tree[1])
-
-    def set(self, slot: int, value: float) -> None:
-        i = slot + self.size
-        self.tree[i] = value
-        i //= 2
-        while i >= 1:
-            self.tree[i] = self.tree[2 * i] + self.tree[2 * i + 1]
-            i //= 2
-
-    def set_many(self, slots: np.ndarray, values: np.ndarray) -> None:
-        i = slots + self.size
-        self.tree[i] = values
-        for _ in range(self.size.bit_length() - 1):  # level by level; a repeated parent gets the same sum
-            i //= 2
-            self.tree[i] = self.tree[2 * i] + self.tree[2 * i + 1]
-
-    def find(self, mass: np.ndarray) -> np.ndarray:
-        """The leaf of each prefix-sum value in [0, total)."""
-        i = np.ones(len(mass), np.int64)
-        mass = mass.copy()
-        while i[0] < self.size:
-            left = 2 * i
-            value = self.tree[left]
-            right = mass >= value
-            mass -= value * right
-            i = left + right
-        return i - self.size
-
-    def get(self, slots: np.ndarray) -> np.ndarray:
-        return self.tree[slots + self.size]
 
 
 class _Ring:
     """The scalar columns and the [tail, head) window of valid transitions (absolute counts)."""
 
-    def __init__(
-        self,
-        capacity: int,
-        batch_size: int,
-        n_step: int = 1,
-        gamma: float = 0.99,
-        priority_alpha: float = 0.0,
-    ):
+    def __init__(self, capacity: int, batch_size: int, n_step: int = 1, gamma: float = 0.99):
         if not isinstance(n_step, int) or isinstance(n_step, bool) or n_step < 1:
             raise ValueError(f"n_step must be an int >= 1, got {n_step!r}")
-        if not 0.0 <= priority_alpha <= 1.0:
-            raise ValueError(f"priority_alpha must be in [0, 1], got {priority_alpha!r}")
         self.capacity = capacity
         self.n_step, self.gamma = n_step, float(gamma)
-        self.alpha = float(priority_alpha)
-        self.priorities = SumTree(capacity) if self.alpha > 0 else None
-        self.max_priority = 1.0
-        self._weights = np.ones(batch_size, np.float32)
         self.actions = np.zeros(capacity, np.int64)
         self.rewards = np.zeros(capacity, np.float32)
         self.terminated = np.zeros(capacity, np.bool_)
@@ -127,17 +63,10 @@ class _Ring:
     def __len__(self) -> int:
         return self.head - self.tail
 
-    def _drop_oldest(self) -> None:
-        if self.priorities is not None:
-            self.priorities.set(self.tail % self.capacity, 0.0)
-        self.tail += 1
-
     def _push(self, action: int, reward: float, terminated: bool, truncated: bool) -> int:
         if len(self) == self.capacity:
-            self._drop_oldest()
+            self.tail += 1
         slot = self.head % self.capacity
-        if self.priorities is not None:
-            self.priorities.set(slot, self.max_priority**self.alpha)
         self.actions[slot] = action
         self.rewards[slot] = reward
         self.terminated[slot] = terminated
@@ -145,10 +74,8 @@ class _Ring:
         self.head += 1
         return slot
 
-    def _sample_slots(
-        self, batch_size: int, rng: np.random.Generator, beta: float = 1.0
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Draw transitions; fill actions, n-step rewards, terminated, discounts and weights in place.
+    def _sample_slots(self, batch_size: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """Draw transitions; fill actions, n-step rewards, terminated and discounts in place.
 
         Returns (slots of the sampled transitions, slots whose next_obs is the bootstrap state).
         """
@@ -157,21 +84,9 @@ class _Ring:
         if batch_size != len(self._slots):
             raise ValueError(f"this buffer samples batches of {len(self._slots)}, got {batch_size}")
         slots = self._slots
-        if self.priorities is None:
-            slots[:] = rng.integers(0, len(self), batch_size)
-            slots += self.tail
-            slots %= self.capacity
-        else:  # one draw per equal slice of the total priority: stratified, as Schaul et al.
-            total = self.priorities.total
-            mass = (np.arange(batch_size) + rng.random(batch_size)) * (total / batch_size)
-            slots[:] = self.priorities.find(np.minimum(mass, np.nextafter(total, 0.0)))
-            p = self.priorities.get(slots)
-            if not p.all():  # a rounding slip into an empty leaf: take the newest transition instead
-                slots[p == 0] = (self.head - 1) % self.capacity
-                p = self.priorities.get(slots)
-            p /= total
-            w = (len(self) * p) ** -beta
-            self._weights[:] = w / w.max()
+        slots[:] = rng.integers(0, len(self), batch_size)
+        slots += self.tail
+        slots %= self.capacity
         np.take(self.actions, slots, out=self._actions)
         np.take(self.rewards, slots, out=self._rewards)
         np.take(self.terminated, slots, out=self._terminated)
@@ -202,14 +117,6 @@ class _Ring:
             open_ &= ~ended & (last != newest)
         return last
 
-    def update_priorities(self, slots: np.ndarray, td_errors: np.ndarray) -> None:
-        """After an update: each sampled transition's priority becomes |TD error| + 1e-3."""
-        if self.priorities is None:
-            return
-        p = np.abs(td_errors).astype(np.float64) + 1e-3
-        self.max_priority = max(self.max_priority, float(p.max()))
-        self.priorities.set_many(slots, p**self.alpha)
-
     def _columns(self) -> dict:
         n = min(self.head, self.capacity)  # slots ever written; the rest are still zeros
         return {
@@ -219,8 +126,6 @@ class _Ring:
             "rewards": torch.from_numpy(self.rewards[:n].copy()),
             "terminated": torch.from_numpy(self.terminated[:n].copy()),
             "ended": torch.from_numpy(self.ended[:n].copy()),
-            "max_priority": self.max_priority,
-            "priorities": None if self.priorities is None else torch.from_numpy(self.priorities.tree.copy()),
         }
 
     def _load_columns(self, state: dict) -> None:
@@ -228,15 +133,16 @@ class _Ring:
         for name in ("actions", "rewards", "terminated", "ended"):
             values = state[name].numpy()
             getattr(self, name)[: len(values)] = values
-        self.max_priority = state["max_priority"]
-        if self.priorities is not None:
-            self.priorities.tree[:] = state["priorities"].numpy()
 
     def _batch(self) -> Batch:
         return Batch(
-            self._obs, self._actions, self._rewards, self._next_obs, self._terminated, self._discounts,
-            self._weights, self._slots,
-        )  # fmt: skip
+            self._obs,
+            self._actions,
+            self._rewards,
+            self._next_obs,
+            self._terminated,
+            self._discounts,
+        )
 
     @property
     def nbytes(self) -> int:
@@ -259,10 +165,9 @@ class VectorReplay(_Ring):
         self.obs[slot] = obs
         self.next_obs[slot] = next_obs
 
-    def sample(self, batch_size: int, rng: np.random.Generator, beta: float = 1.0) -> Batch:
-        """A batch of arrays that the next call overwrites (copy them to keep them); ``beta`` is the
-        importance-sampling exponent of prioritized replay."""
-        slots, last = self._sample_slots(batch_size, rng, beta)
+    def sample(self, batch_size: int, rng: np.random.Generator) -> Batch:
+        """A batch of arrays that the next call overwrites (copy them to keep them)."""
+        slots, last = self._sample_slots(batch_size, rng)
         np.take(self.obs, slots, axis=0, out=self._obs)
         np.take(self.next_obs, last, axis=0, out=self._next_obs)
         return self._batch()
@@ -306,7 +211,7 @@ class FrameReplay(_Ring):
         overwritten = frame_id - self.frame_capacity
         # ids grow along the ring, so the transitions that lose a frame are the oldest ones
         while len(self) and self.obs_ids[self.tail % self.capacity, 0] <= overwritten:
-            self._drop_oldest()
+            self.tail += 1
         self.frames[frame_id % self.frame_capacity] = frame
         self.n_frames += 1
         return frame_id
@@ -325,10 +230,9 @@ class FrameReplay(_Ring):
         self.next_ids[slot] = next_ids
         self._last_next, self._last_next_ids[:] = next_obs, next_ids
 
-    def sample(self, batch_size: int, rng: np.random.Generator, beta: float = 1.0) -> Batch:
-        """A batch of arrays that the next call overwrites (copy them to keep them); ``beta`` is the
-        importance-sampling exponent of prioritized replay."""
-        slots, last = self._sample_slots(batch_size, rng, beta)
+    def sample(self, batch_size: int, rng: np.random.Generator) -> Batch:
+        """A batch of arrays that the next call overwrites (copy them to keep them)."""
+        slots, last = self._sample_slots(batch_size, rng)
         for ids, at, out in ((self.obs_ids, slots, self._obs), (self.next_ids, last, self._next_obs)):
             np.take(ids, at, axis=0, out=self._ids)
             self._ids %= self.frame_capacity
@@ -366,7 +270,7 @@ def make_replay(
     observation_space: spaces.Box, capacity: int, batch_size: int, **options
 ) -> VectorReplay | FrameReplay:
     """A frame buffer for uint8 (C, H, W) observations, a flat one otherwise. ``options``: ``n_step``,
-    ``gamma``, ``priority_alpha``."""
+    ``gamma``."""
     shape = observation_space.shape
     if observation_space.dtype == np.uint8 and len(shape) == 3:
         return FrameReplay(shape, capacity, batch_size, **options)

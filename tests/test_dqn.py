@@ -81,8 +81,8 @@ def test_a_soft_target_update_moves_the_target_net_by_tau():
     [
         {"double": "target"},
         {"double": "two_networks"},
-        {"n_step": 1, "priority_alpha": 0.0, "mirror_augment": False},
-        {"n_step": 3, "priority_alpha": 0.6, "mirror_augment": True},
+        {"n_step": 1, "mirror_augment": False},
+        {"n_step": 3, "mirror_augment": True},
     ],
 )
 def test_n_steps_save_load_m_steps_equals_n_plus_m_straight(tmp_path, changes):
