@@ -10,7 +10,9 @@ that final probe (the no-collapse check: <= 0.03).
     .venv/bin/python benchmarks/learning.py --set n_step=1 --label no-nstep ...   # an ablation row
 
 Writes ``OUT/LABEL-TASK-sSEED.json`` per run (probe curve, final evaluation) and prints a summary; runs
-whose JSON exists are skipped, so an interrupted sweep resumes.
+whose JSON exists are skipped, so an interrupted sweep resumes. ``--report DIR`` prints the Markdown table
+of every label and task found in DIR: per-seed final success, the mean with its 95% t interval over
+seeds, best probe and the largest collapse.
 """
 
 from __future__ import annotations
@@ -81,6 +83,32 @@ def train_one(job: dict) -> dict:
     return result
 
 
+def report(folder: Path) -> str:
+    from agents.stats import mean_interval
+    from benchmarks.common import markdown_table
+
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for f in sorted(folder.glob("*.json")):
+        r = json.loads(f.read_text())
+        groups.setdefault((r["label"], r["task"]), []).append(r)
+    rows = []
+    for (label, task), runs in groups.items():
+        runs.sort(key=lambda r: r["seed"])
+        finals = [r["final"]["success_rate"]["value"] for r in runs]
+        mean, lo, hi = mean_interval(finals) if len(finals) > 1 else (finals[0], float("nan"), float("nan"))
+        rows.append([
+            label, task, f"{runs[0]['steps']:,}", " / ".join(f"{v:.3f}" for v in finals),
+            f"{mean:.3f} [{lo:.3f}, {hi:.3f}]",
+            " / ".join(f"{r['best_probe']:.3f}" for r in runs),
+            " / ".join("-" if r.get("collapse") is None else f"{r['collapse']:+.3f}" for r in runs),
+            " / ".join(f"{r['final']['goal_time']['value']:.1f}" for r in runs),
+            " / ".join(f"{r['train_seconds']:.0f}" for r in runs),
+        ])  # fmt: skip
+    header = ["label", "task", "steps", "success per seed (0..499)", "mean [95% over seeds]",
+              "best probe", "collapse", "goal time", "train s"]  # fmt: skip
+    return markdown_table(header, rows)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--tasks", nargs="+", default=["A", "B", "C", "D"])
@@ -96,7 +124,11 @@ def main() -> None:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--out", type=Path, default=Path("docs/results/learning"))
     p.add_argument("--save", help="also save each final agent (no replay) into this directory (not docs/)")
+    p.add_argument("--report", type=Path, help="print the table of the results in this folder and exit")
     args = p.parse_args()
+    if args.report:
+        print(report(args.report))
+        return
     args.out.mkdir(parents=True, exist_ok=True)
     overrides = parse_overrides(args.set)
     jobs = [

@@ -213,23 +213,26 @@ def test_a_few_seconds_of_training_on_task_a_improve_the_return():
     assert late > early + 50, (early, late)
 
 
+#: DESIGN's learning numbers: (budget, success over seeds 0..499) per task, from scratch, no early stop
+LEARNING_TARGETS = {"A": (150_000, 0.98), "B": (150_000, 0.97), "C": (200_000, 0.93), "D": (300_000, 0.90)}
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_cpu_preset_masters_task_a_within_100k_steps(seed):
-    """DESIGN's learning number: >= 95% success over 500 evaluation episodes within 100,000 steps.
-
-    Training stops once 200 probe episodes (seeds 10000..) reach 98%, checked every 10,000 steps, as a
-    curriculum stage stops at mastery; the 500 evaluation episodes (seeds 0..499) then judge the agent.
-    (A run that has mastered Task A can lose it again later: docs/agents.md, "How the cpu preset was
-    tuned".)
-    """
-    env = task_a()
+@pytest.mark.parametrize("task", list(LEARNING_TARGETS))
+def test_cpu_preset_learns_each_task_from_scratch_without_collapse(task, seed):
+    """The cpu preset, trained its whole budget (no stop at mastery), greedy on seeds 0..499; its final
+    policy within 0.03 of its best probe (200 episodes on seeds 10000.. every 25,000 steps). Minutes per
+    case: benchmarks/learning.py measures the same (docs/agents.md)."""
+    steps, target = LEARNING_TARGETS[task]
+    env = gym.make(f"marine_zoo/Task{task}-v0")
     agent = DQNAgent(env.observation_space, env.action_space, DQNConfig.cpu(), seed=seed, device="cpu")
-    probe = StopWhenMastered(task_a(), threshold=0.98)
-    agent.learn(env, 100_000, callback=probe, progress=False)
-    assert probe.mastered_at is not None, probe.history
+    probe = StopWhenMastered(gym.make(f"marine_zoo/Task{task}-v0"), threshold=None, every=25_000)
+    agent.learn(env, steps, callback=probe, progress=False)
+    probe.final(agent)
     result = evaluate(agent, env, episodes=500, seed=0)
-    assert result.success_rate.value >= 0.95, (result.success_rate, probe.history)
+    assert result.success_rate.value >= target, (result.success_rate, probe.history)
+    assert probe.collapse <= 0.03, probe.history
 
 
 def test_the_own_ship_pixel_env_stores_each_frame_once():
