@@ -6,17 +6,12 @@ net on tensors already in memory.
 
     .venv/bin/python benchmarks/train_throughput.py [--quick]
 
-``--learning SEED [SEED ...]`` runs the learning check instead: the cpu preset (with any ``--set
-key=json`` overrides) on Task A kinematics for ``--steps`` steps per seed, probing every 10,000 steps
-with 200 greedy episodes on seeds 10000..10199 (``--stop-at RATE`` stops a seed there once the probe
-reaches RATE), then printing the success rate over 500 evaluation episodes (seeds 0..499), the step
-reached and the wall time.
+Learning itself (success over seeds) is measured by ``benchmarks/learning.py``.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import time
 
 import gymnasium as gym
@@ -25,7 +20,7 @@ import torch
 import torch.nn.functional as F
 
 import marine_zoo  # noqa: F401  (registers the envs)
-from agents import DQNAgent, DQNConfig, StopWhenMastered, evaluate
+from agents import DQNAgent, DQNConfig
 from agents.replay import make_replay
 
 
@@ -97,41 +92,11 @@ def filled_agent(space, config: DQNConfig) -> DQNAgent:
     return agent
 
 
-def learning_check(seed: int, steps: int, changes: dict, stop_at: float | None) -> None:
-    env = gym.make("marine_zoo/TaskA-v0", obs_type="kinematics")
-    agent = DQNAgent(env.observation_space, env.action_space, DQNConfig.cpu().replace(**changes), seed, "cpu")
-    probe = StopWhenMastered(gym.make("marine_zoo/TaskA-v0", obs_type="kinematics"), stop_at)
-    t0 = time.perf_counter()
-    agent.learn(env, steps, callback=probe, progress=False)
-    for step, rate in probe.history:
-        print(f"seed {seed} step {step:>7,}: greedy success over {probe.episodes} probe episodes {rate:.3f}")
-    final = evaluate(agent, env, episodes=500, seed=0).success_rate
-    stopped = (
-        f"stopped at step {agent.step:,} (probe >= {stop_at})"
-        if probe.mastered_at
-        else f"{agent.step:,} steps"
-    )
-    print(
-        f"seed {seed} FINAL: {stopped}; success over 500 episodes {final.value:.3f} "
-        f"[{final.lo:.3f}, {final.hi:.3f}], {time.perf_counter() - t0:.0f} s (probes included)",
-        flush=True,
-    )
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
-    parser.add_argument("--learning", type=int, nargs="+", metavar="SEED", help="run the learning check")
-    parser.add_argument("--steps", type=int, default=100_000, help="steps per seed of the learning check")
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=JSON", help="cpu preset override")
-    parser.add_argument("--stop-at", type=float, help="stop a seed once its probe success reaches this")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    if args.learning:
-        changes = {k: json.loads(v) for k, _, v in (item.partition("=") for item in args.set)}
-        for seed in args.learning:
-            learning_check(seed, args.steps, changes, args.stop_at)
-        return
     n = 1 if args.quick else 5
     print(f"torch {torch.__version__}, {torch.get_num_threads()} thread, CPU")
 
