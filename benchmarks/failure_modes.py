@@ -1,0 +1,59 @@
+"""Where a trained own ship still fails: the event, the step, and whether the ship it hit had just bounced.
+
+For each checkpoint, plays the protocol's greedy episodes (seeds 0..N-1) and counts the failures by event,
+their median step, how many came in the first 8 steps, and how many collisions were with a target ship that
+reflected off the boundary in the 8 steps before (TCPA/DCPA in the observation assume straight motion). Run:
+
+    .venv/bin/python benchmarks/failure_modes.py runs/agents/cpu-D-s0.pt --task D --episodes 500
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+import marine_zoo  # noqa: F401  (registers the ids)
+from agents import DQNAgent
+
+RECENT = 8
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("checkpoints", nargs="+")
+    p.add_argument("--task", default="D")
+    p.add_argument("--episodes", type=int, default=500)
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    env = gym.make(f"marine_zoo/Task{args.task}-v0")
+    for path in args.checkpoints:
+        agent = DQNAgent.load(path, env=env, device="cpu")
+        failures = []
+        for seed in range(args.episodes):
+            obs, _ = env.reset(seed=seed)
+            headings, done = [], False
+            while not done:
+                headings.append([s.heading for s in env.unwrapped.snapshot().ships])
+                obs, _, terminated, truncated, info = env.step(agent.predict(obs))
+                done = terminated or truncated
+            if info["event"] != "goal":
+                hit = info["hit"] or ""
+                ship = int(hit.split("_")[1]) + 1 if hit.startswith("target") else None
+                turned = ship is not None and np.ptp([h[ship] for h in headings[-RECENT:]]) > 1e-9
+                failures.append((info["event"], info["steps"], turned))
+        events = {e: sum(f[0] == e for f in failures) for e in ("collision", "out_of_bounds", "truncated")}
+        steps = [f[1] for f in failures]
+        median = np.median(steps) if steps else float("nan")
+        early, bounced = sum(s <= RECENT for s in steps), sum(f[2] for f in failures)
+        print(
+            f"{path}: {len(failures)} failures in {args.episodes} episodes {events}; "
+            f"median step {median:.0f}; "
+            f"{early} in the first {RECENT} steps; {bounced} with a target that bounced in the last {RECENT}"
+        )
+
+
+if __name__ == "__main__":
+    main()
