@@ -164,15 +164,13 @@ class DQNAgent:
             counts[EXPLOIT] += 1
             return int(self._greedy(self._input(obs))[0])
         x = self._input(obs)
-        own = int(self._greedy(x)[0])
-        expert = None if self.expert.costly else int(self.expert.greedy(x)[0])
-        if u < p1:
-            expert = int(self.expert.greedy(x)[0]) if expert is None else expert
+        own, transfer = int(self._greedy(x)[0]), u < p1
+        if transfer or not self.expert.costly:  # a costly expert (the planner) only when it acts
+            expert = int(self.expert.greedy(x)[0])
             counts[3] += own != expert
+        if transfer:
             counts[TRANSFER] += 1
             return expert
-        if expert is not None:
-            counts[3] += own != expert
         if u < p1 + p2:
             counts[EXPLORE] += 1
             return int(self.rng.integers(self.n_actions))

@@ -93,15 +93,10 @@ class CurriculumConfig:
                 raise ValueError(
                     f"experts.{task} must be {PLANNER!r} (the only expert override), got {expert!r}"
                 )
-        if not (isinstance(self.planner_beta0, (int, float)) and 0.0 < self.planner_beta0 <= 1.0):
-            raise ValueError(f"planner_beta0 must be a number in (0, 1], got {self.planner_beta0!r}")
-        if not (
-            isinstance(self.planner_t_trans_fraction, (int, float))
-            and 0.0 < self.planner_t_trans_fraction <= 1.0
-        ):
-            raise ValueError(
-                f"planner_t_trans_fraction must be a number in (0, 1], got {self.planner_t_trans_fraction!r}"
-            )
+        for name in ("planner_beta0", "planner_t_trans_fraction"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and 0.0 < value <= 1.0):
+                raise ValueError(f"{name} must be a number in (0, 1], got {value!r}")
         if not isinstance(self.scratch_baseline, bool):
             raise ValueError(f"scratch_baseline must be true or false, got {self.scratch_baseline!r}")
         self.dqn_config()  # unknown preset or DQN key -> ValueError naming it

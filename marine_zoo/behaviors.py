@@ -17,6 +17,9 @@ if TYPE_CHECKING:
 class Behavior:
     """Base class: keep the ship's start speed and heading."""
 
+    #: the behaviour's name in :data:`BEHAVIORS` (what scenarios and snapshots call it)
+    name = "constant"
+
     #: mirror the ship back inside when it crosses the boundary
     reflects = True
 
@@ -40,13 +43,14 @@ class RandomWalk(Behavior):
     """Constant speed with a turn rate drawn uniformly from [-max_turn, max_turn] each step (expected:
     straight on)."""
 
+    name = "random_walk"
     max_turn = 0.1
 
     def command(self, world: World, ship: Ship) -> tuple[float, float]:
         return self.speed, float(world.np_random.uniform(-self.max_turn, self.max_turn))
 
 
-BEHAVIORS: dict[str, type[Behavior]] = {"constant": Constant, "random_walk": RandomWalk}
+BEHAVIORS: dict[str, type[Behavior]] = {cls.name: cls for cls in (Constant, RandomWalk)}
 
 
 def make_behavior(name: str) -> Behavior:

@@ -129,7 +129,7 @@ class World:
             ShipState(
                 s.index, s.alive, s.x, s.y, s.heading, s.speed, s.turn, s.vx, s.vy, s.radius,
                 s.speed_gain, s.turn_gain, s.goal,
-                None if s.behavior is None else type(s.behavior).__name__.lower(),
+                None if s.behavior is None else s.behavior.name,
                 None if s.behavior is None else s.behavior.expected_command(s),
                 s.behavior is not None and s.behavior.reflects,
             )

@@ -30,6 +30,9 @@ def test_snapshot_is_the_world_state_and_changing_nothing():
     assert tgt.behavior == "constant" and tgt.expected_command == (20.0, 0.0) and tgt.reflects
     with pytest.raises(AttributeError):
         me.x = 0.0  # immutable records
+    walker = marine_zoo.parallel_env(task=marine_zoo.TASKS["C"].replace(target_behavior="random_walk"))
+    walker.reset(seed=0)
+    assert walker.snapshot().ships[1].behavior == "random_walk"  # the name scenarios use
 
 
 def test_consulting_the_planner_does_not_change_the_episode():
