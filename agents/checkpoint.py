@@ -1,8 +1,9 @@
 """One-file checkpoints: atomic writes, space descriptions, and finding the checkpoint of a run dir.
 
-A checkpoint is a dict of tensors, numbers, strings and lists saved with ``torch.save`` and read back
-with ``weights_only=True`` (no pickled code). Spaces are stored as plain descriptions so that loading
-never needs the env and a mismatch can be named field by field.
+A checkpoint is a :class:`Checkpoint` record: ``state_dict()``s, tensors, numbers, strings and lists,
+saved as a dict with ``torch.save`` and read back with ``weights_only=True`` (no pickled code). The record's
+fields are the file's schema, written once. Spaces are stored as plain descriptions so that loading never
+needs the env and a mismatch can be named field by field.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+from dataclasses import asdict, dataclass, fields, is_dataclass
 from pathlib import Path
 
 import numpy as np
@@ -38,22 +40,111 @@ def atomic_write(path: str | Path, write) -> None:
         raise
 
 
-def save(path: str | Path, payload: dict) -> None:
+@dataclass
+class Counters:
+    """The learner's counters: env steps, finished episodes, updates, and its action-source totals."""
+
+    step: int
+    episode: int
+    updates: int
+    transfer: int
+    explore: int
+    exploit: int
+    disagree: int
+
+
+@dataclass
+class EpisodeRecord:
+    """The episode in progress, enough to replay it after a load (see ``DQNAgent._resume_episode``)."""
+
+    seed: int | None
+    actions: torch.Tensor  # int64, one per step so far
+    ret: float
+    counts: list[int]  # per action source, then disagreements (``agents.dqn.COUNTERS``)
+    loss_sum: torch.Tensor | None
+    loss_n: int
+    obs: torch.Tensor | None  # the env's observation at the save, to check the replay against
+
+
+@dataclass
+class Checkpoint:
+    """Everything a checkpoint file holds. ``expert`` is None without one; ``replay`` is None when the
+    file was saved without it (``include_replay=False``)."""
+
+    config: dict  # DQNConfig.to_dict()
+    seed: int
+    transfer: dict  # TransferConfig.to_dict()
+    schedule: dict  # BeliefSchedule.to_dict()
+    observation_space: dict  # describe_space()
+    action_space: dict
+    q_net: dict  # state_dict()s from here on
+    target_net: dict
+    optimizer: dict
+    expert: dict | None
+    counters: Counters
+    rng: dict  # the numpy Generator's bit_generator.state
+    episode_in_progress: EpisodeRecord
+    replay: dict | None
+
+
+#: the fields of Checkpoint that are records themselves
+_RECORDS = {"counters": Counters, "episode_in_progress": EpisodeRecord}
+
+
+def save(path: str | Path, record: Checkpoint) -> None:
+    # asdict() on the whole record would deep-copy every tensor (the replay: tens of MB), so only the
+    # small nested records go through it
+    payload = {f.name: getattr(record, f.name) for f in fields(record)}
+    payload.update({k: asdict(v) for k, v in payload.items() if is_dataclass(v)})
     atomic_write(path, lambda f: torch.save({"format": FORMAT, **payload}, f))
 
 
-def load(path: str | Path) -> dict:
+def load(path: str | Path) -> Checkpoint:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no checkpoint at {str(path)!r}")
-    payload = torch.load(path, map_location="cpu", weights_only=True)
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # a damaged file fails in torch with any of EOFError, RuntimeError, KeyError, ...
+        detail = (str(e).strip().splitlines() or [""])[0][:120]
+        raise ValueError(
+            f"{str(path)!r} is not a readable checkpoint: the file is truncated or damaged "
+            f"({type(e).__name__}{': ' + detail if detail else ''})"
+        ) from None
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise ValueError(f"{str(path)!r} is not a marine-zoo DQN checkpoint (format {FORMAT!r})")
-    return payload
+    payload = {k: v for k, v in payload.items() if k != "format"}
+    _check_fields(path, "checkpoint", Checkpoint, payload)
+    for name, cls in _RECORDS.items():
+        _check_fields(path, name, cls, payload[name])
+        payload[name] = cls(**payload[name])
+    return Checkpoint(**payload)
+
+
+def _check_fields(path: Path, what: str, cls, data) -> None:
+    names = {f.name for f in fields(cls)}
+    if not isinstance(data, dict) or set(data) != names:
+        got = sorted(data) if isinstance(data, dict) else type(data).__name__
+        raise ValueError(
+            f"{str(path)!r} is not a checkpoint of this version: its {what} holds {got}, "
+            f"expected {sorted(names)}"
+        )
 
 
 def write_json(path: str | Path, data) -> None:
     atomic_write(path, lambda f: f.write((json.dumps(data, indent=2, sort_keys=True) + "\n").encode()))
+
+
+def read_json(path: str | Path, what: str = "JSON object"):
+    """A JSON file holding one object (a dict); a damaged or other file raises a ValueError naming it."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = json.load(f)
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{str(path)!r} is damaged: not valid JSON ({e})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{str(path)!r} is not a {what}: it holds a {type(data).__name__}, not an object")
+    return data
 
 
 def resolve(path: str | Path) -> Path:

@@ -7,8 +7,16 @@ tuned so the kinematics tasks learn on a 2-core CPU (see docs/agents.md for how 
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, fields, replace
+
+from marine_zoo.validation import (
+    check_bool,
+    check_choice,
+    check_finite,
+    check_keys,
+    check_non_negative_int,
+    check_positive_int,
+)
 
 DOUBLE_MODES = ("target", "two_networks")
 
@@ -27,7 +35,8 @@ class DQNConfig:
     train_freq: int = 1
     #: steps between updates of the target net (ours: Nature DQN's 10,000)
     target_update_interval: int = 10_000
-    #: each target update moves the target net this fraction towards the online net (1: a hard copy)
+    #: each target update moves the target net this fraction towards the online net (1: a hard copy;
+    #: 0 would never move it, so it is refused)
     tau: float = 1.0
     eps_start: float = 1.0  # Table 3
     eps_end: float = 0.01  # Table 3
@@ -48,39 +57,37 @@ class DQNConfig:
     #: train each sampled transition as itself or, with probability 1/2, as its mirror image, where the
     #: env declares a mirror symmetry (``env.unwrapped.symmetry``; ignored where it has none)
     mirror_augment: bool = False
+    #: the learning rate falls linearly over each `learn` budget to this fraction of learning_rate
+    #: (1: constant); annealing to 0 lets the policy settle instead of drifting between probes
+    lr_final_fraction: float = 1.0
 
     def __post_init__(self) -> None:
         if isinstance(self.hidden_sizes, list):
             object.__setattr__(self, "hidden_sizes", tuple(self.hidden_sizes))
         for name in ("buffer_size", "batch_size", "train_freq", "target_update_interval", "n_step"):
-            _check_int(name, getattr(self, name), minimum=1)
+            check_positive_int(f"DQNConfig.{name}", getattr(self, name))
         for name in ("learning_starts", "exploration_steps"):
-            _check_int(name, getattr(self, name), minimum=0)
+            check_non_negative_int(f"DQNConfig.{name}", getattr(self, name))
         if self.batch_size > self.buffer_size:
             raise ValueError(
                 f"DQNConfig.batch_size ({self.batch_size}) must not exceed buffer_size ({self.buffer_size})"
             )
-        _check_float("gamma", self.gamma, 0.0, 1.0)
-        _check_float("tau", self.tau, 0.0, 1.0)
-        _check_float("eps_start", self.eps_start, 0.0, 1.0)
-        _check_float("eps_end", self.eps_end, 0.0, self.eps_start)
-        _check_float("max_grad_norm", self.max_grad_norm, 0.0, math.inf)
-        if not isinstance(self.mirror_augment, bool):
-            raise ValueError(f"DQNConfig.mirror_augment must be True or False, got {self.mirror_augment!r}")
-        if not (isinstance(self.reward_scale, (int, float)) and 0.0 < self.reward_scale < math.inf):
-            raise ValueError(f"DQNConfig.reward_scale must be a number > 0, got {self.reward_scale!r}")
-        if not (isinstance(self.learning_rate, (int, float)) and 0.0 < self.learning_rate < math.inf):
-            raise ValueError(f"DQNConfig.learning_rate must be a number > 0, got {self.learning_rate!r}")
-        if not (
-            isinstance(self.hidden_sizes, tuple)
-            and self.hidden_sizes
-            and all(isinstance(h, int) and not isinstance(h, bool) and h > 0 for h in self.hidden_sizes)
-        ):
+        check_finite("DQNConfig.gamma", self.gamma, 0.0, 1.0)
+        check_finite("DQNConfig.tau", self.tau, 0.0, 1.0, lo_open=True)
+        check_finite("DQNConfig.eps_start", self.eps_start, 0.0, 1.0)
+        check_finite("DQNConfig.eps_end", self.eps_end, 0.0, self.eps_start)
+        check_finite("DQNConfig.max_grad_norm", self.max_grad_norm, 0.0)
+        check_finite("DQNConfig.lr_final_fraction", self.lr_final_fraction, 0.0, 1.0)
+        check_bool("DQNConfig.mirror_augment", self.mirror_augment)
+        check_finite("DQNConfig.reward_scale", self.reward_scale, 0.0, lo_open=True)
+        check_finite("DQNConfig.learning_rate", self.learning_rate, 0.0, lo_open=True)
+        if not (isinstance(self.hidden_sizes, tuple) and self.hidden_sizes):
             raise ValueError(
-                f"DQNConfig.hidden_sizes must be a non-empty tuple of ints > 0, got {self.hidden_sizes!r}"
+                f"DQNConfig.hidden_sizes must be a non-empty tuple of ints >= 1, got {self.hidden_sizes!r}"
             )
-        if self.double not in DOUBLE_MODES:
-            raise ValueError(f"DQNConfig.double must be one of {DOUBLE_MODES}, got {self.double!r}")
+        for i, size in enumerate(self.hidden_sizes):
+            check_positive_int(f"DQNConfig.hidden_sizes[{i}]", size)
+        check_choice("DQNConfig.double", self.double, DOUBLE_MODES)
 
     @classmethod
     def paper(cls) -> DQNConfig:
@@ -112,8 +119,7 @@ class DQNConfig:
     def preset(cls, name: str) -> DQNConfig:
         """``"paper"`` or ``"cpu"``."""
         presets = {"paper": cls.paper, "cpu": cls.cpu}
-        if name not in presets:
-            raise ValueError(f"unknown preset {name!r}; allowed: {', '.join(map(repr, presets))}")
+        check_choice("preset", name, tuple(presets))
         return presets[name]()
 
     def to_dict(self) -> dict:
@@ -124,27 +130,13 @@ class DQNConfig:
     @classmethod
     def from_dict(cls, data: dict) -> DQNConfig:
         """Build from a dict (e.g. JSON); an unknown key raises ValueError naming it."""
-        _check_keys(data)
+        check_keys("DQNConfig", data, _FIELDS)
         return cls(**data)
 
     def replace(self, **changes) -> DQNConfig:
         """A copy with some fields changed (unknown fields raise ValueError, values are validated)."""
-        _check_keys(changes)
+        check_keys("DQNConfig", changes, _FIELDS)
         return replace(self, **changes)
 
 
-def _check_keys(data: dict) -> None:
-    known = {f.name for f in fields(DQNConfig)}
-    unknown = sorted(set(data) - known)
-    if unknown:
-        raise ValueError(f"unknown DQNConfig key(s) {unknown}; allowed: {sorted(known)}")
-
-
-def _check_int(name: str, value, minimum: int) -> None:
-    if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
-        raise ValueError(f"DQNConfig.{name} must be an int >= {minimum}, got {value!r}")
-
-
-def _check_float(name: str, value, lo: float, hi: float) -> None:
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not lo <= value <= hi:
-        raise ValueError(f"DQNConfig.{name} must be a number in [{lo}, {hi}], got {value!r}")
+_FIELDS = sorted(f.name for f in fields(DQNConfig))

@@ -35,9 +35,12 @@ from agents.networks import build_q_network, double_dqn_target
 from agents.replay import make_replay
 from agents.schedule import BeliefSchedule
 from agents.transfer import Expert, PlannerExpert, TransferConfig, expert_from_state_dict, load_expert
+from marine_zoo.validation import check_non_negative_int, check_positive_int
 
-TRANSFER, EXPLORE, EXPLOIT = 0, 1, 2  # action sources, also indices into the per-episode counts
-SOURCES = ("transfer", "explore", "exploit")
+TRANSFER, EXPLORE, EXPLOIT, DISAGREE = 0, 1, 2, 3  # indices into the per-episode counts
+SOURCES = ("transfer", "explore", "exploit")  # action sources, by index
+#: the per-episode counts, by index: one per action source, then the expert-student disagreements
+COUNTERS = (*SOURCES, "disagree")
 
 
 def episode_seed(seed: int, episode: int) -> int:
@@ -54,9 +57,21 @@ def chain_callbacks(*callbacks):
 
 
 def resolve_device(device: str | torch.device) -> torch.device:
+    """``"auto"`` (cuda if torch sees a GPU, else cpu) or a torch device that exists here."""
     if device == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(device)
+    allowed = "'auto', 'cpu', 'cuda', 'cuda:N'"
+    try:
+        resolved = torch.device(device)
+    except (RuntimeError, TypeError):
+        raise ValueError(f"unknown device {device!r}; allowed: {allowed}") from None
+    if resolved.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"device {device!r}: torch sees no CUDA GPU here; use 'cpu' or 'auto'")
+    if resolved.type == "cuda" and (resolved.index or 0) >= torch.cuda.device_count():
+        raise ValueError(f"device {device!r}: torch sees {torch.cuda.device_count()} CUDA GPU(s) here")
+    if resolved.type not in ("cpu", "cuda"):
+        raise ValueError(f"device {device!r} is not supported; allowed: {allowed}")
+    return resolved
 
 
 @dataclass
@@ -66,7 +81,7 @@ class _Episode:
     seed: int | None = None
     actions: list[int] = field(default_factory=list)
     ret: float = 0.0
-    counts: list[int] = field(default_factory=lambda: [0, 0, 0, 0])  # transfer, explore, exploit, disagree
+    counts: list[int] = field(default_factory=lambda: [0] * len(COUNTERS))  # indexed as COUNTERS
     loss_sum: torch.Tensor | None = None  # summed on the device: no sync per update
     loss_n: int = 0
     obs: np.ndarray | None = None  # the env's current observation, to check a replay against
@@ -91,8 +106,7 @@ class DQNAgent:
             raise ValueError(
                 f"action space must be a gymnasium Discrete(n) starting at 0, got {action_space!r}"
             )
-        if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
-            raise ValueError(f"seed must be an int >= 0, got {seed!r}")
+        check_non_negative_int("seed", seed)
         self.observation_space = observation_space
         self.action_space = action_space
         self.config = cfg = config or DQNConfig()
@@ -131,7 +145,10 @@ class DQNAgent:
         self.step = 0  # global env steps taken in learn
         self.episode = 0  # episodes finished
         self.updates = 0
-        self.totals = dict.fromkeys((*SOURCES, "disagree"), 0)
+        self.totals = dict.fromkeys(COUNTERS, 0)
+        #: where learn()'s last action came from: one of SOURCES, or "replayed" while a loaded checkpoint's
+        #: episode in progress is being replayed (no action is chosen then); None before the first
+        self.last_source: str | None = None
         self._episode = _Episode()
         self._x = torch.zeros(
             (1, *observation_space.shape), dtype=_torch_dtype(observation_space), device=self.device
@@ -157,25 +174,23 @@ class DQNAgent:
 
     def _select(self, obs: np.ndarray, p1: float, p2: float, counts: list[int]) -> int:
         u = self.rng.random()
+        own = expert = None
         if self.expert is None:
-            if u < p2:
-                counts[EXPLORE] += 1
-                return int(self.rng.integers(self.n_actions))
-            counts[EXPLOIT] += 1
-            return int(self._greedy(self._input(obs))[0])
-        x = self._input(obs)
-        own, transfer = int(self._greedy(x)[0]), u < p1
-        if transfer or not self.expert.costly:  # a costly expert (the planner) only when it acts
-            expert = int(self.expert.greedy(x)[0])
-            counts[3] += own != expert
-        if transfer:
-            counts[TRANSFER] += 1
+            source = EXPLORE if u < p2 else EXPLOIT
+        else:
+            x = self._input(obs)
+            own, transfer = int(self._greedy(x)[0]), u < p1
+            if transfer or not self.expert.costly:  # a costly expert (the planner) only when it acts
+                expert = int(self.expert.greedy(x)[0])
+                counts[DISAGREE] += own != expert
+            source = TRANSFER if transfer else EXPLORE if u < p1 + p2 else EXPLOIT
+        counts[source] += 1
+        self.last_source = SOURCES[source]
+        if source == TRANSFER:
             return expert
-        if u < p1 + p2:
-            counts[EXPLORE] += 1
+        if source == EXPLORE:
             return int(self.rng.integers(self.n_actions))
-        counts[EXPLOIT] += 1
-        return own
+        return own if own is not None else int(self._greedy(self._input(obs))[0])
 
     # --------------------------------------------------------------------------------------- learning
     def learn(
@@ -194,10 +209,8 @@ class DQNAgent:
         ``checkpoint_every`` steps and at the end. ``callback(agent, row)`` runs after each episode;
         returning False stops training there.
         """
-        if not isinstance(total_steps, int) or total_steps < 0:
-            raise ValueError(f"total_steps must be an int >= 0, got {total_steps!r}")
-        if not isinstance(checkpoint_every, int) or checkpoint_every < 1:
-            raise ValueError(f"checkpoint_every must be an int >= 1, got {checkpoint_every!r}")
+        check_non_negative_int("total_steps", total_steps)
+        check_positive_int("checkpoint_every", checkpoint_every)
         self._check_env(env)
         if isinstance(self.expert, PlannerExpert):
             self.expert.bind(env)
@@ -222,6 +235,11 @@ class DQNAgent:
                 self.step += 1
 
                 if self.step > cfg.learning_starts and self.step % cfg.train_freq == 0:
+                    if cfg.lr_final_fraction != 1.0:  # linear, by the global step: exact on resume
+                        done = min(self.step / max(total_steps, 1), 1.0)
+                        lr = cfg.learning_rate * (1.0 - (1.0 - cfg.lr_final_fraction) * done)
+                        for group in self.optimizer.param_groups:
+                            group["lr"] = lr
                     loss = self._update()
                     ep.loss_sum = loss if ep.loss_sum is None else ep.loss_sum + loss
                     ep.loss_n += 1
@@ -323,6 +341,7 @@ class DQNAgent:
             return self._start_episode(env)
         obs, _ = env.reset(seed=ep.seed)
         ended = False
+        self.last_source = "replayed"
         for action in ep.actions:
             obs, _, terminated, truncated, _ = env.step(action)
             ended = ended or terminated or truncated
@@ -341,7 +360,7 @@ class DQNAgent:
     def _finish_episode(self, info: dict, truncated: bool) -> dict:
         ep = self._episode
         event = info.get("event") or ("truncated" if truncated else "terminated")
-        for name, n in zip((*SOURCES, "disagree"), ep.counts, strict=True):
+        for name, n in zip(COUNTERS, ep.counts, strict=True):
             self.totals[name] += n
         row = {
             "episode": self.episode,
@@ -356,7 +375,7 @@ class DQNAgent:
             "n_transfer": ep.counts[TRANSFER],
             "n_explore": ep.counts[EXPLORE],
             "n_exploit": ep.counts[EXPLOIT],
-            "n_disagree": ep.counts[3],
+            "n_disagree": ep.counts[DISAGREE],
             "loss": round(float(ep.loss_sum) / ep.loss_n, 6) if ep.loss_n else "",
         }
         self.episode += 1
@@ -381,80 +400,77 @@ class DQNAgent:
         ep = self._episode
         checkpoint.save(
             path,
-            {
-                "config": self.config.to_dict(),
-                "seed": self.seed,
-                "transfer": self.transfer.to_dict(),
-                "schedule": self.schedule.to_dict(),
-                "observation_space": checkpoint.describe_space(self.observation_space),
-                "action_space": checkpoint.describe_space(self.action_space),
-                "q_net": self.q_net.state_dict(),
-                "target_net": self.target_net.state_dict(),
-                "optimizer": self.optimizer.state_dict(),
-                "expert": self.expert.state_dict() if self.expert is not None else None,
-                "counters": {
-                    "step": self.step,
-                    "episode": self.episode,
-                    "updates": self.updates,
-                    **self.totals,
-                },
-                "rng": self.rng.bit_generator.state,
-                "episode_in_progress": {
-                    "seed": ep.seed,
-                    "actions": torch.tensor(ep.actions, dtype=torch.int64),
-                    "ret": ep.ret,
-                    "counts": list(ep.counts),
-                    "loss_sum": ep.loss_sum,
-                    "loss_n": ep.loss_n,
-                    "obs": torch.from_numpy(np.array(ep.obs)) if ep.obs is not None else None,
-                },
-                "replay": self.replay.state_dict() if include_replay and self.replay is not None else None,
-            },
+            checkpoint.Checkpoint(
+                config=self.config.to_dict(),
+                seed=self.seed,
+                transfer=self.transfer.to_dict(),
+                schedule=self.schedule.to_dict(),
+                observation_space=checkpoint.describe_space(self.observation_space),
+                action_space=checkpoint.describe_space(self.action_space),
+                q_net=self.q_net.state_dict(),
+                target_net=self.target_net.state_dict(),
+                optimizer=self.optimizer.state_dict(),
+                expert=self.expert.state_dict() if self.expert is not None else None,
+                counters=checkpoint.Counters(
+                    step=self.step, episode=self.episode, updates=self.updates, **self.totals
+                ),
+                rng=self.rng.bit_generator.state,
+                episode_in_progress=checkpoint.EpisodeRecord(
+                    seed=ep.seed,
+                    actions=torch.tensor(ep.actions, dtype=torch.int64),
+                    ret=ep.ret,
+                    counts=list(ep.counts),
+                    loss_sum=ep.loss_sum,
+                    loss_n=ep.loss_n,
+                    obs=torch.from_numpy(np.array(ep.obs)) if ep.obs is not None else None,
+                ),
+                replay=self.replay.state_dict() if include_replay and self.replay is not None else None,
+            ),
         )
 
     @classmethod
     def load(cls, path: str | Path, env=None, device: str | torch.device = "auto") -> DQNAgent:
         """An agent from a checkpoint file or run directory; with ``env``, its spaces must match."""
-        payload = checkpoint.load(checkpoint.resolve(path))
+        saved = checkpoint.load(checkpoint.resolve(path))
         if env is not None:
-            for what, key, actual in (
-                ("observation space", "observation_space", env.observation_space),
-                ("action space", "action_space", env.action_space),
+            for what, stored, actual in (
+                ("observation space", saved.observation_space, env.observation_space),
+                ("action space", saved.action_space, env.action_space),
             ):
-                problem = checkpoint.space_mismatch(what, payload[key], actual)
+                problem = checkpoint.space_mismatch(what, stored, actual)
                 if problem:
                     raise ValueError(f"checkpoint {str(path)!r} does not fit the env: {problem}")
         agent = cls(
-            checkpoint.space_from_description(payload["observation_space"]),
-            checkpoint.space_from_description(payload["action_space"]),
-            DQNConfig.from_dict(payload["config"]),
-            seed=payload["seed"],
+            checkpoint.space_from_description(saved.observation_space),
+            checkpoint.space_from_description(saved.action_space),
+            DQNConfig.from_dict(saved.config),
+            seed=saved.seed,
             device=device,
         )
-        agent.transfer = TransferConfig.from_dict(payload["transfer"])
-        agent.schedule = BeliefSchedule.from_dict(payload["schedule"])
-        if payload["expert"] is not None:
-            agent.expert = expert_from_state_dict(payload["expert"], agent.device)
-        agent.q_net.load_state_dict(payload["q_net"])
-        agent.target_net.load_state_dict(payload["target_net"])
-        agent.optimizer.load_state_dict(payload["optimizer"])
-        counters = payload["counters"]
-        agent.step, agent.episode, agent.updates = counters["step"], counters["episode"], counters["updates"]
-        agent.totals = {name: counters[name] for name in agent.totals}
-        agent.rng.bit_generator.state = payload["rng"]
-        e = payload["episode_in_progress"]
+        agent.transfer = TransferConfig.from_dict(saved.transfer)
+        agent.schedule = BeliefSchedule.from_dict(saved.schedule)
+        if saved.expert is not None:
+            agent.expert = expert_from_state_dict(saved.expert, agent.device)
+        agent.q_net.load_state_dict(saved.q_net)
+        agent.target_net.load_state_dict(saved.target_net)
+        agent.optimizer.load_state_dict(saved.optimizer)
+        c = saved.counters
+        agent.step, agent.episode, agent.updates = c.step, c.episode, c.updates
+        agent.totals = {name: getattr(c, name) for name in COUNTERS}
+        agent.rng.bit_generator.state = saved.rng
+        e = saved.episode_in_progress
         agent._episode = _Episode(
-            seed=e["seed"],
-            actions=e["actions"].tolist(),
-            ret=e["ret"],
-            counts=list(e["counts"]),
-            loss_sum=e["loss_sum"].to(agent.device) if e["loss_sum"] is not None else None,
-            loss_n=e["loss_n"],
-            obs=e["obs"].numpy() if e["obs"] is not None else None,
+            seed=e.seed,
+            actions=e.actions.tolist(),
+            ret=e.ret,
+            counts=list(e.counts),
+            loss_sum=e.loss_sum.to(agent.device) if e.loss_sum is not None else None,
+            loss_n=e.loss_n,
+            obs=e.obs.numpy() if e.obs is not None else None,
         )
-        if payload["replay"] is not None:
+        if saved.replay is not None:
             agent.replay = agent._make_replay()
-            agent.replay.load_state_dict(payload["replay"])
+            agent.replay.load_state_dict(saved.replay)
         return agent
 
 

@@ -8,14 +8,18 @@ same scenarios. Success is the final ``info["event"] == "goal"``; efficiency is 
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from agents.checkpoint import atomic_write
+from agents.metrics_log import read_csv_rows
 from agents.policies import reference_policies
 from agents.stats import mean_interval, wilson_interval
+from marine_zoo.validation import check_finite, check_non_negative_int, check_positive_int
 
 EVENTS = ("goal", "collision", "out_of_bounds", "truncated")
+#: a run directory's probe curve (step, greedy success on the probe seeds): StopWhenMastered's log
+PROBES_NAME = "probes.csv"
 
 
 @dataclass(frozen=True)
@@ -32,10 +36,13 @@ class Estimate:
         return cls(k / n, lo, hi)
 
     @classmethod
-    def mean(cls, values: list[float]) -> Estimate:
+    def mean(cls, values: list[float], lo: float = -math.inf, hi: float = math.inf) -> Estimate:
+        """The mean with its t interval, clipped to ``[lo, hi]``, the range the values can take: near a
+        bound the symmetric t interval reaches past it (an efficiency above 1, a negative time)."""
         if not values:
             return cls(math.nan, math.nan, math.nan)
-        return cls(*mean_interval(values))
+        mean, low, high = mean_interval(values)
+        return cls(mean, max(low, lo), min(high, hi))
 
 
 @dataclass(frozen=True)
@@ -65,8 +72,7 @@ class EvaluationResult:
 
 def evaluate(policy, env, episodes: int = 500, seed: int = 0) -> EvaluationResult:
     """Roll ``policy.predict(obs, deterministic=True)`` greedily; episode i is reset with seed + i."""
-    if not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f"episodes must be an int >= 1, got {episodes!r}")
+    check_positive_int("episodes", episodes)
     events = dict.fromkeys(EVENTS, 0)
     goal_times, efficiencies, returns = [], [], []
     for i in range(episodes):
@@ -87,8 +93,8 @@ def evaluate(policy, env, episodes: int = 500, seed: int = 0) -> EvaluationResul
         episodes=episodes,
         seed=seed,
         success_rate=Estimate.rate(events["goal"], episodes),
-        goal_time=Estimate.mean(goal_times),
-        efficiency=Estimate.mean(efficiencies),
+        goal_time=Estimate.mean(goal_times, lo=0.0),
+        efficiency=Estimate.mean(efficiencies, lo=0.0, hi=1.0),
         collision_rate=Estimate.rate(events["collision"], episodes),
         out_of_bounds_rate=Estimate.rate(events["out_of_bounds"], episodes),
         truncation_rate=Estimate.rate(events["truncated"], episodes),
@@ -143,8 +149,10 @@ class StopWhenMastered:
     kept apart from the protocol's evaluation seeds (0..499), so that a final evaluation after
     stopping is not the one that chose the stopping point. ``history`` holds (step, success rate).
     With ``log``, each probe is also appended to that CSV file (flushed), and a run that resumes at
-    step S reloads the probes up to S from it. ``final(agent)`` probes the end-of-budget policy, so
-    ``collapse`` (best probe minus final probe) measures how much of its best the run kept.
+    step S reloads the probes up to S from it, so that it probes at the same steps as an uninterrupted
+    run and, if a probe stopped it at S, stays stopped (``mastered_at``). ``final(agent)`` probes the
+    end-of-budget policy, so ``collapse`` (best probe minus final probe) measures how much of its best
+    the run kept.
     """
 
     def __init__(
@@ -157,20 +165,27 @@ class StopWhenMastered:
         log: str | Path | None = None,
         start_step: int = 0,
     ):
-        if threshold is not None and not 0.0 < threshold <= 1.0:
-            raise ValueError(f"threshold must be None (never stop) or in (0, 1], got {threshold!r}")
-        if not isinstance(every, int) or every < 1:
-            raise ValueError(f"every must be an int >= 1, got {every!r}")
+        if threshold is not None:  # None: never stop, only record
+            check_finite("threshold", threshold, 0.0, 1.0, lo_open=True)
+        check_positive_int("every", every)
+        check_positive_int("episodes", episodes)
+        check_non_negative_int("start_step", start_step)
         self.env, self.threshold, self.every, self.episodes, self.seed = env, threshold, every, episodes, seed
-        self.next_check = (start_step // every + 1) * every
         self.history: list[tuple[int, float]] = []
         self.mastered_at: int | None = None
         self.log = Path(log) if log is not None else None
         if self.log is not None and self.log.is_file():
-            with self.log.open() as f:
-                rows = [line.strip().split(",") for line in f.readlines()[1:] if line.strip()]
-            self.history = [(int(a), float(b)) for a, b in rows if int(a) <= start_step]
+            self.history = [(step, rate) for step, rate in _read_probes(self.log) if step <= start_step]
             self._write_all()
+        # A probe runs at the first episode end at or past each multiple of `every`, so after a probe at
+        # step p the next one is due at the multiple after p. A resumed run reads p from its log; without
+        # a log it can only take its start step for p.
+        last = self.history[-1][0] if self.history else (0 if self.log is not None else start_step)
+        self.next_check = (last // every + 1) * every
+        if self.history and threshold is not None:
+            step, rate = self.history[-1]
+            if step == start_step and rate >= threshold:  # this probe stopped the run, then it was killed
+                self.mastered_at = step
 
     def __call__(self, agent, row: dict) -> bool:
         if agent.step < self.next_check:
@@ -205,6 +220,11 @@ class StopWhenMastered:
 
     def _write_all(self) -> None:
         text = "step,success\n" + "".join(f"{a},{b}\n" for a, b in self.history)
-        tmp = self.log.with_suffix(".tmp")
-        tmp.write_text(text)
-        os.replace(tmp, self.log)
+        atomic_write(self.log, lambda f: f.write(text.encode()))
+
+
+def _read_probes(path: Path) -> list[tuple[int, float]]:
+    try:
+        return [(int(row["step"]), float(row["success"])) for row in read_csv_rows(path)]
+    except (KeyError, TypeError, ValueError):
+        raise ValueError(f"{str(path)!r} is not a probe log (step,success rows of numbers)") from None

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 import math
 import sys
 import time
@@ -21,14 +22,17 @@ class MetricsLog:
 
     Opening it at global step ``step`` first drops every row past that step: those episodes belong
     to a run that was killed after its last checkpoint and will be played again, so none counts twice.
+    A row cut short by the kill is past that step too, and goes with them.
     """
 
     def __init__(self, run_dir: str | Path, step: int):
         self.path = Path(run_dir) / "metrics.csv"
-        kept = [r for r in read_metrics(self.path) if int(r["step"]) <= step] if self.path.exists() else []
+        rows = read_metrics(self.path) if self.path.exists() else []
+        kept = [r for r in rows if _step_of(r, self.path) <= step]
         atomic_write(self.path, lambda f: f.write(_csv_text(kept).encode()))
         self._file = open(self.path, "a", newline="")  # noqa: SIM115 - held open for the whole run
-        self._writer = csv.DictWriter(self._file, fieldnames=COLUMNS)
+        # "\n" as _csv_text writes, not csv's default "\r\n": one line ending in the file, resumed or not
+        self._writer = csv.DictWriter(self._file, fieldnames=COLUMNS, lineterminator="\n")
 
     def write(self, row: dict) -> None:
         self._writer.writerow(row)
@@ -43,10 +47,23 @@ def _csv_text(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def read_metrics(path: str | Path) -> list[dict]:
-    """The rows of a metrics.csv as dicts of strings."""
+def _step_of(row: dict, path: Path) -> int:
+    try:
+        return int(row["step"])
+    except (KeyError, TypeError, ValueError):
+        raise ValueError(f"{path}: not a metrics file: row {row!r} has no integer step") from None
+
+
+def read_csv_rows(path: str | Path) -> list[dict]:
+    """The rows of a CSV file that is written a row at a time, as dicts of strings. Its last line, if it
+    has no newline yet, is a row cut short (by a kill, or still being written) and is left out."""
     with open(path, newline="") as f:
-        return list(csv.DictReader(f))
+        text = f.read()
+    return list(csv.DictReader(io.StringIO(text[: text.rfind("\n") + 1], newline="")))
+
+
+#: the rows of a metrics.csv as dicts of strings
+read_metrics = read_csv_rows
 
 
 class Progress:

@@ -30,6 +30,7 @@ import numpy as np
 from gymnasium import spaces
 
 from marine_zoo.spec import ACTIONS, MAX_SPEED, STRAIGHT_ACTION
+from marine_zoo.validation import check_finite, check_positive_int
 from marine_zoo.world import GOAL_AXES, TAU, follow, reflect, swept_gaps
 
 #: the cost of a plan that fails (a collision or leaving the area), less its time
@@ -63,11 +64,9 @@ class PlannerPolicy:
             raise ValueError(
                 f"PlannerPolicy needs the Discrete({len(ACTIONS)}) Table 1 actions, got {space!r}"
             )
-        for name, value in (("horizon", horizon), ("max_hold", max_hold)):
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"{name} must be an int >= 1, got {value!r}")
-        if not margin >= 0:
-            raise ValueError(f"margin must be >= 0 px, got {margin!r}")
+        check_positive_int("horizon", horizon)
+        check_positive_int("max_hold", max_hold)
+        check_finite("margin (px)", margin, 0.0)
         self.env, self.index = base, par.agent_index[agent]
         self.horizon, self.margin = horizon, float(margin)
         # plans[p, t]: the action of plan p at step t, -1 where it steers towards the goal edge

@@ -20,7 +20,6 @@ from pathlib import Path
 
 import rerun as rr
 
-from agents.dqn import SOURCES
 from marine_zoo.recording import (
     RecordEpisodes,
     Recording,
@@ -29,6 +28,7 @@ from marine_zoo.recording import (
     parallel_env_of,
     record_episodes,
 )
+from marine_zoo.validation import check_choice, check_positive_int
 
 EVENT_KINDS = ("stage", "evaluation", "promotion")
 RECORDING_NAME = "recording.rrd"
@@ -44,8 +44,7 @@ class TrainingRecorder:
     """
 
     def __init__(self, recording: Recording, flush_every: int = 100) -> None:
-        if not isinstance(flush_every, int) or isinstance(flush_every, bool) or flush_every < 1:
-            raise ValueError(f"flush_every must be an int >= 1, got {flush_every!r}")
+        check_positive_int("flush_every", flush_every)
         self.stream, self.flush_every = recording.stream, flush_every
         self.step_offset = 0
         self.global_step = 0  # the last finished episode's global step
@@ -86,8 +85,7 @@ class TrainingRecorder:
 
     def event(self, kind: str, text: str, global_step: int | None = None) -> None:
         """A curriculum event as text at ``global_step`` (default: the last finished episode's)."""
-        if kind not in EVENT_KINDS:
-            raise ValueError(f"unknown event kind {kind!r}; allowed: {', '.join(map(repr, EVENT_KINDS))}")
+        check_choice("event kind", kind, EVENT_KINDS)
         self.stream.reset_time()  # the event sits on global_step alone, not on a recorded episode's step
         self.stream.set_time("global_step", sequence=self.global_step if global_step is None else global_step)
         self.stream.log(f"curriculum/{kind}", rr.TextLog(text))
@@ -103,28 +101,6 @@ class TrainingRecorder:
         self.event("stage", text, self.step_offset)
 
 
-class _LastSource:
-    """The source of the action the agent is taking (``transfer``, ``explore`` or ``exploit``).
-
-    Read from the agent's per-episode source counts inside ``env.step``: ``learn`` has counted the action
-    it chose but not yet appended it to the episode's actions, and the count that grew since the previous
-    call is its source. Called once per step of a recorded episode.
-    """
-
-    def __init__(self, agent) -> None:
-        self.agent, self._episode, self._seen = agent, None, [0, 0, 0]
-
-    def __call__(self) -> str:
-        ep = self.agent._episode
-        if ep is not self._episode:
-            self._episode, self._seen = ep, [0, 0, 0]
-        counts, seen = ep.counts[:3], self._seen
-        self._seen = list(counts)
-        if sum(counts) != len(ep.actions) + 1:  # nothing chosen now: a resumed episode's actions replayed
-            return "replayed"
-        return SOURCES[next(i for i in range(3) if counts[i] > seen[i])]
-
-
 class RunRecorder:
     """What ``--rerun`` writes: ``<run_dir>/recording.rrd`` with the training curves, every
     ``episode_every``-th training episode in full, and the evaluation episodes the runner records.
@@ -134,8 +110,7 @@ class RunRecorder:
     """
 
     def __init__(self, run_dir: str | Path, env, episode_every: int = 100) -> None:
-        if not isinstance(episode_every, int) or isinstance(episode_every, bool) or episode_every < 1:
-            raise ValueError(f"episode_every must be an int >= 1, got {episode_every!r}")
+        check_positive_int("episode_every", episode_every)
         self.path = Path(run_dir) / RECORDING_NAME
         self.recording = Recording(
             self.path,
@@ -154,7 +129,7 @@ class RunRecorder:
             self.recording,
             every=self.episode_every,
             first_episode=agent.episode,
-            source_fn=_LastSource(agent),
+            source_fn=lambda: agent.last_source,  # inside env.step: the source of the action it takes
             global_step_fn=lambda: self.curves.step_offset + agent.step,
             label="training",
         )

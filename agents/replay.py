@@ -26,6 +26,8 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
+from marine_zoo.validation import check_positive_int
+
 
 class Batch(NamedTuple):
     obs: np.ndarray
@@ -40,8 +42,7 @@ class _Ring:
     """The scalar columns and the [tail, head) window of valid transitions (absolute counts)."""
 
     def __init__(self, capacity: int, batch_size: int, n_step: int = 1, gamma: float = 0.99):
-        if not isinstance(n_step, int) or isinstance(n_step, bool) or n_step < 1:
-            raise ValueError(f"n_step must be an int >= 1, got {n_step!r}")
+        check_positive_int("n_step", n_step)
         self.capacity = capacity
         self.n_step, self.gamma = n_step, float(gamma)
         self.actions = np.zeros(capacity, np.int64)

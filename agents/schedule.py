@@ -12,8 +12,9 @@ learner selects actions through this one schedule.
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass
+
+from marine_zoo.validation import check_finite
 
 
 @dataclass(frozen=True)
@@ -27,9 +28,7 @@ class BeliefSchedule:
 
     def __post_init__(self) -> None:
         for name in ("beta0", "t_trans", "t_expl", "eps_start", "eps_end", "concavity"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or not 0 <= value < math.inf:
-                raise ValueError(f"BeliefSchedule.{name} must be a finite number >= 0, got {value!r}")
+            check_finite(f"BeliefSchedule.{name}", getattr(self, name), 0.0)
         if self.t_expl < self.t_trans:
             raise ValueError(
                 "BeliefSchedule needs t_expl >= t_trans, "

@@ -27,6 +27,7 @@ from agents import checkpoint
 from agents.config import DQNConfig
 from agents.networks import QNetwork, build_q_network, copy_layers
 from agents.schedule import BeliefSchedule
+from marine_zoo.validation import check_positive_int
 
 PATHS = (1, 2, 3)
 #: the expert name of the privileged planner (consult only)
@@ -62,14 +63,8 @@ class TransferConfig:
             raise ValueError(
                 "the planner has no network to copy: L-Path2 needs a checkpoint; consult it with path 3"
             )
-        if self.copy_layers is not None and (
-            not isinstance(self.copy_layers, int)
-            or isinstance(self.copy_layers, bool)
-            or self.copy_layers < 1
-        ):
-            raise ValueError(
-                f"TransferConfig.copy_layers must be None (all) or an int >= 1, got {self.copy_layers!r}"
-            )
+        if self.copy_layers is not None:  # None: every layer
+            check_positive_int("TransferConfig.copy_layers", self.copy_layers)
         if self.beta0 > 1:
             raise ValueError(f"TransferConfig.beta0 is a probability, must be in [0, 1], got {self.beta0!r}")
         BeliefSchedule(self.beta0, self.t_trans, self.t_expl, concavity=self.concavity)  # validates the rest
@@ -116,13 +111,9 @@ class Expert:
     def load(cls, path: str | Path, device: str | torch.device = "cpu") -> Expert:
         """The expert of a checkpoint file or run directory (its final.pt, else checkpoint.pt)."""
         file = checkpoint.resolve(path)
-        payload = checkpoint.load(file)
-        nets = [payload["q_net"]] + (
-            [payload["target_net"]] if payload["config"]["double"] == "two_networks" else []
-        )
-        return cls._build(
-            nets, payload["observation_space"], payload["action_space"], payload["config"], str(file), device
-        )
+        saved = checkpoint.load(file)
+        nets = [saved.q_net] + ([saved.target_net] if saved.config["double"] == "two_networks" else [])
+        return cls._build(nets, saved.observation_space, saved.action_space, saved.config, str(file), device)
 
     @classmethod
     def _build(cls, state_dicts, observation_space, action_space, config, source, device) -> Expert:

@@ -12,11 +12,21 @@ import sys
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
+import marine_zoo
 from agents import DQNConfig
 from agents.transfer import PLANNER
 from curriculum.manager import DEFAULT_POLICY, PolicyRow, check_policy
 from curriculum.metric import PAPER_WEIGHTS, check_weights
-from marine_zoo.spec import get_task
+from marine_zoo.spec import TASKS
+from marine_zoo.validation import (
+    check_bool,
+    check_choice,
+    check_finite,
+    check_keys,
+    check_non_negative_int,
+    check_positive_int,
+    is_number,
+)
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -65,27 +75,30 @@ class CurriculumConfig:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__  # frozen: normalise list inputs to tuples once, here
-        set_(self, "tasks", tuple(self.tasks))
+        # A string is the command line's comma-separated form ("A,B"), never a run of letters: "ALarge"
+        # is one task.
+        tasks = self.tasks.split(",") if isinstance(self.tasks, str) else self.tasks
+        set_(self, "tasks", tuple(t.strip() if isinstance(t, str) else t for t in tasks))
         if not self.tasks:
             raise ValueError("tasks must name at least one task")
         for t in self.tasks:
-            get_task(t)  # unknown task -> ValueError naming it
+            check_choice("task", t, tuple(TASKS))
         set_(self, "weights", check_weights(self.weights))
         set_(self, "policy", check_policy(self.policy))
+        for name in ("obs_options", "reward_options", "dqn", "stage_steps", "experts"):
+            value = getattr(self, name)
+            if not isinstance(value, dict):
+                raise ValueError(f"config {name} must be a table (key = value pairs), got {value!r}")
         for name in ("steps", "eval_episodes", "checkpoint_every", "probe_every", "probe_episodes"):
-            _check_int(name, getattr(self, name), 1)
-        _check_int("eval_seed", self.eval_seed, 0)
-        _check_int("seed", self.seed, 0)
+            check_positive_int(f"config {name}", getattr(self, name))
+        check_non_negative_int("config eval_seed", self.eval_seed)
+        check_non_negative_int("config seed", self.seed)
         for task, n in self.stage_steps.items():
             if task not in self.tasks:
                 raise ValueError(f"stage_steps names task {task!r}, which is not in tasks {list(self.tasks)}")
-            _check_int(f"stage_steps.{task}", n, 1)
-        if not (isinstance(self.threshold, (int, float)) and 0.0 < self.threshold <= 1.0):
-            raise ValueError(f"threshold must be a number in (0, 1], got {self.threshold!r}")
-        if not (isinstance(self.stop_at, (int, float)) and 0.0 <= self.stop_at <= 1.0):
-            raise ValueError(
-                f"stop_at must be a number in [0, 1] (0: never stop early), got {self.stop_at!r}"
-            )
+            check_positive_int(f"config stage_steps.{task}", n)
+        check_finite("config threshold", self.threshold, 0.0, 1.0, lo_open=True)
+        check_finite("config stop_at", self.stop_at, 0.0, 1.0)
         for task, expert in self.experts.items():
             if task not in self.tasks:
                 raise ValueError(f"experts names task {task!r}, which is not in tasks {list(self.tasks)}")
@@ -94,12 +107,23 @@ class CurriculumConfig:
                     f"experts.{task} must be {PLANNER!r} (the only expert override), got {expert!r}"
                 )
         for name in ("planner_beta0", "planner_t_trans_fraction"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and 0.0 < value <= 1.0):
-                raise ValueError(f"{name} must be a number in (0, 1], got {value!r}")
-        if not isinstance(self.scratch_baseline, bool):
-            raise ValueError(f"scratch_baseline must be true or false, got {self.scratch_baseline!r}")
+            check_finite(f"config {name}", getattr(self, name), 0.0, 1.0, lo_open=True)
+        check_bool("config scratch_baseline", self.scratch_baseline)
         self.dqn_config()  # unknown preset or DQN key -> ValueError naming it
+        self._check_env_options()
+
+    def _check_env_options(self) -> None:
+        """Build the env once, so that a bad observation or reward fails here, before a run directory
+        is written, and not after a stage has trained on it."""
+        for name in ("obs_options", "reward_options"):
+            for key, value in getattr(self, name).items():
+                # NaN and the infinities pass the env's own range checks unnoticed
+                if is_number(value) or name == "reward_options":
+                    check_finite(f"config {name}.{key}", value)
+        try:
+            marine_zoo.parallel_env(task=self.tasks[0], **self.env_kwargs()).close()
+        except TypeError as e:  # an option of the wrong type, caught deep inside the env
+            raise ValueError(f"config obs_options or reward_options: {e}") from None
 
     def dqn_config(self) -> DQNConfig:
         return DQNConfig.preset(self.preset).replace(**self.dqn)
@@ -123,10 +147,7 @@ class CurriculumConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> CurriculumConfig:
-        known = [f.name for f in fields(cls)]
-        bad = sorted(set(data) - set(known))
-        if bad:
-            raise ValueError(f"unknown config key(s) {bad}; allowed: {known}")
+        check_keys("config", data, [f.name for f in fields(cls)])
         return cls(**data)
 
     @classmethod
@@ -141,8 +162,3 @@ class CurriculumConfig:
             except tomllib.TOMLDecodeError as e:
                 raise ValueError(f"{path}: not valid TOML: {e}") from None
         return cls.from_dict({**data, **overrides})
-
-
-def _check_int(name: str, value, minimum: int) -> None:
-    if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
-        raise ValueError(f"config {name} must be an integer >= {minimum}, got {value!r}")

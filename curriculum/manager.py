@@ -18,6 +18,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, fields
 
 from marine_zoo.spec import TaskSpec, get_task
+from marine_zoo.validation import check_keys
 
 from .metric import PAPER_WEIGHTS, Features, check_weights, complexity, features_of, similarity
 
@@ -25,10 +26,7 @@ PATHS = {1: "L-Path1", 2: "L-Path2", 3: "L-Path3"}  # scratch; copy expert; copy
 
 
 def _check_keys(what: str, data: Mapping, cls) -> None:
-    known = [f.name for f in fields(cls)]
-    bad = sorted(set(data) - set(known))
-    if bad:
-        raise ValueError(f"unknown {what} key(s) {bad}; allowed: {known}")
+    check_keys(what, data, [f.name for f in fields(cls)])
 
 
 @dataclass(frozen=True)

@@ -9,17 +9,115 @@
     DIR/stages/<task>-scratch/      the scratch baseline of a transfer stage (``scratch_baseline = true``)
     DIR/summary.json, summary.md    one row per stage
     DIR/recording.rrd               the rerun recording (``--rerun``)
+    DIR/.lock                       held by the process running in DIR (see :func:`claim`)
+
+The functions below serve every kind of run directory: :func:`claim` one for a run, :func:`run_kind` to
+tell the kinds apart, :func:`trained_on` to read what a ``marine-zoo train`` run was trained on.
 """
 
 from __future__ import annotations
 
-import json
+import fcntl  # the lock; marine-zoo runs on Linux and macOS
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import asdict
 from pathlib import Path
 
-from agents.checkpoint import atomic_write, write_json
+from agents.checkpoint import FINAL_NAME, RESUME_NAME, atomic_write, read_json, write_json
 from curriculum.config import CurriculumConfig
 from curriculum.manager import PATHS, Plan, Stage, markdown_table
+from marine_zoo.spec import TASKS
+from marine_zoo.validation import check_choice
+
+LOCK_NAME = ".lock"
+#: what each kind of run directory holds, for messages
+KINDS = {
+    "curriculum": "a curriculum run (marine-zoo curriculum run)",
+    "train": "a single-task run (marine-zoo train)",
+    "learner": "a learner's files without a config.json (a curriculum stage, or learn(run_dir=...))",
+}
+#: the keys of a stage's record in state.json: always, and once the stage is done
+_STAGE_KEYS = ("stage", "done")
+_DONE_KEYS = ("mastered", "steps", "wall_s", "evaluation")
+
+
+def run_kind(path: Path) -> str | None:
+    """The kind of run ``path`` holds (a key of :data:`KINDS`), or None: no such directory, an empty
+    one, or one without a run's files."""
+    config = path / "config.json"
+    if config.is_file():
+        data = read_json(config, "run config")
+        if "tasks" in data:
+            return "curriculum"
+        if "task" in data:
+            return "train"
+        raise ValueError(f"{str(config)!r} is not a marine-zoo run config (it has neither tasks nor task)")
+    if (path / "plan.json").is_file() or (path / "state.json").is_file():
+        return "curriculum"
+    if any((path / name).is_file() for name in (RESUME_NAME, FINAL_NAME, "metrics.csv")):
+        return "learner"
+    return None
+
+
+@contextmanager
+def claim(path: str | Path, kind: str, flag: str = "--out") -> Iterator[Path]:
+    """Hold ``path`` as the run directory of a ``kind`` run for the block, creating it if needed.
+
+    Refuses, with a ValueError naming ``flag`` and the path, a file, a directory that cannot be written,
+    one holding another kind of run (its config.json would be overwritten, and it could never resume),
+    and one that another process holds: two runs in one directory corrupt each other's files. The hold
+    is an exclusive ``flock`` on ``DIR/.lock``, which the system drops when the process ends, killed or not.
+    """
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"{flag} {str(path)!r} is a file; the run needs a directory there")
+    found = run_kind(path)
+    if found not in (None, kind):
+        raise ValueError(
+            f"{flag} {str(path)!r} holds {KINDS[found]}; {KINDS[kind]} must not write into it: "
+            f"choose another {flag}"
+        )
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        lock = open(path / LOCK_NAME, "a")  # noqa: SIM115 - held open for the whole block
+    except OSError as e:
+        raise ValueError(f"{flag} {str(path)!r} cannot be written: {e.strerror or e}") from None
+    try:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise ValueError(
+                f"{flag} {str(path)!r} is in use by another run (it holds {LOCK_NAME}); wait for that "
+                f"one to end, or choose another {flag}"
+            ) from None
+        yield path
+    finally:
+        lock.close()  # drops the lock
+
+
+def trained_on(path: str | Path) -> dict:
+    """``task``, ``obs`` and ``reward`` of a ``marine-zoo train`` run directory, as far as its config.json
+    gives them; {} for a checkpoint file or a directory without one. A curriculum run directory is
+    refused: it holds one learner per stage, and those are what can be evaluated or recorded."""
+    path = Path(path)
+    kind = run_kind(path) if path.is_dir() else None
+    if kind == "curriculum":
+        raise ValueError(
+            f"{str(path)!r} is a curriculum run directory, with one learner per stage: name a stage and its "
+            f"task, e.g. {str(path / 'stages' / 'A')!r} --task A (and the curriculum's observation type)"
+        )
+    if kind != "train":
+        return {}
+    config = path / "config.json"
+    data = read_json(config, "run config")
+    for key in ("task", "obs", "reward"):
+        if key in data and not isinstance(data[key], str):
+            raise ValueError(f"{str(config)!r}: {key} must be a name, got {data[key]!r}")
+    try:
+        check_choice("task", data["task"], tuple(TASKS))
+    except ValueError as e:
+        raise ValueError(f"{str(config)!r}: {e}") from None
+    return {key: data[key] for key in ("task", "obs", "reward") if key in data}
 
 
 def stage_dict(stage: Stage) -> dict:
@@ -38,16 +136,15 @@ class RunDir:
         write_json(path, data)
 
     @staticmethod
-    def read_json(path: Path):
-        with open(path) as f:
-            return json.load(f)
+    def read_json(path: Path) -> dict:
+        return read_json(path)
 
     def start(self, config: CurriculumConfig, plan: Plan) -> None:
         """Write config.json and plan.json, or check that a run already here used the same config."""
         resolved = config.to_dict()
         previous = self.path / "config.json"
         if previous.is_file():
-            old = self.read_json(previous)
+            old = read_json(previous, "curriculum config")
             changed = sorted(k for k in set(old) | set(resolved) if old.get(k) != resolved.get(k))
             if changed:
                 raise ValueError(
@@ -59,8 +156,16 @@ class RunDir:
         self.write_json(previous, resolved)
 
     def state(self) -> dict:
+        """Per-stage progress from state.json ({} before the first stage); a damaged file is refused."""
         p = self.path / "state.json"
-        return self.read_json(p)["stages"] if p.is_file() else {}
+        if not p.is_file():
+            return {}
+        stages = read_json(p, "curriculum state").get("stages")
+        if not isinstance(stages, dict):
+            raise ValueError(f"{str(p)!r} is not a curriculum state: it needs a 'stages' object")
+        for task, record in stages.items():
+            _check_record(p, task, record)
+        return stages
 
     def write_state(self, stages: dict) -> None:
         self.write_json(self.path / "state.json", {"stages": stages})
@@ -108,6 +213,25 @@ class RunDir:
             f"{summary['threshold']:g}."
         )
         return "# Curriculum summary\n\n" + markdown_table(header, rows) + "\n" + note + "\n"
+
+
+def _check_record(path: Path, task: str, record) -> None:
+    """A stage's record in state.json has what the runner reads from it."""
+    if not isinstance(record, dict):
+        raise ValueError(f"{str(path)!r}: stage {task!r} is not an object: {record!r}")
+    needed = _STAGE_KEYS + (_DONE_KEYS if record.get("done") else ())
+    missing = [key for key in needed if key not in record]
+    if missing:
+        raise ValueError(f"{str(path)!r}: stage {task!r} is missing {missing}")
+    try:
+        Stage.from_dict(record["stage"])
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{str(path)!r}: stage {task!r} has a damaged stage: {e}") from None
+    if record["done"]:
+        evaluation = record["evaluation"]
+        policies = ("agent", "straight", "random", "planner")
+        if not (isinstance(evaluation, dict) and all(isinstance(evaluation.get(k), dict) for k in policies)):
+            raise ValueError(f"{str(path)!r}: stage {task!r} needs an evaluation of each of {list(policies)}")
 
 
 def _summary_row(record: dict, config: CurriculumConfig) -> dict:

@@ -18,15 +18,12 @@ import gymnasium as gym
 from agents import DQNAgent, evaluate_with_references
 from agents.checkpoint import FINAL_NAME, RESUME_NAME
 from agents.dqn import chain_callbacks
-from agents.evaluation import StopWhenMastered, format_table
+from agents.evaluation import PROBES_NAME, StopWhenMastered, format_table
 from agents.transfer import PLANNER, TransferConfig
 from agents.transfer_metrics import curve_from_metrics, transfer_report
 from curriculum.config import CurriculumConfig
 from curriculum.manager import PATHS, CurriculumManager, Stage
-from curriculum.rundir import RunDir, stage_dict
-
-#: each stage's probe curve (step, greedy success on the probe seeds), appended as the stage trains
-PROBES_NAME = "probes.csv"
+from curriculum.rundir import RunDir, claim, stage_dict
 
 
 def make_env(config: CurriculumConfig, task: str) -> gym.Env:
@@ -67,14 +64,15 @@ def train(config: CurriculumConfig, stage: Stage, out: Path, expert_dir: Path | 
         make_env(config, stage.task), config.stop_at or None, config.probe_every, config.probe_episodes,
         log=out / PROBES_NAME, start_step=start,
     )  # fmt: skip
-    agent.learn(
-        env,
-        total_steps=config.budget(stage.task),
-        run_dir=out,
-        callback=chain_callbacks(hooks.callback, probe),
-        progress=progress,
-        checkpoint_every=config.checkpoint_every,
-    )
+    if probe.mastered_at is None:  # else a probe stopped this stage just before a kill: it stays stopped
+        agent.learn(
+            env,
+            total_steps=config.budget(stage.task),
+            run_dir=out,
+            callback=chain_callbacks(hooks.callback, probe),
+            progress=progress,
+            checkpoint_every=config.checkpoint_every,
+        )
     probe.final(agent)
     agent.save(out / FINAL_NAME, include_replay=False)
     env.close()
@@ -130,12 +128,25 @@ class NoHooks:
         pass
 
 
-def run(config: CurriculumConfig, out: str | Path, progress: bool = True, hooks=None) -> dict:
-    """Run (or resume) the curriculum into ``out``; returns the summary dict (also in summary.json)."""
-    hooks = hooks or NoHooks()
-    rundir = RunDir(out)
+def run(config: CurriculumConfig, out: str | Path, progress: bool = True, rerun: bool = False) -> dict:
+    """Run (or resume) the curriculum into ``out``; returns the summary dict (also in summary.json).
+
+    ``out`` is held for the run (`curriculum.rundir.claim`): a directory of another kind of run, or one
+    another process is running in, is refused before anything is written. ``rerun`` records the run
+    into ``out/recording.rrd`` (`agents.recording.RunRecorder`).
+    """
+    with claim(out, "curriculum"):
+        return _run(config, RunDir(out), progress, rerun)
+
+
+def _run(config: CurriculumConfig, rundir: RunDir, progress: bool, rerun: bool) -> dict:
     plan = CurriculumManager(list(config.tasks), config.weights, config.policy).plan()
     rundir.start(config, plan)
+    hooks = NoHooks()
+    if rerun:
+        from agents.recording import RunRecorder  # rerun only when asked for
+
+        hooks = RunRecorder(rundir.path, make_env(config, config.tasks[0]))  # its obs type picks the layout
     print(f"Curriculum into {rundir.path}\n\n{plan.table()}\n", flush=True)
     state = rundir.state()
     started = time.monotonic()

@@ -3,6 +3,7 @@
 import csv
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -12,10 +13,12 @@ from pathlib import Path
 import pytest
 
 from agents import DQNAgent
+from agents.evaluation import PROBES_NAME
+from agents.metrics_log import read_metrics
 from curriculum import cli
 from curriculum.config import CurriculumConfig
 from curriculum.manager import Stage
-from curriculum.runner import NoHooks, run, train, transfer_config
+from curriculum.runner import NoHooks, make_env, run, train, transfer_config
 
 TINY = dict(
     tasks=["A", "C"],
@@ -75,14 +78,24 @@ def test_summary_matches_the_stage_evaluations(tiny_run):
         assert ev["agent"]["episodes"] == config.eval_episodes
 
 
-def test_only_a_mastered_stage_teaches(tiny_run):
-    _, _, summary = tiny_run
-    a, c = summary["stages"]
-    if a["mastered"]:  # the plan's choice: C <- A, similarity 0.366, consulted with beta0 0.5
-        assert (c["expert"], c["path"], c["beta0"]) == ("A", 3, 0.5)
-        assert c["similarity"] == pytest.approx(0.366, abs=5e-4)
-    else:  # an unmastered A is never an expert: C learns from scratch
-        assert (c["expert"], c["path"]) == (None, 1)
+@pytest.mark.parametrize(
+    ("mastered", "expert", "path", "beta0"),
+    [(True, "A", 3, 0.5), (False, None, 1, 0.0)],  # the plan's C <- A (0.366, beta0 0.5), or scratch
+)
+def test_only_a_mastered_stage_teaches(tiny_run, tmp_path, mastered, expert, path, beta0):
+    # Whether 400 steps master A depends on the machine's float rounding; the runner's choice must not.
+    # So the run is resumed with A's record set either way and C still to start: C picks its expert then.
+    out, config, _ = tiny_run
+    resumed = tmp_path / "run"
+    shutil.copytree(out, resumed, ignore=lambda d, names: ["C"] if Path(d).name == "stages" else [])
+    state = json.loads((resumed / "state.json").read_text())
+    state["stages"]["A"]["mastered"] = mastered
+    del state["stages"]["C"]
+    (resumed / "state.json").write_text(json.dumps(state))
+    a, c = run(config, resumed, progress=False)["stages"]
+    assert a["mastered"] is mastered
+    assert (c["expert"], c["path"], c["beta0"]) == (expert, path, beta0)
+    assert c["similarity"] == (pytest.approx(0.366, abs=5e-4) if expert else None)
 
 
 def test_rerun_of_a_finished_run_skips_every_stage(tiny_run, capsys):
@@ -127,14 +140,17 @@ def test_kill_and_resume(tmp_path):
     ]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
-    ckpt = out / "stages" / "B" / "checkpoint.pt"
-    deadline = time.monotonic() + 240
-    while not ckpt.is_file() and time.monotonic() < deadline and proc.poll() is None:
-        time.sleep(0.05)
-    time.sleep(0.3)  # somewhere after a checkpoint, in the middle of stage B
+    ckpt, metrics = out / "stages" / "B" / "checkpoint.pt", out / "stages" / "B" / "metrics.csv"
+
+    def past_the_first_checkpoint() -> bool:  # B has checkpointed at step 200 and played on after it
+        return ckpt.is_file() and any(int(r["step"]) > 200 for r in read_metrics(metrics))
+
+    deadline = time.monotonic() + 240  # a wait on the run's files, not a guess at its speed
+    while not past_the_first_checkpoint() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.01)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    assert ckpt.is_file(), "stage B never checkpointed"
+    assert past_the_first_checkpoint(), "stage B never got past its first checkpoint"
     state = json.loads((out / "state.json").read_text())["stages"]
     assert state["A"]["done"] and not state["B"]["done"]
 
@@ -156,7 +172,7 @@ def test_kill_and_resume(tmp_path):
     [
         ({"budget": 3}, r"unknown config key\(s\) \['budget'\]"),
         ({"tasks": ["A", "Q"]}, "unknown task 'Q'"),
-        ({"steps": -5}, "config steps must be an integer >= 1, got -5"),
+        ({"steps": -5}, "config steps must be an int >= 1, got -5"),
         ({"threshold": 1.5}, r"threshold must be a number in \(0, 1\]"),
         ({"dqn": {"lr": 0.1}}, r"unknown DQNConfig key\(s\) \['lr'\]"),
         ({"stage_steps": {"D": 10}}, "stage_steps names task 'D', which is not in tasks"),
@@ -174,7 +190,7 @@ def test_bad_config_raises_naming_the_value(tmp_path, changes, message):
 def test_cli_reports_a_bad_config_clearly(tmp_path, capsys):
     path = tiny_toml(tmp_path / "bad.toml", steps=-5)
     assert cli.main(["curriculum", "run", str(path), "--out", str(tmp_path / "o")]) == 2
-    assert "error: config steps must be an integer >= 1, got -5" in capsys.readouterr().err
+    assert "error: config steps must be an int >= 1, got -5" in capsys.readouterr().err
 
 
 def test_default_config_is_the_paper_curriculum():
@@ -225,3 +241,16 @@ def test_each_stage_records_its_probe_curve_and_collapse(tmp_path):
     rates = [float(r["success"]) for r in rows]
     (row,) = summary["stages"]
     assert row["best_probe"] == max(rates) and row["collapse"] == pytest.approx(max(rates) - rates[-1])
+
+
+def test_a_stage_its_probe_stopped_is_not_trained_on_after_a_kill(tmp_path):
+    # The probe at step 200 reached stop_at, training stopped and checkpointed there, and the process
+    # was killed before the stage was marked done. The resumed stage must end where it stopped.
+    config = CurriculumConfig.from_dict({**TINY, "tasks": ["A"], "stop_at": 0.9, "probe_every": 200})
+    stage = Stage("A", None, None, 1, 0.0, 0.0, 2.345, (1, 1, 1))
+    env = make_env(config, "A")
+    agent = DQNAgent(env.observation_space, env.action_space, config.dqn_config(), config.seed)
+    agent.learn(env, 200, run_dir=tmp_path, progress=False)
+    (tmp_path / PROBES_NAME).write_text("step,success\n200,1.0\n")
+    agent, trained, probe = train(config, stage, tmp_path, None, False, NoHooks())
+    assert (agent.step, trained, probe.mastered_at, probe.history) == (200, 0, 200, [(200, 1.0)])

@@ -57,8 +57,22 @@ def test_evaluation_is_reproducible_and_json_ready():
     assert a == b
     data = json.loads(json.dumps(a.to_dict()))
     assert data["episodes"] == 10 and set(data["success_rate"]) == {"value", "lo", "hi"}
-    if a.success_rate.value == 0:
-        assert math.isnan(a.goal_time.value) and data["goal_time"]["value"] is None
+    assert a.success_rate.value > 0 and data["goal_time"]["value"] == a.goal_time.value
+
+
+class Circling:
+    """Full port helm every step: the ship turns on the spot and never gets near the goal."""
+
+    def predict(self, obs, deterministic=True):
+        return 0
+
+
+def test_without_a_success_the_goal_time_is_nan_and_null_in_json():
+    result = evaluate(Circling(), task_a(), episodes=3)
+    assert result.success_rate.value == 0 and result.truncation_rate.value == 1
+    assert math.isnan(result.goal_time.value) and json.loads(json.dumps(result.to_dict()))["goal_time"] == {
+        "value": None, "lo": None, "hi": None,
+    }  # fmt: skip
 
 
 def test_every_result_is_reported_beside_random_straight_and_planner():

@@ -323,10 +323,10 @@ def test_bad_arguments_name_the_value(tmp_path):
             RecordEpisodes(env, rec, every=0)
         with pytest.raises(ValueError, match="marine_zoo Gymnasium env"):
             RecordEpisodes(gym.make("CartPole-v1"), rec)
-    with pytest.raises(ValueError, match="marine_zoo Gymnasium env"):
-        RunRecorder(tmp_path, gym.make("CartPole-v1"))
         with pytest.raises(ValueError, match="unknown event kind 'stages'; allowed: 'stage'"):
             TrainingRecorder(rec).event("stages", "x")
+    with pytest.raises(ValueError, match="marine_zoo Gymnasium env"):
+        RunRecorder(tmp_path, gym.make("CartPole-v1"))
     with pytest.raises(ValueError, match="unknown obs_kind 'rgb'"):
         blueprint("rgb")
 

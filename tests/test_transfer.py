@@ -8,7 +8,7 @@ from scipy.stats import chisquare
 
 import marine_zoo  # noqa: F401  (registers the envs)
 from agents import DQNAgent, DQNConfig, Expert, TransferConfig
-from agents.dqn import EXPLOIT, EXPLORE, TRANSFER
+from agents.dqn import COUNTERS, EXPLOIT, EXPLORE, TRANSFER
 from agents.metrics_log import read_metrics
 
 CONFIG = DQNConfig.cpu().replace(
@@ -109,7 +109,7 @@ def test_seeded_action_sources_match_p1_p2_p3(expert_file):
     obs, _ = e.reset(seed=0)
     for t in (0, 300, 900, 1500):
         p = np.array(s.schedule.probabilities(t))
-        counts = [0, 0, 0, 0]
+        counts = [0] * len(COUNTERS)
         for _ in range(25_000):
             s._select(obs, p[0], p[1], counts)
         observed = np.array([counts[TRANSFER], counts[EXPLORE], counts[EXPLOIT]])

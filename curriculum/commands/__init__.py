@@ -1,0 +1,34 @@
+"""The `marine-zoo` subcommands, one module each (see `curriculum.cli`), and the argument types they share.
+
+The types check a flag's value when it is parsed, with the project's messages, so that ``--seed -1``
+fails as ``argument --seed: must be an int >= 0, got -1`` (exit status 2) before anything runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from marine_zoo.validation import check_finite, check_int
+
+
+def _arg_type(parse, check, *bounds, **options):
+    """An argparse type: ``parse`` the text, then ``check`` it (argparse puts the flag's name first)."""
+
+    def convert(text: str):
+        try:
+            value = parse(text)
+        except ValueError:
+            value = text  # not even a number: the check names it as given
+        try:
+            return check("", value, *bounds, **options)
+        except ValueError as e:
+            raise argparse.ArgumentTypeError(str(e).strip()) from None
+
+    return convert
+
+
+positive_int = _arg_type(int, check_int, 1)
+non_negative_int = _arg_type(int, check_int, 0)
+probability = _arg_type(float, check_finite, 0.0, 1.0)
+positive_number = _arg_type(float, check_finite, 0.0, lo_open=True)
+success_rate = _arg_type(float, check_finite, 0.0, 1.0, lo_open=True)

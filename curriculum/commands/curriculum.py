@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from curriculum.commands import non_negative_int, positive_int
 from curriculum.commands.tasks import add_plan_parser
 
 
@@ -21,16 +22,19 @@ def register(subparsers) -> None:
         "config", nargs="?", default=None, help="TOML config (default: the packaged default.toml)"
     )
     run.add_argument("--out", required=True, help="run directory")
-    run.add_argument("--steps", type=int, help="override the per-stage step budget")
-    run.add_argument("--eval-episodes", type=int, help="override the evaluation episodes per stage")
-    run.add_argument("--seed", type=int, help="override the seed")
+    run.add_argument("--steps", type=positive_int, help="override the per-stage step budget")
+    run.add_argument("--eval-episodes", type=positive_int, help="override the evaluation episodes per stage")
+    run.add_argument("--seed", type=non_negative_int, help="override the seed")
     run.add_argument(
         "--scratch-baseline", action="store_true", help="also train each transfer stage from scratch"
     )
     run.add_argument("--rerun", action="store_true", help="write recording.rrd in the run directory")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument(
-        "--threads", type=int, default=1, help="torch CPU threads (default 1: faster for these small nets)"
+        "--threads",
+        type=positive_int,
+        default=1,
+        help="torch CPU threads (default 1: faster for these small nets)",
     )
     run.set_defaults(func=run_curriculum)
 
@@ -50,12 +54,6 @@ def run_curriculum(args: argparse.Namespace) -> int:
     }
     if args.scratch_baseline:
         overrides["scratch_baseline"] = True
-    config = CurriculumConfig.load(args.config, **overrides)
-    hooks = None
-    if args.rerun:
-        from agents.recording import RunRecorder
-        from curriculum.runner import make_env
-
-        hooks = RunRecorder(args.out, make_env(config, config.tasks[0]))  # its obs type picks the layout
-    run(config, args.out, progress=not args.no_progress, hooks=hooks)
+    config = CurriculumConfig.load(args.config, **overrides)  # all of it checked before --out is touched
+    run(config, args.out, progress=not args.no_progress, rerun=args.rerun)
     return 0

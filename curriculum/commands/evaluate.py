@@ -11,12 +11,14 @@ Episode i of every policy is reset with seed ``--seed + i``; the table gives 95%
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from agents import DQNAgent, evaluate_with_references, format_table
 from agents.checkpoint import write_json
+from agents.dqn import resolve_device
+from curriculum.commands import non_negative_int, positive_int
 from curriculum.commands.train import make_env
+from curriculum.rundir import trained_on
 from marine_zoo.spec import TASKS
 
 
@@ -25,8 +27,8 @@ def register(subparsers) -> None:
         "evaluate", help="evaluate a trained run beside the random and straight policies"
     )
     p.add_argument("run", type=Path, help="run directory (or a checkpoint file with --task)")
-    p.add_argument("--episodes", type=int, default=500, help="episodes per policy (default: 500)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the first episode (default: 0)")
+    p.add_argument("--episodes", type=positive_int, default=500, help="episodes per policy (default: 500)")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="seed of the first episode (default: 0)")
     p.add_argument("--task", choices=tuple(TASKS), help="task to evaluate on (default: the run's)")
     p.add_argument("--obs", help="observation type (default: the run's, else kinematics)")
     p.add_argument("--device", default="auto")
@@ -34,12 +36,9 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    settings = {"obs": "kinematics", "reward": "typical"}
-    config_file = args.run / "config.json"
-    if config_file.is_file():
-        with open(config_file) as f:
-            settings.update(json.load(f))
-    elif args.task is None:
+    resolve_device(args.device)  # an unknown device fails before seconds of loading
+    settings = {"obs": "kinematics", "reward": "typical", **trained_on(args.run)}
+    if "task" not in settings and args.task is None:
         raise ValueError(f"{args.run} has no config.json: give --task (and --obs) to evaluate a checkpoint")
     own_task = settings.get("task")
     settings["task"] = args.task or own_task

@@ -9,11 +9,12 @@ evaluation protocol, so a recording shows exactly the episodes an evaluation cou
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from agents import DQNAgent
 from agents.policies import REFERENCES, reference_policies
+from curriculum.commands import non_negative_int, positive_int
+from curriculum.rundir import trained_on
 from marine_zoo import TASKS, OwnShipEnv
 from marine_zoo.observations import OBSERVATIONS
 from marine_zoo.recording import RecordEpisodes, Recording, blueprint, observation_kind, record_episodes
@@ -33,8 +34,10 @@ def register(subparsers) -> None:
         "--policy", choices=POLICIES, help="record a reference policy instead of a checkpoint"
     )
     parser.add_argument("--task", default="D", choices=tuple(TASKS), help="the task (default: D)")
-    parser.add_argument("--episodes", type=int, default=3, help="episodes to record (default: 3)")
-    parser.add_argument("--seed", type=int, default=0, help="episode i is reset with seed + i (default: 0)")
+    parser.add_argument("--episodes", type=positive_int, default=3, help="episodes to record (default: 3)")
+    parser.add_argument(
+        "--seed", type=non_negative_int, default=0, help="episode i is reset with seed + i (default: 0)"
+    )
     parser.add_argument(
         "--obs-type",
         choices=tuple(OBSERVATIONS),
@@ -48,9 +51,8 @@ def register(subparsers) -> None:
 
 
 def _trained_on(checkpoint: str | None) -> dict:
-    """A run directory's config.json (``marine-zoo train`` writes it: task, obs, reward, ...), else {}."""
-    config = Path(checkpoint) / "config.json" if checkpoint else None
-    return json.loads(config.read_text()) if config is not None and config.is_file() else {}
+    """What a ``marine-zoo train`` run directory was trained on (task, obs, reward), else {}."""
+    return trained_on(checkpoint) if checkpoint else {}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -58,8 +60,9 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(
             "give either a CHECKPOINT or --policy random|straight|planner, not both and not neither"
         )
-    if args.episodes < 1:
-        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+    out = Path(args.out)
+    if out.is_dir():
+        raise ValueError(f"--out {str(out)!r} is a directory; give the .rrd file to write")
     run = _trained_on(args.checkpoint)
     env = OwnShipEnv(
         task=args.task,
@@ -72,7 +75,6 @@ def run(args: argparse.Namespace) -> int:
     else:
         policy = DQNAgent.load(args.checkpoint, env=env, device="cpu")
         name = str(args.checkpoint)
-    out = Path(args.out)
     with Recording(out, blueprint(observation_kind(env.par.obs_type))) as recording:
         events = record_episodes(
             policy, RecordEpisodes(env, recording, label=f"task {args.task}"), args.episodes, args.seed

@@ -15,6 +15,10 @@ from pathlib import Path
 
 from marine_zoo.recording import summarize
 
+#: how every rerun recording file starts ("RRF" and a format version: RRF2 today); `rerun rrd verify`
+#: passes a text or empty file ("0 files verified"), so the check is ours
+RRD_MAGIC = b"RRF"
+
 
 def rerun_binary() -> str:
     """The viewer next to this Python (the rerun-sdk wheel installs it there), else the one on PATH."""
@@ -37,6 +41,11 @@ def run(args: argparse.Namespace) -> int:
     path = Path(args.recording)
     if not path.is_file():
         raise FileNotFoundError(f"no recording at {str(path)!r}")
+    with path.open("rb") as f:
+        head = f.read(len(RRD_MAGIC))
+    if head != RRD_MAGIC:
+        what = "it is empty" if not head else "it does not start as one does"
+        raise ValueError(f"{str(path)!r} is not a rerun recording (.rrd): {what}")
     viewer = rerun_binary()
     if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
         return subprocess.run([viewer, str(path)]).returncode
@@ -49,6 +58,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"{path}: rerun rrd verify failed", file=sys.stderr)
         return 1
     print(f"{path}: rerun rrd verify passed")
-    print(summarize(path))
+    try:
+        print(summarize(path))
+    except (RuntimeError, ValueError) as e:  # rerun's reader or pyarrow, on what a verify does not check
+        raise ValueError(f"{str(path)!r} passed the verify but cannot be summarised: {e}") from None
     print(f"copy it to a machine with a display and run: marine-zoo replay {path.name}")
     return 0

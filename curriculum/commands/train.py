@@ -21,9 +21,18 @@ import gymnasium as gym
 import torch
 
 from agents import DQNAgent, DQNConfig, StopWhenMastered, TransferConfig
-from agents.checkpoint import FINAL_NAME, RESUME_NAME, write_json
-from agents.dqn import chain_callbacks
+from agents.checkpoint import FINAL_NAME, RESUME_NAME, read_json, write_json
+from agents.dqn import chain_callbacks, resolve_device
+from agents.evaluation import PROBES_NAME
 from agents.metrics_log import read_metrics
+from curriculum.commands import (
+    non_negative_int,
+    positive_int,
+    positive_number,
+    probability,
+    success_rate,
+)
+from curriculum.rundir import claim
 from marine_zoo.spec import TASKS
 
 #: T_trans as a fraction of T_expl when --t-trans is not given: the paper's 700 K of 1 M frames
@@ -45,8 +54,10 @@ def register(subparsers) -> None:
         metavar="KEY=VALUE",
         help="override a DQNConfig field, JSON value (e.g. --set learning_rate=3e-4); repeatable",
     )
-    p.add_argument("--steps", type=int, default=100_000, help="total environment steps (default: 100000)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--steps", type=positive_int, default=100_000, help="total environment steps (default: 100000)"
+    )
+    p.add_argument("--seed", type=non_negative_int, default=0)
     p.add_argument("--out", required=True, type=Path, help="run directory")
     p.add_argument("--expert", help="expert run directory or checkpoint (L-Path2/3)")
     p.add_argument(
@@ -55,20 +66,24 @@ def register(subparsers) -> None:
         choices=(1, 2, 3),
         help="learning path: 1 scratch, 2 copy expert, 3 copy + consult (default: 3 with --expert)",
     )
-    p.add_argument("--copy-layers", type=int, help="copy only the expert's first n layers (default: all)")
-    p.add_argument("--beta0", type=float, default=0.9, help="initial transfer belief (default: 0.9)")
-    p.add_argument("--t-trans", type=int, help="transfer period T_trans (default: 0.7 * T_expl)")
-    p.add_argument("--t-expl", type=int, help="exploration period T_expl (default: the preset's)")
-    p.add_argument("--concavity", type=float, default=2.0, help="epsilon curve exponent (default: 2)")
-    p.add_argument("--checkpoint-every", type=int, default=10_000, help="steps between checkpoints")
+    p.add_argument(
+        "--copy-layers", type=positive_int, help="copy only the expert's first n layers (default: all)"
+    )
+    p.add_argument("--beta0", type=probability, default=0.9, help="initial transfer belief (default: 0.9)")
+    p.add_argument("--t-trans", type=non_negative_int, help="transfer period T_trans (default: 0.7 * T_expl)")
+    p.add_argument("--t-expl", type=non_negative_int, help="exploration period T_expl (default: preset's)")
+    p.add_argument(
+        "--concavity", type=positive_number, default=2.0, help="epsilon curve exponent (default: 2)"
+    )
+    p.add_argument("--checkpoint-every", type=positive_int, default=10_000, help="steps between checkpoints")
     p.add_argument(
         "--stop-at",
-        type=float,
+        type=success_rate,
         metavar="RATE",
         help="stop once 200 greedy probe episodes (seeds 10000..) succeed at RATE, checked every 10000 steps",
     )
     p.add_argument("--device", default="auto", help="cpu, cuda or auto (default)")
-    p.add_argument("--threads", type=int, help="torch CPU threads (default: torch's choice)")
+    p.add_argument("--threads", type=positive_int, help="torch CPU threads (default: torch's choice)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(
         "--rerun",
@@ -108,17 +123,21 @@ def make_env(run: dict) -> gym.Env:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.threads is not None:
-        torch.set_num_threads(args.threads)
     config = dqn_config(args)
     transfer = transfer_config(args, config)
     wanted = {"task": args.task, "obs": args.obs, "reward": args.reward, "seed": args.seed,
               "dqn": config.to_dict(), "transfer": transfer.to_dict()}  # fmt: skip
-    out: Path = args.out
-    env = make_env(wanted)
+    env = make_env(wanted)  # a bad --obs or --reward fails here, before --out is touched
+    resolve_device(args.device)  # and so does a --device this machine does not have
+    with claim(args.out, "train") as out:
+        if args.threads is not None:
+            torch.set_num_threads(args.threads)
+        return _train(args, out, env, config, transfer, wanted)
+
+
+def _train(args: argparse.Namespace, out: Path, env, config, transfer, wanted: dict) -> int:
     if (out / RESUME_NAME).is_file():
-        with open(out / "config.json") as f:
-            previous = json.load(f)
+        previous = read_json(out / "config.json", "train config")
         changed = sorted(k for k in wanted if previous.get(k) != wanted[k])
         if changed:
             raise ValueError(f"{out} holds a run with other settings ({', '.join(changed)}); "
@@ -129,15 +148,19 @@ def run(args: argparse.Namespace) -> int:
         agent = DQNAgent(env.observation_space, env.action_space, config, args.seed, args.device, transfer)
     write_json(out / "config.json", {**wanted, "steps": args.steps})
     started = time.monotonic()
-    probe = StopWhenMastered(make_env(wanted), args.stop_at) if args.stop_at is not None else None
+    probe = None
+    if args.stop_at is not None:  # logged, so that a resumed run probes where an uninterrupted one does
+        probe = StopWhenMastered(make_env(wanted), args.stop_at, log=out / PROBES_NAME, start_step=agent.step)
     recorder = None
     if args.rerun:
         from agents.recording import RunRecorder
 
         recorder = RunRecorder(out, env)
         env = recorder.training_env(env, agent)
-    agent.learn(env, args.steps, run_dir=out, callback=chain_callbacks(probe, recorder and recorder.callback),
-                progress=not args.no_progress, checkpoint_every=args.checkpoint_every)  # fmt: skip
+    if probe is None or probe.mastered_at is None:  # else a probe stopped the run just before a kill
+        agent.learn(env, args.steps, run_dir=out,
+                    callback=chain_callbacks(probe, recorder and recorder.callback),
+                    progress=not args.no_progress, checkpoint_every=args.checkpoint_every)  # fmt: skip
     if recorder is not None:
         recorder.record_evaluation(agent, make_env(wanted), seed=0, label=f"evaluation {args.task}")
         recorder.close()
