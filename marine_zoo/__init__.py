@@ -7,10 +7,11 @@
 
 from marine_zoo.env import MarineZooEnv, env, parallel_env, raw_env
 from marine_zoo.own_ship import OwnShipEnv, register_envs
-from marine_zoo.spec import ACTIONS, DYNAMICS, STRAIGHT_ACTION, TASKS, TaskSpec, get_task
+from marine_zoo.spec import ACTIONS, BENCHMARK_TASKS, DYNAMICS, STRAIGHT_ACTION, TASKS, TaskSpec, get_task
 
 __all__ = [
     "ACTIONS",
+    "BENCHMARK_TASKS",
     "DYNAMICS",
     "STRAIGHT_ACTION",
     "TASKS",

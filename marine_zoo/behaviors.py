@@ -6,9 +6,11 @@ subclassing :class:`Behavior` and registering it in :data:`BEHAVIORS`.
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
-from marine_zoo.spec import check_choice
+from marine_zoo.colreg import GIVE_WAY, encounter
+from marine_zoo.spec import BOUNDARIES, check_choice
 
 if TYPE_CHECKING:
     from marine_zoo.world import Ship, World
@@ -20,7 +22,8 @@ class Behavior:
     #: the behaviour's name in :data:`BEHAVIORS` (what scenarios and snapshots call it)
     name = "constant"
 
-    #: mirror the ship back inside when it crosses the boundary
+    #: mirror the ship back inside when it crosses the boundary; False: it leaves the water there (the
+    #: world removes it). Set per ship from its placement's ``boundary`` by :func:`make_behavior`.
     reflects = True
 
     def reset(self, world: World, ship: Ship) -> None:
@@ -36,7 +39,7 @@ class Behavior:
 
 
 class Constant(Behavior):
-    """Constant velocity, reflecting off the boundary (the paper's moving obstacles)."""
+    """Constant velocity (the paper's moving obstacles), reflecting off the boundary or leaving there."""
 
 
 class RandomWalk(Behavior):
@@ -50,9 +53,46 @@ class RandomWalk(Behavior):
         return self.speed, float(world.np_random.uniform(-self.max_turn, self.max_turn))
 
 
-BEHAVIORS: dict[str, type[Behavior]] = {cls.name: cls for cls in (Constant, RandomWalk)}
+class Colreg(Behavior):
+    """Rule-aware traffic (COLREG Rules 13-17). It keeps its course and speed while it stands on. When it
+    must keep out of the way of any ship at risk of collision (`marine_zoo.colreg.GIVE_WAY`: head-on,
+    crossing give-way, overtaking), it turns to starboard by ``alteration`` degrees at ``max_turn``
+    rad/step, a change large enough to be readily apparent (Rule 8), and holds it until every ship it gives
+    way to has passed its closest point of approach (TCPA <= 0) or left; then it turns back to its course.
+    Its speed stays the same. Expected: straight on at its current heading."""
+
+    name = "colreg"
+    max_turn = 0.1
+    alteration = 30.0
+
+    def reset(self, world: World, ship: Ship) -> None:
+        super().reset(world, ship)
+        self.turned = 0.0  # course change commanded so far (rad, counter-clockwise positive)
+        self.giving_way: set[int] = set()  # indices of the ships it keeps out of the way of
+
+    def command(self, world: World, ship: Ship) -> tuple[float, float]:
+        keep = set()
+        for other in world.live:
+            if other is not ship:
+                e = encounter(ship, other)
+                if e.situation in GIVE_WAY or (other.index in self.giving_way and e.tcpa > 0.0):
+                    keep.add(other.index)
+        self.giving_way = keep
+        # Counting its own commands, not its heading, keeps its course through a reflection at a wall.
+        goal = -math.radians(self.alteration) if keep else 0.0
+        omega = min(max(goal - self.turned, -self.max_turn), self.max_turn)
+        self.turned += omega
+        return self.speed, omega
 
 
-def make_behavior(name: str) -> Behavior:
+BEHAVIORS: dict[str, type[Behavior]] = {cls.name: cls for cls in (Constant, RandomWalk, Colreg)}
+
+
+def make_behavior(name: str, boundary: str = "reflect") -> Behavior:
+    """A fresh behaviour by name; ``boundary`` (one of ``BOUNDARIES``) says whether its ship reflects off
+    the area's edge or leaves the water there."""
     check_choice("behavior", name, tuple(BEHAVIORS))
-    return BEHAVIORS[name]()
+    check_choice("boundary", boundary, BOUNDARIES)
+    behavior = BEHAVIORS[name]()
+    behavior.reflects = boundary == "reflect"
+    return behavior

@@ -7,6 +7,10 @@ without touching a static obstacle or a target ship, and without leaving the are
 right or bottom edge. Target ships are scripted traffic or, with ``learning_targets=k``, the first k of
 them are agents with their own goal edge.
 
+``task="Imazu"`` runs one of the 22 Imazu encounter situations (``imazu_case``, 1..22, default 1;
+`marine_zoo.scenarios.imazu`, docs/imazu.md): the own ship starts under way at (200, 50), and every
+target meets it at (200, 200) after 15 steps unless somebody manoeuvres.
+
 ## Agents
 
 ``own_ship``, then ``target_0`` ... ``target_{k-1}`` for k learning targets (``possible_agents``).
@@ -32,13 +36,15 @@ the same space for every task with the same ``obs_options``.
 | reward | goal | collision / out of bounds | otherwise |
 |---|---|---|---|
 | ``typical`` (Eq. 8) | +200 | -200 | -1 |
-| ``enhanced`` (Eqs. 9-10) | +200 | -200 | -(w_g r_g + w_dev r_dev) |
+| ``enhanced`` (Eqs. 9-10) | +200 | -200 | -(w_g r_g + w_dev r_dev) [- w_colreg port_turn] |
 
-Truncation gives no terminal reward.
+Truncation gives no terminal reward. ``enhanced``'s optional ``colreg`` term (``reward_options=
+{"w_colreg": w}``, 0 by default) penalises turning to port in head-on and crossing give-way situations.
 
 ## Starting state
 
-Sampled from the task (:data:`marine_zoo.TASKS`) with the env's seed, or placed exactly by
+Sampled from the task (:data:`marine_zoo.TASKS`) with the env's seed (the Imazu task places its case), or
+placed exactly by
 ``reset(options={"scenario": {...}})``; ``reset(options={"task": name})`` switches task for this and
 later episodes.
 
@@ -56,6 +62,12 @@ later episodes.
 ``reward_components`` (dict), ``event``, ``hit`` (``"obstacle_j"``, ``"own_ship"``, ``"target_j"`` or
 None), ``steps``, ``min_distance`` (closest approach so far, edge to edge, px) and, at the end,
 ``efficiency`` (straight-line steps at top speed over steps taken; 0 unless the goal was reached).
+
+With ``colreg=True`` (the default on the Imazu task and with a ``colreg`` reward term; off elsewhere, so
+the other tasks' steps cost nothing more), also ``encounters`` (every step and at reset: per other
+ship, ``{"bearing", "tcpa", "dcpa", "range", "situation"}``, `marine_zoo.colreg.encounter`) and, at the
+end, ``compliance`` (`marine_zoo.colreg.ComplianceLog.result`: per ship the situation at first risk,
+closest approach, the manoeuvre's side and time, whether it followed the Rules, and a summary score).
 """
 
 from __future__ import annotations
@@ -70,13 +82,15 @@ from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
 from marine_zoo.actions import make_actions
+from marine_zoo.colreg import ComplianceLog, encounter, port_turn
 from marine_zoo.observations import make_observation
 from marine_zoo.observations.base import pose
 from marine_zoo.rendering import render_rgb
 from marine_zoo.rewards import make_reward
 from marine_zoo.scenario import parse_scenario, sample_placement
+from marine_zoo.scenarios import IMAZU_CASES, IMAZU_TASK, imazu
 from marine_zoo.spec import MAX_OBSTACLES, MAX_SHIPS, MAX_SPEED, TaskSpec, get_task
-from marine_zoo.world import Obstacle, World
+from marine_zoo.world import Obstacle, World, _swept_gap
 
 OWN = "own_ship"
 RESET_OPTIONS = ("scenario", "task")
@@ -105,6 +119,8 @@ class MarineZooEnv(ParallelEnv):
         render_mode: str | None = None,
         max_cycles: int | None = None,
         end_on_own_done: bool = True,
+        imazu_case: int | None = None,
+        colreg: bool | None = None,
     ) -> None:
         self.task = get_task(task)
         if int(learning_targets) != learning_targets or learning_targets < 0:
@@ -119,6 +135,19 @@ class MarineZooEnv(ParallelEnv):
         self.max_cycles_override = max_cycles
         self.end_on_own_done = bool(end_on_own_done)
         self.reward_fn = make_reward(reward, **(reward_options or {}))
+        if imazu_case is not None:
+            if self.task.name != IMAZU_TASK.name:
+                raise ValueError(f"imazu_case={imazu_case!r} needs task='Imazu', got task {self.task.name!r}")
+            if type(imazu_case) is not int or imazu_case not in IMAZU_CASES:  # not a bool, not a float
+                raise ValueError(f"unknown imazu_case {imazu_case!r}; allowed: 1..{len(IMAZU_CASES)}")
+        self.imazu_case = imazu_case or 1
+        if colreg not in (None, True, False):
+            raise ValueError(f"colreg must be None, True or False, got {colreg!r}")
+        if colreg is False and self.reward_fn.uses_colreg:
+            raise ValueError(
+                "colreg=False but the reward has a colreg term (w_colreg != 0); allowed: None, True"
+            )
+        self.colreg = colreg
         self.obs_type = make_observation(obs_type, self.task.width, self.task.height, obs_options)
         self.actions_type = make_actions(action_type)
 
@@ -171,6 +200,8 @@ class MarineZooEnv(ParallelEnv):
             self.task = task
         if "scenario" in options:
             placement = parse_scenario(options["scenario"], self.task, self.learning_targets)
+        elif self.task.name == IMAZU_TASK.name:
+            placement = parse_scenario(imazu(self.imazu_case), self.task, self.learning_targets)
         else:
             placement = sample_placement(self.task, self.learning_targets, self.np_random)
 
@@ -189,7 +220,15 @@ class MarineZooEnv(ParallelEnv):
         self.obs_type.reset(self.world)
         self._ships = {a: self.world.ships[i] for a, i in self.agent_index.items()}
         observations = {a: self.obs_type.observe(self.world, self._ships[a]) for a in self.agents}
-        return observations, {a: {} for a in self.agents}
+        infos = {a: {} for a in self.agents}
+        wanted = self.task.name == IMAZU_TASK.name or self.reward_fn.uses_colreg
+        self._colreg = wanted if self.colreg is None else self.colreg
+        if self._colreg:
+            self._logs = {a: ComplianceLog(self._ships[a]) for a in self.agents}
+            self._encounters = {}
+            for a in self.agents:
+                self._track_encounters(a, infos[a])
+        return observations, infos
 
     def step(self, actions: dict):
         if not self.agents:
@@ -220,7 +259,10 @@ class MarineZooEnv(ParallelEnv):
                 event = "out_of_bounds"
             else:
                 event = None
-            reward, components = self.reward_fn(event, remaining, w.deviation(ship))
+            port = 0.0
+            if self._colreg:  # judged by the situations the action was chosen in, not those it led to
+                port = port_turn(ship.turn, (e for e, _ in self._encounters[agent].values()))
+            reward, components = self.reward_fn(event, remaining, w.deviation(ship), port)
             rewards[agent] = reward
             terminations[agent] = event is not None
             truncations[agent] = event is None and truncate_all
@@ -231,6 +273,8 @@ class MarineZooEnv(ParallelEnv):
                 "steps": self.steps,
                 "min_distance": self.min_distance[i],
             }
+            if self._colreg:
+                self._track_encounters(agent, infos[agent])
         if self.end_on_own_done and OWN in terminations and (terminations[OWN] or truncations[OWN]):
             for agent in self.agents:
                 if not (terminations[agent] or truncations[agent]):
@@ -243,6 +287,8 @@ class MarineZooEnv(ParallelEnv):
                 ship = self._ships[agent]
                 goal = infos[agent]["event"] == "goal"
                 infos[agent]["efficiency"] = self.straight_steps[ship.index] / self.steps if goal else 0.0
+                if self._colreg:
+                    infos[agent]["compliance"] = self._logs[agent].result()
                 w.remove(ship)
         self.agents = [a for a in self.agents if not (terminations[a] or truncations[a])]
         self._live = set(self.agents)
@@ -254,6 +300,23 @@ class MarineZooEnv(ParallelEnv):
             raise ValueError(f"no action for live agent(s) {missing}; actions are needed for {self.agents}")
         extra = sorted(set(actions) - self._live)
         raise ValueError(f"actions for agent(s) {extra} that are not live; live: {self.agents}")
+
+    def _track_encounters(self, agent: str, info: dict) -> None:
+        """The agent's encounter with every other live ship now (and its closest approach during the last
+        step) into its compliance log and ``info["encounters"]``."""
+        ship = self._ships[agent]
+        encounters = {
+            self._name(o): (
+                encounter(ship, o),
+                _swept_gap(ship.prev_x - o.prev_x, ship.prev_y - o.prev_y, ship.x - o.x, ship.y - o.y,
+                           ship.radius + o.radius),
+            )
+            for o in self.world.live
+            if o is not ship
+        }  # fmt: skip
+        self._encounters[agent] = encounters
+        self._logs[agent].update(self.steps, ship, encounters)
+        info["encounters"] = {name: e._asdict() for name, (e, _) in encounters.items()}
 
     @staticmethod
     def _name(what) -> str:

@@ -1,7 +1,9 @@
 """Reward functions of the paper, keyed by name: ``typical`` (Eq. 8) and ``enhanced`` (Eqs. 9-10).
 
 Both give +goal_reward on reaching the goal and -collision_penalty on a collision or leaving the area.
-Truncation at ``max_cycles`` gives no terminal reward, only the step's interim reward.
+Truncation at ``max_cycles`` gives no terminal reward, only the step's interim reward. ``enhanced`` has an
+optional COLREG term (``w_colreg``, 0 by default): a penalty on turning to port in a head-on or crossing
+give-way situation.
 """
 
 from __future__ import annotations
@@ -28,8 +30,16 @@ class TypicalReward:
             return -self.collision_penalty
         return None
 
-    def __call__(self, event: str | None, remaining: float, deviation: float) -> tuple[float, dict]:
-        """(reward, components) for one agent's step. ``remaining``/``deviation`` as in Eq. 10."""
+    @property
+    def uses_colreg(self) -> bool:
+        """Whether the reward needs the env's COLREG encounters (its ``port_turn`` argument)."""
+        return False
+
+    def __call__(
+        self, event: str | None, remaining: float, deviation: float, port_turn: float = 0.0
+    ) -> tuple[float, dict]:
+        """(reward, components) for one agent's step. ``remaining``/``deviation`` as in Eq. 10;
+        ``port_turn`` as `marine_zoo.colreg.port_turn` (only ``enhanced`` with ``w_colreg`` uses it)."""
         t = self.terminal(event)
         if t is not None:
             return t, {"terminal": t}
@@ -42,7 +52,9 @@ class EnhancedReward(TypicalReward):
 
     r_g = clip(k_g * y + b_g, -1, 1) with y the remaining distance to the goal edge over the area's
     size (about 1 at the start, 0 at the goal), so the penalty shrinks as the ship nears the goal;
-    r_dev = clip(k_dev * x_dev + b_dev, 0, 0.5) with x_dev = |x / W - 1/2|.
+    r_dev = clip(k_dev * x_dev + b_dev, 0, 0.5) with x_dev = |x / W - 1/2|. With ``w_colreg`` > 0 the
+    interim reward also has a ``colreg`` component -w_colreg * port_turn: the port part of the turn rate
+    (over the largest action's, in [0, 1]) whenever the ship must turn to starboard (Rules 14 and 15).
     """
 
     w_g: float = 1.0
@@ -51,15 +63,25 @@ class EnhancedReward(TypicalReward):
     b_g: float = -1.0
     k_dev: float = 1.0
     b_dev: float = 0.0
+    w_colreg: float = 0.0
 
-    def __call__(self, event: str | None, remaining: float, deviation: float) -> tuple[float, dict]:
+    @property
+    def uses_colreg(self) -> bool:
+        return self.w_colreg != 0.0
+
+    def __call__(
+        self, event: str | None, remaining: float, deviation: float, port_turn: float = 0.0
+    ) -> tuple[float, dict]:
         t = self.terminal(event)
         if t is not None:
             return t, {"terminal": t}
         r_g = min(max(self.k_g * remaining + self.b_g, -1.0), 1.0)
         r_dev = min(max(self.k_dev * deviation + self.b_dev, 0.0), 0.5)
         g, dev = -self.w_g * r_g, -self.w_dev * r_dev
-        return g + dev, {"goal": g, "deviation": dev}
+        if not self.uses_colreg:  # the paper's reward, bit for bit
+            return g + dev, {"goal": g, "deviation": dev}
+        colreg = -self.w_colreg * port_turn
+        return g + dev + colreg, {"goal": g, "deviation": dev, "colreg": colreg}
 
 
 REWARDS = {"typical": TypicalReward, "enhanced": EnhancedReward}

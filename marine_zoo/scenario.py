@@ -5,7 +5,7 @@ A scenario is a dict in the DESIGN format::
     {"own_ship":  {"position": [200, 30], "heading": 1.5708, "radius": 10, "dynamics": "small"},
      "obstacles": [{"position": [200, 200], "radius": 20}],
      "targets":   [{"position": [20, 250], "heading": 0.0, "speed": 20, "radius": 10,
-                    "behavior": "constant"}]}
+                    "behavior": "constant", "boundary": "reflect"}]}
 
 The first ``learning_targets`` targets become agents: their ``behavior`` is ignored and their ``goal``
 edge defaults to the edge opposite the one they start nearest to.
@@ -19,7 +19,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from marine_zoo.behaviors import BEHAVIORS
-from marine_zoo.spec import DYNAMICS, EDGES, Placement, ShipPlacement, TaskSpec, check_choice
+from marine_zoo.spec import BOUNDARIES, DYNAMICS, EDGES, Placement, ShipPlacement, TaskSpec, check_choice
 
 OPPOSITE = {"top": "bottom", "bottom": "top", "left": "right", "right": "left"}
 #: learning targets spawn this far inside their start edge, in the middle 60% of it
@@ -29,7 +29,7 @@ _MAX_TRIES = 10_000
 _FIELDS = {
     "own_ship": ({"position"}, {"heading", "radius", "dynamics", "speed"}),
     "obstacles": ({"position", "radius"}, set()),
-    "targets": ({"position", "heading", "speed", "radius"}, {"behavior", "goal", "dynamics"}),
+    "targets": ({"position", "heading", "speed", "radius"}, {"behavior", "goal", "dynamics", "boundary"}),
 }
 
 
@@ -77,7 +77,13 @@ def sample_placement(task: TaskSpec, learning_targets: int, rng: np.random.Gener
             )
             heading = float(rng.uniform(0.0, 2 * math.pi))
             ship = ShipPlacement(
-                (float(p[0]), float(p[1])), heading, task.target_speed, rt, "small", task.target_behavior
+                (float(p[0]), float(p[1])),
+                heading,
+                task.target_speed,
+                rt,
+                "small",
+                task.target_behavior,
+                boundary=task.target_boundary,
             )
         circles.append((p, rt))
         targets.append(ship)
@@ -154,6 +160,7 @@ def parse_scenario(scenario: Mapping, task: TaskSpec, learning_targets: int) -> 
                 t.get("dynamics", "small"),
                 None if learning else t.get("behavior", task.target_behavior),
                 goal,
+                t.get("boundary", task.target_boundary),
             )
         )
     placement = Placement(own, targets, obstacles)
@@ -195,6 +202,8 @@ def _check_object(where: str, obj, task: TaskSpec) -> dict:
         check_choice(f"{where}.dynamics", obj["dynamics"], tuple(DYNAMICS))
     if "behavior" in obj:
         check_choice(f"{where}.behavior", obj["behavior"], tuple(BEHAVIORS))
+    if "boundary" in obj:
+        check_choice(f"{where}.boundary", obj["boundary"], BOUNDARIES)
     return out
 
 

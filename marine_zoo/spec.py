@@ -28,6 +28,8 @@ MAX_SHIPS = 8
 MAX_OBSTACLES = 8
 
 EDGES = ("top", "bottom", "left", "right")
+#: what a scripted ship does at the area's edge: mirror back inside, or leave the water (it is removed)
+BOUNDARIES = ("reflect", "leave")
 
 
 @dataclass(frozen=True)
@@ -78,6 +80,8 @@ class TaskSpec:
     target_radius: float = 10.0
     target_speed: float = 20.0
     target_behavior: str = "constant"
+    #: what scripted target ships do at the area's edge (one of BOUNDARIES)
+    target_boundary: str = "reflect"
     #: scripted target ships start at least this far (centre to centre) from the own ship's start
     target_min_start_distance: float = 80.0
     own_start: tuple[float, float] = (200.0, 30.0)
@@ -94,6 +98,7 @@ class TaskSpec:
 
     def __post_init__(self) -> None:
         check_choice("dynamics", self.dynamics, tuple(DYNAMICS))
+        check_choice("target_boundary", self.target_boundary, BOUNDARIES)
         for f in fields(self):
             v = getattr(self, f.name)
             if isinstance(v, (int, float)) and not isinstance(v, bool) and v < 0:
@@ -135,13 +140,29 @@ def _paper_tasks() -> dict[str, TaskSpec]:
 #: The paper's Figure 7 tasks A-D and their large-own-ship twins.
 TASKS: dict[str, TaskSpec] = _paper_tasks()
 
+#: Tasks whose episodes are fixed encounter situations, not random placements (kept apart from TASKS,
+#: the paper's complexity cube). ``Imazu``: the 22 situations of `marine_zoo.scenarios.imazu`, chosen
+#: with the env's ``imazu_case``; the own ship starts under way at 10 px/step, targets sail at 10 px/step
+#: and leave the water at the edge.
+BENCHMARK_TASKS: dict[str, TaskSpec] = {
+    "Imazu": TaskSpec(
+        "Imazu",
+        n_targets=3,
+        target_speed=10.0,
+        target_boundary="leave",
+        own_start=(200.0, 50.0),
+        own_speed=10.0,
+    ),
+}
+
 
 def get_task(task: str | TaskSpec) -> TaskSpec:
-    """Resolve a task name (or pass a TaskSpec through)."""
+    """Resolve a task name from TASKS or BENCHMARK_TASKS (or pass a TaskSpec through)."""
     if isinstance(task, TaskSpec):
         return task
-    check_choice("task", task, tuple(TASKS))
-    return TASKS[task]
+    known = {**TASKS, **BENCHMARK_TASKS}
+    check_choice("task", task, tuple(known))
+    return known[task]
 
 
 @dataclass
@@ -155,6 +176,7 @@ class ShipPlacement:
     dynamics: str = "small"
     behavior: str | None = "constant"
     goal: str | None = None  # the goal edge of an agent
+    boundary: str = "reflect"  # a scripted ship's behaviour at the edge (one of BOUNDARIES)
 
 
 @dataclass

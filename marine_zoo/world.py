@@ -42,7 +42,7 @@ class Ship:
         self.radius = float(p.radius)
         self.cmd_v, self.cmd_w = self.speed, 0.0
         self.speed_gain, self.turn_gain = DYNAMICS[p.dynamics].gains()
-        self.behavior = None if p.behavior is None else make_behavior(p.behavior)
+        self.behavior = None if p.behavior is None else make_behavior(p.behavior, p.boundary)
         self.goal = p.goal
         self.goal_fraction = 0.0  # the goal band's depth over the area's size along the goal axis (by World)
         self.alive = True
@@ -90,7 +90,8 @@ class World:
 
     # ------------------------------------------------------------------ stepping
     def step(self) -> None:
-        """Advance one decision step: dynamics, motion through pymunk, boundary reflection.
+        """Advance one decision step: dynamics, motion through pymunk, boundary reflection (or removal of
+        a scripted ship whose behaviour does not reflect, once its centre is outside).
 
         Agents' ``cmd_v``/``cmd_w`` are set by the env before the call; scripted ships ask their behaviour.
         """
@@ -105,19 +106,26 @@ class World:
             s.body.velocity = (s.vx, s.vy)
         # (pymunk.batch's bulk get/set was measured no faster for a handful of bodies.)
         self.space.step(1.0)
+        leaving = []
         for s in self.live:
             s.x, s.y = s.body.position
             if s.behavior is not None and s.behavior.reflects:
                 self._reflect(s)
+            elif s.behavior is not None and self.out_of_bounds(s):
+                leaving.append(s)  # a scripted ship that does not reflect leaves the water at the edge
+        for s in leaving:
+            self.remove(s)
 
     def _reflect(self, s: Ship) -> None:
         x, y, heading = reflect(s.x, s.y, s.heading, s.radius, self.width, self.height)
         if heading is not None:
             s.x, s.y, s.heading = x, y, heading
+            # the velocity it will sail with next, so observations after a bounce do not show the old one
+            s.vx, s.vy = s.speed * math.cos(heading), s.speed * math.sin(heading)
             s.body.position = (s.x, s.y)
 
     def remove(self, s: Ship) -> None:
-        """Take a ship out of the water (a learning target that finished)."""
+        """Take a ship out of the water (a learning target that finished, a scripted ship that left)."""
         s.alive = False
         s.speed = s.vx = s.vy = 0.0
         self.space.remove(s.body, *s.body.shapes)

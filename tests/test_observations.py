@@ -1,6 +1,7 @@
 """The pixels and lidar observations: what a learner sees, checked on real envs and hand-placed scenes."""
 
 import math
+from types import SimpleNamespace
 
 import cv2
 import numpy as np
@@ -11,7 +12,7 @@ from pettingzoo.test import parallel_api_test
 import marine_zoo
 from marine_zoo.observations import make_observation
 from marine_zoo.observations.base import OWN_FEATURES
-from marine_zoo.observations.kinematics import OBJECT_FEATURES
+from marine_zoo.observations.kinematics import OBJECT_FEATURES, reflected_cpa
 from marine_zoo.observations.pixels import AGREEMENT
 from marine_zoo.rendering import GRAY_PALETTE
 
@@ -262,9 +263,61 @@ def test_tcpa_and_dcpa_of_a_crossing_target():
 
 
 def test_a_target_moving_away_has_negative_tcpa_and_its_current_gap_as_dcpa():
-    row = _first_row(target(200, 100, NORTH, speed=20))  # ahead, running away faster than we follow
+    # ahead, running away faster than we follow, and 23 steps from the top wall (past the horizon)
+    row = _first_row(target(200, 100, NORTH, speed=12))
     assert row["tcpa"] < 0
-    assert row["dcpa"] == pytest.approx((120 - 40 - 20) / 100, abs=1e-6)
+    assert row["dcpa"] == pytest.approx((112 - 40 - 20) / 100, abs=1e-6)
+
+
+def test_a_target_about_to_bounce_back_reads_as_closing_and_does_hit():
+    # Target at (380, 140) after one step, sailing east at 20 px/step: the right wall (x = 390) turns it
+    # west after half a step, and it crosses x = 200 at t = 10, where the own ship (200, 40 + 10 t) is.
+    # Sailing straight on, its CPA would lie in the past (it looks to be running away).
+    row = _first_row(target(360, 140, 0.0))
+    assert row["tcpa"] == pytest.approx(10 / 20, abs=1e-6)
+    assert row["dcpa"] == pytest.approx(-20 / 100, abs=1e-6)
+    env = marine_zoo.parallel_env(task="C")
+    env.reset(seed=0, options={"scenario": {"own_ship": own(), "targets": [target(360, 140, 0.0)]}})
+    for _ in range(11):
+        _, _, terminations, _, infos = env.step({"own_ship": 3})
+        if terminations["own_ship"]:
+            break
+    assert infos["own_ship"]["event"] == "collision" and infos["own_ship"]["steps"] == 11
+
+
+def _fold(u, lo, hi):
+    m = np.mod(u - lo, 2 * (hi - lo))
+    return lo + np.where(m <= hi - lo, m, 2 * (hi - lo) - m)
+
+
+def _folded_gap(t, ship, x, y, vx, vy, r, size, horizon):
+    """Edge-to-edge gap at times t between ship (straight on) and an object on the world's mirrored path
+    up to the horizon, straight on after it (as `reflected_cpa` extends its last piece)."""
+    lo, hi, e = r, size - r, 1e-6
+
+    def at(u, v, s):
+        return _fold(u + v * s, lo, hi)
+
+    tb, late = np.minimum(t, horizon), np.maximum(t - horizon, 0.0)
+    ux = (at(x, vx, horizon + e) - at(x, vx, horizon)) / e
+    uy = (at(y, vy, horizon + e) - at(y, vy, horizon)) / e
+    px, py = at(x, vx, tb) + ux * late, at(y, vy, tb) + uy * late
+    return np.hypot(px - (ship.x + ship.vx * t), py - (ship.y + ship.vy * t)) - (r + ship.radius)
+
+
+def test_reflected_cpa_is_the_closest_approach_on_the_folded_path():
+    rng = np.random.default_rng(0)
+    horizon, r, size = 20.0, 10.0, 400.0
+    t = np.arange(0.0, horizon + 300.0, 0.002)
+    for _ in range(200):
+        ship = SimpleNamespace(x=rng.uniform(0, 400), y=rng.uniform(0, 400), radius=10.0,
+                               vx=rng.uniform(-10, 10), vy=rng.uniform(-10, 10))  # fmt: skip
+        x, y = rng.uniform(r, size - r, 2)
+        vx, vy = rng.uniform(-20, 20, 2)
+        tcpa, dcpa = reflected_cpa(ship, x, y, vx, vy, r, size, size, horizon)
+        args = (ship, x, y, vx, vy, r, size, horizon)
+        assert dcpa == pytest.approx(_folded_gap(t, *args).min(), abs=0.02)
+        assert _folded_gap(np.array([max(tcpa, 0.0)]), *args)[0] == pytest.approx(dcpa, abs=1e-3)
 
 
 def test_kinematics_scales_are_checked():

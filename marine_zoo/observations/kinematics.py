@@ -13,6 +13,11 @@ TCPA and DCPA are the time to and the edge-to-edge distance at the closest point
 keep their current velocity: t* = -(p . v) / (v . v) for relative position p and velocity v (0 when
 v = 0); DCPA is |p + v max(t*, 0)| - (r_ship + r_object), negative when the two would touch. They are
 the collision-risk measures of the maritime field and linear in what a learner needs to weigh.
+
+A scripted ship that mirrors off the boundary does not keep its velocity: its path over the next
+``tcpa_scale`` steps is folded at each wall it meets (the world's own reflection rule, in closed form),
+and the approach is the closest over the straight pieces of that path (the last piece runs on
+unbounded). Without this, a target about to bounce back reads as one sailing away.
 """
 
 from __future__ import annotations
@@ -42,6 +47,42 @@ def closest_point_of_approach(dx: float, dy: float, dvx: float, dvy: float, reac
     t = 0.0 if vv == 0.0 else -(dx * dvx + dy * dvy) / vv
     ahead = max(t, 0.0)
     return t, math.hypot(dx + dvx * ahead, dy + dvy * ahead) - reach
+
+
+def _wall_time(x: float, v: float, lo: float, hi: float) -> float:
+    """Steps until a point at x moving at v along one axis reaches lo or hi (inf if it does not move)."""
+    if v > 0.0:
+        return max(hi - x, 0.0) / v
+    if v < 0.0:
+        return min(lo - x, 0.0) / v
+    return math.inf
+
+
+def reflected_cpa(ship, x, y, vx, vy, r, width, height, horizon):
+    """`closest_point_of_approach` of ``ship`` (straight on) and an object at (x, y) moving at (vx, vy)
+    that mirrors off the walls of a width x height area (its centre stays in [r, size - r]): the path is
+    cut at each wall hit within ``horizon`` steps, and the closest approach is the least over the pieces.
+    Equal to the straight-line result when no wall is met in time."""
+    reach = r + ship.radius
+    px, py, t0 = x - ship.x, y - ship.y, 0.0  # relative position at the start of the piece, its time
+    tx, ty = _wall_time(x, vx, r, width - r), _wall_time(y, vy, r, height - r)
+    best = None
+    while True:
+        end = min(tx, ty)  # steps to the next wall hit
+        last = t0 + end >= horizon
+        dvx, dvy = vx - ship.vx, vy - ship.vy
+        t, d = closest_point_of_approach(px, py, dvx, dvy, reach)
+        if not last and t > end:  # the wall comes first: this piece's closest point is its end
+            t, d = end, math.hypot(px + dvx * end, py + dvy * end) - reach
+        if best is None or d < best[1]:
+            best = (t if t0 == 0.0 else t0 + max(t, 0.0), d)
+        if last:
+            return best
+        px, py, t0, tx, ty = px + dvx * end, py + dvy * end, t0 + end, tx - end, ty - end
+        if tx <= 0.0:
+            vx, tx = -vx, (width - 2 * r) / abs(vx)
+        if ty <= 0.0:
+            vy, ty = -vy, (height - 2 * r) / abs(vy)
 
 
 @register("kinematics")
@@ -85,9 +126,10 @@ class KinematicsObservation(ObservationType):
         rows = []  # (gap, features) per other object
         for o in world.live:
             if o is not ship:
-                rows.append(self._row(ship, o.x, o.y, o.vx, o.vy, o.radius, 1.0, c, s))
+                reflects = o.behavior is not None and o.behavior.reflects
+                rows.append(self._row(world, ship, o.x, o.y, o.vx, o.vy, o.radius, 1.0, c, s, reflects))
         for o in world.obstacles:
-            rows.append(self._row(ship, o.x, o.y, 0.0, 0.0, o.radius, 0.0, c, s))
+            rows.append(self._row(world, ship, o.x, o.y, 0.0, 0.0, o.radius, 0.0, c, s, False))
         rows.sort(key=lambda r: r[0])
         values = own_state(world, ship)
         for _, feats in rows[: self.k]:
@@ -96,11 +138,14 @@ class KinematicsObservation(ObservationType):
         out[: len(values)] = values
         return out
 
-    def _row(self, ship, x, y, vx, vy, r, moving, c, s):
+    def _row(self, world, ship, x, y, vx, vy, r, moving, c, s, reflects):
         dx, dy = x - ship.x, y - ship.y
         dvx, dvy = vx - ship.vx, vy - ship.vy
         gap = math.hypot(dx, dy) - r
-        tcpa, dcpa = closest_point_of_approach(dx, dy, dvx, dvy, r + ship.radius)
+        if reflects:
+            tcpa, dcpa = reflected_cpa(ship, x, y, vx, vy, r, world.width, world.height, self.tcpa_scale)
+        else:
+            tcpa, dcpa = closest_point_of_approach(dx, dy, dvx, dvy, r + ship.radius)
         vs = self.velocity_scale
         return gap, (
             1.0,

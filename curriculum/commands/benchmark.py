@@ -1,0 +1,201 @@
+"""`marine-zoo benchmark imazu [POLICY]`: a policy on the 22 Imazu encounter situations, judged by COLREG.
+
+::
+
+    marine-zoo benchmark imazu planner --out imazu              # table; imazu/imazu.png and imazu.json
+    marine-zoo benchmark imazu runs/d --cases 1-5,12 --rerun    # a checkpoint; imazu/imazu.rrd as well
+    marine-zoo benchmark imazu straight --traffic colreg        # targets that give way by the Rules
+
+POLICY is a checkpoint file or run directory, or a reference policy (``random``, ``straight``,
+``planner``). Each case is one greedy episode from `marine_zoo.scenarios.imazu` (the same every time,
+but for ``random``, whose generator is seeded with ``--seed``). The table gives per case the own ship's
+situation with each target at first risk (codes of `marine_zoo.colreg.CODES`), the episode's end, its
+closest approach and how many of the judged encounters followed the Rules (`ComplianceLog`);
+DIR/imazu.png draws every case's trajectories, the standard Imazu figure; DIR/imazu.json holds it all.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle, Rectangle
+
+from agents import DQNAgent
+from agents.checkpoint import write_json
+from agents.policies import REFERENCES, reference_policies
+from curriculum.commands import non_negative_int
+from curriculum.rundir import trained_on
+from marine_zoo import OwnShipEnv
+from marine_zoo.behaviors import BEHAVIORS
+from marine_zoo.colreg import CODES
+from marine_zoo.observations import OBSERVATIONS
+from marine_zoo.recording import RecordEpisodes, Recording, blueprint, observation_kind
+from marine_zoo.scenarios import IMAZU_CASES, IMAZU_TASK, imazu
+
+#: target colours in the figure, in the order of the case's table entry
+_TARGET_COLOURS = ("tab:red", "tab:orange", "tab:purple")
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("benchmark", help="standard benchmarks: the 22 Imazu encounter situations")
+    benchmarks = parser.add_subparsers(dest="benchmark", required=True, metavar="BENCHMARK")
+    p = benchmarks.add_parser("imazu", help="a policy on the 22 Imazu situations: table, figure, COLREG")
+    p.add_argument(
+        "policy",
+        nargs="?",
+        default="planner",
+        metavar="POLICY",
+        help="a checkpoint file or run directory, or random, straight, planner (default: planner)",
+    )
+    p.add_argument("--cases", default="1-22", help="cases and ranges, e.g. 1-5,8 (default: 1-22)")
+    p.add_argument("--out", type=Path, default=Path("imazu"), help="output directory (default: imazu)")
+    p.add_argument("--rerun", action="store_true", help="also record every case into DIR/imazu.rrd")
+    p.add_argument(
+        "--traffic",
+        choices=tuple(BEHAVIORS),
+        default="constant",
+        help="the targets' behaviour: constant keeps course and speed (the standard), colreg obeys the Rules",
+    )
+    p.add_argument(
+        "--obs-type",
+        choices=tuple(OBSERVATIONS),
+        help="the checkpoint's observation type (default: a run directory's, else kinematics)",
+    )
+    p.add_argument("--seed", type=non_negative_int, default=0, help="the random policy's seed (default: 0)")
+    p.set_defaults(func=run)
+
+
+def parse_cases(text: str) -> list[int]:
+    """``"1-5,8"`` -> [1, 2, 3, 4, 5, 8]; every case must be in the Imazu table."""
+    cases = []
+    for part in text.split(","):
+        first, sep, last = part.strip().partition("-")
+        try:
+            span = range(int(first), int(last if sep else first) + 1)
+        except ValueError:
+            span = range(0)
+        bad = [c for c in span if c not in IMAZU_CASES]
+        if not span or bad:
+            raise ValueError(
+                f"--cases {text!r}: {part.strip()!r} is not a case or a range of cases; allowed: "
+                f"numbers and ranges in 1..{len(IMAZU_CASES)}, e.g. 1-5,8"
+            )
+        cases.extend(c for c in span if c not in cases)
+    return cases
+
+
+def run(args: argparse.Namespace) -> int:
+    cases = parse_cases(args.cases)
+    if args.policy not in REFERENCES and not Path(args.policy).exists():
+        raise ValueError(
+            f"POLICY {args.policy!r} is neither a reference policy ({', '.join(REFERENCES)}) nor an "
+            "existing checkpoint file or run directory"
+        )
+    trained = {} if args.policy in REFERENCES else trained_on(args.policy)
+    env_kwargs = {"task": "Imazu", "obs_type": args.obs_type or trained.get("obs", "kinematics"),
+                  "reward": trained.get("reward", "typical")}  # fmt: skip
+    probe = OwnShipEnv(**env_kwargs)  # the spaces a checkpoint must fit, the recording's layout
+    agent = None if args.policy in REFERENCES else DQNAgent.load(args.policy, env=probe, device="cpu")
+    args.out.mkdir(parents=True, exist_ok=True)
+    recording = None
+    if args.rerun:
+        recording = Recording(args.out / "imazu.rrd", blueprint(observation_kind(probe.par.obs_type)))
+    try:
+        results = [run_case(case, agent, args, env_kwargs, recording) for case in cases]
+    finally:
+        if recording is not None:
+            recording.close()
+
+    name = args.policy
+    print(f"Imazu situations: {name} ({args.traffic} traffic)\n")
+    print(format_table(results))
+    write_json(args.out / "imazu.json", {"policy": name, "traffic": args.traffic, "cases": results})
+    plot(results, args.out / "imazu.png", f"Imazu situations: {name} ({args.traffic} traffic)")
+    wrote = ["imazu.png", "imazu.json"] + ["imazu.rrd"] * args.rerun
+    print("\nwrote " + ", ".join(str(args.out / f) for f in wrote))
+    return 0
+
+
+def run_case(case: int, agent, args: argparse.Namespace, env_kwargs: dict, recording) -> dict:
+    """One greedy episode of ``case``: its end, compliance and every ship's trajectory."""
+    base = OwnShipEnv(**env_kwargs)
+    env = base
+    if recording is not None:
+        env = RecordEpisodes(base, recording, first_episode=case, label=f"Imazu case {case}")
+    policy = agent or reference_policies(base, seed=args.seed)[args.policy]
+    obs, _ = env.reset(seed=args.seed, options={"scenario": imazu(case, behavior=args.traffic)})
+    ships = base.par.world.ships
+    trajectory = [[[s.x, s.y] for s in ships]]
+    done = False
+    while not done:
+        obs, _, terminated, truncated, info = env.step(policy.predict(obs, deterministic=True))
+        done = terminated or truncated
+        trajectory.append([[s.x, s.y] for s in ships])  # a ship that left the water keeps its last place
+    compliance = info["compliance"]
+    judged = [t["compliant"] for t in compliance["targets"].values() if t["compliant"] is not None]
+    return {
+        "case": case,
+        "targets": list(IMAZU_CASES[case]),
+        "situations": [t["situation"] for t in compliance["targets"].values()],
+        "event": info["event"],
+        "steps": info["steps"],
+        "min_distance": info["min_distance"],
+        "compliant": sum(judged),
+        "judged": len(judged),
+        "first_manoeuvre": compliance["first_manoeuvre"],
+        "compliance": compliance,
+        "trajectory": trajectory,
+    }
+
+
+def format_table(results: list[dict]) -> str:
+    """A Markdown table, one row per case, and a total row."""
+    rows = ["| case | targets | situations | event | steps | min distance | compliant | first manoeuvre |",
+            "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for r in results:
+        targets = ", ".join(map(str, r["targets"]))
+        situations = ", ".join(CODES[s] for s in r["situations"])
+        compliant = f"{r['compliant']}/{r['judged']}" if r["judged"] else "-"
+        first = "-" if r["first_manoeuvre"] is None else r["first_manoeuvre"]
+        rows.append(f"| {r['case']} | {targets} | {situations} | {r['event']} | {r['steps']} | "
+                    f"{r['min_distance']:.1f} | {compliant} | {first} |")  # fmt: skip
+    goals = sum(r["event"] == "goal" for r in results)
+    compliant, judged = sum(r["compliant"] for r in results), sum(r["judged"] for r in results)
+    share = f"{compliant}/{judged}" + (f" ({compliant / judged:.0%})" if judged else "")
+    closest = min(r["min_distance"] for r in results)
+    rows.append(f"| all | | | goal {goals}/{len(results)} | | {closest:.1f} | {share} | |")
+    return "\n".join(rows)
+
+
+def plot(results: list[dict], path: Path, title: str) -> None:
+    """The standard Imazu figure: one small plot of every ship's track per case (dots every 5 steps,
+    a circle of the ship's size where it ended, a cross where the own ship collided)."""
+    task = IMAZU_TASK
+    cols = min(6, len(results))
+    rows = math.ceil(len(results) / cols)
+    fig = Figure(figsize=(2.1 * cols, 2.3 * rows + 0.4), layout="constrained")
+    axes = fig.subplots(rows, cols, squeeze=False).ravel()
+    for ax, r in zip(axes, results):
+        ax.add_patch(
+            Rectangle((0, task.height - task.goal_band), task.width, task.goal_band, color="#fdd9a0")
+        )
+        tracks = list(zip(*r["trajectory"]))  # per ship: its positions step by step
+        for i, track in enumerate(tracks):
+            xs, ys = zip(*track)
+            colour = "tab:green" if i == 0 else _TARGET_COLOURS[(i - 1) % len(_TARGET_COLOURS)]
+            ax.plot(xs, ys, color=colour, lw=1)
+            ax.plot(xs[::5], ys[::5], ".", color=colour, ms=2.5)
+            ax.add_patch(Circle((xs[-1], ys[-1]), task.own_radius if i == 0 else task.target_radius,
+                                fill=False, color=colour, lw=0.8))  # fmt: skip
+        if r["event"] == "collision":
+            ax.plot(*tracks[0][-1], "x", color="black", ms=7, mew=1.5)
+        ax.set_title(f"{r['case']}: {r['event']}", fontsize=8)
+        ax.set(xlim=(0, task.width), ylim=(0, task.height), aspect="equal", xticks=[], yticks=[])
+    for ax in axes[len(results) :]:
+        ax.set_axis_off()
+    fig.suptitle(title, fontsize=10)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
