@@ -113,6 +113,7 @@ class DQNConfig:
             reward_scale=0.01,
             n_step=3,
             mirror_augment=True,
+            lr_final_fraction=0.0,
         )
 
     @classmethod
