@@ -90,6 +90,7 @@ from marine_zoo.rewards import make_reward
 from marine_zoo.scenario import parse_scenario, sample_placement
 from marine_zoo.scenarios import IMAZU_CASES, IMAZU_TASK, imazu
 from marine_zoo.spec import MAX_OBSTACLES, MAX_SHIPS, MAX_SPEED, TaskSpec, get_task
+from marine_zoo.validation import check_bool, check_non_negative_int, check_positive_int
 from marine_zoo.world import Obstacle, World, _swept_gap
 
 OWN = "own_ship"
@@ -123,17 +124,15 @@ class MarineZooEnv(ParallelEnv):
         colreg: bool | None = None,
     ) -> None:
         self.task = get_task(task)
-        if int(learning_targets) != learning_targets or learning_targets < 0:
-            raise ValueError(f"learning_targets must be a non-negative integer, got {learning_targets!r}")
-        self.learning_targets = int(learning_targets)
+        self.learning_targets = check_non_negative_int("learning_targets", learning_targets)
         self._check_task(self.task)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"unknown render_mode {render_mode!r}; allowed: None, 'rgb_array'")
-        if max_cycles is not None and (int(max_cycles) != max_cycles or max_cycles < 1):
-            raise ValueError(f"max_cycles must be a positive integer or None, got {max_cycles!r}")
+        if max_cycles is not None:
+            check_positive_int("max_cycles", max_cycles)
         self.render_mode = render_mode
         self.max_cycles_override = max_cycles
-        self.end_on_own_done = bool(end_on_own_done)
+        self.end_on_own_done = check_bool("end_on_own_done", end_on_own_done)
         self.reward_fn = make_reward(reward, **(reward_options or {}))
         if imazu_case is not None:
             if self.task.name != IMAZU_TASK.name:

@@ -24,6 +24,9 @@ import numpy as np
 from gymnasium import spaces
 
 from marine_zoo.env import OWN, _check_kwargs, parallel_env
+from marine_zoo.validation import check_positive_int
+
+MAX_FRAME_STACK = 64
 
 
 class OwnShipEnv(gym.Env):
@@ -41,9 +44,10 @@ class OwnShipEnv(gym.Env):
             )
         self._target_act = getattr(target_policy, "predict", target_policy)
         pixels = len(self.par.observation_space(OWN).shape) == 2
-        self.frame_stack = (4 if pixels else 1) if frame_stack is None else int(frame_stack)
-        if self.frame_stack < 1:
-            raise ValueError(f"frame_stack must be >= 1, got {frame_stack!r}")
+        self.frame_stack = (4 if pixels else 1) if frame_stack is None else frame_stack
+        # bounded: a stack of a million 84 x 84 frames is many GB allocated at once
+        if not (check_positive_int("frame_stack", self.frame_stack) <= MAX_FRAME_STACK):
+            raise ValueError(f"frame_stack must be an int in 1..{MAX_FRAME_STACK}, got {frame_stack!r}")
         self.action_space = self.par.action_space(OWN)
         inner = self.par.observation_space(OWN)
         if self.frame_stack == 1:

@@ -8,9 +8,9 @@ give-way situation.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
-from marine_zoo.spec import check_choice
+from marine_zoo.validation import check_choice, check_finite
 
 TERMINAL_EVENTS = ("goal", "collision", "out_of_bounds")
 
@@ -22,6 +22,10 @@ class TypicalReward:
     goal_reward: float = 200.0
     collision_penalty: float = 200.0
     step_reward: float = -1.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):  # a NaN weight would train a whole stage on NaN before anything failed
+            check_finite(f"reward option {f.name}", getattr(self, f.name))
 
     def terminal(self, event: str | None) -> float | None:
         if event == "goal":

@@ -19,7 +19,17 @@ from collections.abc import Mapping
 import numpy as np
 
 from marine_zoo.behaviors import BEHAVIORS
-from marine_zoo.spec import BOUNDARIES, DYNAMICS, EDGES, Placement, ShipPlacement, TaskSpec, check_choice
+from marine_zoo.spec import (
+    BOUNDARIES,
+    DYNAMICS,
+    EDGES,
+    MAX_OBSTACLES,
+    MAX_SHIPS,
+    Placement,
+    ShipPlacement,
+    TaskSpec,
+)
+from marine_zoo.validation import check_choice, check_finite
 
 OPPOSITE = {"top": "bottom", "bottom": "top", "left": "right", "right": "left"}
 #: learning targets spawn this far inside their start edge, in the middle 60% of it
@@ -140,6 +150,11 @@ def parse_scenario(scenario: Mapping, task: TaskSpec, learning_targets: int) -> 
         obstacles.append((ob["position"], float(ob["radius"])))
     targets = []
     raw_targets = list(scenario.get("targets", []))
+    if 1 + len(raw_targets) > MAX_SHIPS or len(obstacles) > MAX_OBSTACLES:  # the state() layout's capacity
+        raise ValueError(
+            f"the scenario holds {len(raw_targets)} targets and {len(obstacles)} obstacles; "
+            f"at most {MAX_SHIPS - 1} targets and {MAX_OBSTACLES} obstacles are allowed"
+        )
     if learning_targets > len(raw_targets):
         raise ValueError(
             f"learning_targets={learning_targets} but the scenario has {len(raw_targets)} targets; "
@@ -193,11 +208,13 @@ def _check_object(where: str, obj, task: TaskSpec) -> dict:
             f"y in [0, {task.height:g}]"
         )
     out["position"] = (x, y)
-    for key in ("radius", "speed"):
-        if key in obj and not float(obj[key]) >= 0:
-            raise ValueError(f"{where}.{key} must be >= 0, got {obj[key]!r}")
-    if "radius" in obj and float(obj["radius"]) == 0:
-        raise ValueError(f"{where}.radius must be > 0, got {obj['radius']!r}")
+    # NaN or infinite values would put NaN into observations outside their space
+    if "heading" in obj:
+        check_finite(f"{where}.heading", obj["heading"])
+    if "speed" in obj:
+        check_finite(f"{where}.speed", obj["speed"], 0.0)
+    if "radius" in obj:
+        check_finite(f"{where}.radius", obj["radius"], 0.0, lo_open=True)
     if "dynamics" in obj:
         check_choice(f"{where}.dynamics", obj["dynamics"], tuple(DYNAMICS))
     if "behavior" in obj:

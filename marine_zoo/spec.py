@@ -11,6 +11,8 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
+from marine_zoo.validation import check_choice, check_finite, check_positive_int
+
 WIDTH = 400.0
 HEIGHT = 400.0
 
@@ -59,12 +61,6 @@ DYNAMICS = {
 }
 
 
-def check_choice(kind: str, value, allowed) -> None:
-    """Raise a ValueError naming ``value`` and what is allowed, unless it is one of ``allowed``."""
-    if value not in allowed:
-        raise ValueError(f"unknown {kind} {value!r}; allowed: {', '.join(map(repr, allowed))}")
-
-
 @dataclass(frozen=True)
 class TaskSpec:
     """One collision-avoidance task: counts, sizes, speeds, spawn regions, dynamics, behaviours.
@@ -101,10 +97,9 @@ class TaskSpec:
         check_choice("target_boundary", self.target_boundary, BOUNDARIES)
         for f in fields(self):
             v = getattr(self, f.name)
-            if isinstance(v, (int, float)) and not isinstance(v, bool) and v < 0:
-                raise ValueError(f"TaskSpec.{f.name} must be >= 0, got {v!r}")
-        if self.max_cycles < 1:
-            raise ValueError(f"TaskSpec.max_cycles must be >= 1, got {self.max_cycles!r}")
+            if isinstance(v, (int, float)) and not isinstance(v, bool):
+                check_finite(f"TaskSpec.{f.name}", v, 0.0)
+        check_positive_int("TaskSpec.max_cycles", self.max_cycles)
         if 1 + self.n_targets > MAX_SHIPS or self.n_obstacles > MAX_OBSTACLES:
             raise ValueError(
                 f"task {self.name!r} holds {self.n_targets} targets and {self.n_obstacles} obstacles; "

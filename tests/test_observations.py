@@ -321,5 +321,5 @@ def test_reflected_cpa_is_the_closest_approach_on_the_folded_path():
 
 
 def test_kinematics_scales_are_checked():
-    with pytest.raises(ValueError, match="tcpa_scale must be > 0, got 0"):
+    with pytest.raises(ValueError, match="tcpa_scale must be a finite number > 0, got 0"):
         marine_zoo.parallel_env(task="A", obs_options={"tcpa_scale": 0})

@@ -35,6 +35,7 @@ from marine_zoo.observations.base import (
     own_state,
     register,
 )
+from marine_zoo.validation import check_finite, check_positive_int
 
 OBJECT_FEATURES = ("present", "dx", "dy", "dvx", "dvy", "radius", "moving", "tcpa", "dcpa")
 #: under the mirror, lateral offset and lateral relative velocity change sign; the rest stay
@@ -100,14 +101,11 @@ class KinematicsObservation(ObservationType):
         dcpa_scale: float = 100.0,
     ) -> None:
         super().__init__(width, height)
-        if int(k_nearest) != k_nearest or k_nearest < 1:
-            raise ValueError(f"k_nearest must be a positive integer, got {k_nearest!r}")
+        self.k = check_positive_int("k_nearest", k_nearest)
         scales = {"velocity_scale": velocity_scale, "radius_scale": radius_scale,
                   "tcpa_scale": tcpa_scale, "dcpa_scale": dcpa_scale}  # fmt: skip
         for name, value in scales.items():
-            if not value > 0:
-                raise ValueError(f"{name} must be > 0, got {value!r}")
-        self.k = int(k_nearest)
+            check_finite(name, value, 0.0, lo_open=True)
         self.diag = float(np.hypot(width, height))
         self.velocity_scale, self.radius_scale = float(velocity_scale), float(radius_scale)
         self.tcpa_scale, self.dcpa_scale = float(tcpa_scale), float(dcpa_scale)

@@ -19,6 +19,7 @@ import numpy as np
 from gymnasium import spaces
 
 from marine_zoo.observations.base import OWN_FEATURES, ObservationType, mirror_own_state, own_state, register
+from marine_zoo.validation import check_finite, check_positive_int
 
 #: default sensor reach in px: half the 400 px area, 10 steps of a 20 px/step target ship
 DEFAULT_MAX_RANGE = 200.0
@@ -32,11 +33,8 @@ class LidarObservation(ObservationType):
         self, width: float, height: float, n_rays: int = 32, max_range: float = DEFAULT_MAX_RANGE
     ) -> None:
         super().__init__(width, height)
-        if int(n_rays) != n_rays or n_rays < 1:
-            raise ValueError(f"n_rays must be a positive integer, got {n_rays!r}")
-        if not max_range > 0:
-            raise ValueError(f"max_range must be > 0 (px), got {max_range!r}")
-        self.n_rays, self.max_range = int(n_rays), float(max_range)
+        self.n_rays = check_positive_int("n_rays", n_rays)
+        self.max_range = float(check_finite("max_range (px)", max_range, 0.0, lo_open=True))
         #: each ray's angle in the ship's frame (radians, counter-clockwise from ahead)
         self.angles = 2 * np.pi * np.arange(self.n_rays) / self.n_rays
         # Row 0's cosine is each ray's x component, row 1's (shifted a quarter turn) its y component. The

@@ -28,7 +28,7 @@ from gymnasium import spaces
 
 from marine_zoo.observations.base import ObservationType, register
 from marine_zoo.rendering import GRAY_PALETTE, RGB_PALETTE, Painter
-from marine_zoo.spec import check_choice
+from marine_zoo.validation import check_choice, check_int, check_positive_int
 
 PIPELINES = ("fast", "paper")
 #: fast-vs-paper bound, checked by tests/test_observations.py over random states of every task:
@@ -46,11 +46,9 @@ class PixelsObservation(ObservationType):
     ) -> None:
         super().__init__(width, height)
         check_choice("pixels pipeline", pipeline, PIPELINES)
-        if int(size) != size or size < 8:
-            raise ValueError(f"size must be an integer >= 8, got {size!r}")
-        if int(supersample) != supersample or supersample < 1:
-            raise ValueError(f"supersample must be a positive integer, got {supersample!r}")
-        self.pipeline, self.size, self.supersample = pipeline, int(size), int(supersample)
+        self.size = check_int("size", size, minimum=8)
+        self.supersample = check_positive_int("supersample", supersample)
+        self.pipeline = pipeline
         self.space = spaces.Box(0, 255, shape=(self.size, self.size), dtype=np.uint8)
         self._painter: Painter | None = None  # built at reset, when the goal band is known
 
