@@ -85,7 +85,6 @@ from marine_zoo.actions import make_actions
 from marine_zoo.colreg import ComplianceLog, encounter, port_turn
 from marine_zoo.observations import make_observation
 from marine_zoo.observations.base import pose
-from marine_zoo.rendering import render_rgb
 from marine_zoo.rewards import make_reward
 from marine_zoo.scenario import parse_scenario, sample_placement
 from marine_zoo.scenarios import IMAZU_CASES, IMAZU_TASK, imazu
@@ -348,6 +347,8 @@ class MarineZooEnv(ParallelEnv):
             return None
         if self.world is None:
             raise ValueError("render() called before reset()")
+        from marine_zoo.rendering import render_rgb  # OpenCV loads only for envs that draw
+
         return render_rgb(self.world)
 
     def close(self) -> None:

@@ -395,10 +395,20 @@ def test_the_learner_publishes_each_actions_source_and_replayed_steps(tmp_path):
         assert chosen.count(source) == counted(resumed, source) - counted(agent, source)
 
 
-def test_marine_zoo_tasks_loads_neither_torch_nor_rerun():
+def test_marine_zoo_tasks_loads_neither_torch_nor_rerun_nor_opencv():
     code = (
         "import sys\nfrom curriculum.cli import main\nmain(['tasks'])\n"
-        "print(sorted(m for m in ('torch', 'rerun') if m in sys.modules))"
+        "print(sorted(m for m in ('torch', 'rerun', 'cv2') if m in sys.modules))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert "2.345" in out and "DLarge" in out and out.strip().endswith("[]")  # Table 4, and no torch
+
+
+def test_a_kinematics_env_runs_without_opencv_and_pixels_load_it():
+    code = (
+        "import sys, marine_zoo\nenv = marine_zoo.parallel_env(task='D')\nenv.reset(seed=0)\n"
+        "env.step({'own_ship': 3})\nprint('cv2' in sys.modules)\n"
+        "marine_zoo.parallel_env(task='D', obs_type='pixels').reset(seed=0)\nprint('cv2' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["False", "True"]

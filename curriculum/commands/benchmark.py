@@ -31,7 +31,7 @@ from curriculum.rundir import trained_on
 from marine_zoo import OwnShipEnv
 from marine_zoo.behaviors import BEHAVIORS
 from marine_zoo.colreg import CODES
-from marine_zoo.observations import OBSERVATIONS
+from marine_zoo.observations import observation_names
 from marine_zoo.recording import RecordEpisodes, Recording, blueprint, observation_kind
 from marine_zoo.scenarios import IMAZU_CASES, IMAZU_TASK, imazu
 
@@ -61,7 +61,7 @@ def register(subparsers) -> None:
     )
     p.add_argument(
         "--obs-type",
-        choices=tuple(OBSERVATIONS),
+        choices=observation_names(),
         help="the checkpoint's observation type (default: a run directory's, else kinematics)",
     )
     p.add_argument("--seed", type=non_negative_int, default=0, help="the random policy's seed (default: 0)")

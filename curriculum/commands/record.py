@@ -16,7 +16,7 @@ from agents.policies import REFERENCES, reference_policies
 from curriculum.commands import non_negative_int, positive_int
 from curriculum.rundir import trained_on
 from marine_zoo import TASKS, OwnShipEnv
-from marine_zoo.observations import OBSERVATIONS
+from marine_zoo.observations import observation_names
 from marine_zoo.recording import RecordEpisodes, Recording, blueprint, observation_kind, record_episodes
 from marine_zoo.rewards import REWARDS
 
@@ -40,7 +40,7 @@ def register(subparsers) -> None:
     )
     parser.add_argument(
         "--obs-type",
-        choices=tuple(OBSERVATIONS),
+        choices=observation_names(),
         help="the observation the checkpoint was trained on (default: a run directory's, else kinematics)",
     )
     parser.add_argument("--reward", choices=tuple(REWARDS), help="default: a run directory's, else typical")

@@ -7,6 +7,7 @@ space for the same options, so a network trained on one task fits every other.
 
 from __future__ import annotations
 
+import importlib
 import math
 
 import numpy as np
@@ -82,9 +83,20 @@ def register(name: str):
     return deco
 
 
+#: built-in types whose module loads on first use (pixels pulls in OpenCV; vector observations never need it)
+LAZY_TYPES = {"pixels": "marine_zoo.observations.pixels"}
+
+
+def observation_names() -> tuple[str, ...]:
+    """Every observation type's name, registered or built in (for CLI choices)."""
+    return (*OBSERVATIONS, *(n for n in LAZY_TYPES if n not in OBSERVATIONS))
+
+
 def make_observation(name: str, width: float, height: float, options: dict | None = None) -> ObservationType:
     """Build observation type ``name``; unknown names or options raise ValueError naming them."""
-    check_choice("obs_type", name, tuple(OBSERVATIONS))
+    check_choice("obs_type", name, observation_names())
+    if name not in OBSERVATIONS:
+        importlib.import_module(LAZY_TYPES[name])
     cls = OBSERVATIONS[name]
     options = dict(options or {})
     allowed = getattr(cls, "OPTIONS", ())
