@@ -17,6 +17,7 @@ from agents import DQNConfig
 from agents.transfer import PLANNER
 from curriculum.manager import DEFAULT_POLICY, PolicyRow, check_policy
 from curriculum.metric import PAPER_WEIGHTS, check_weights
+from curriculum.run_spec import env_kwargs
 from marine_zoo.spec import TASKS
 from marine_zoo.validation import (
     check_bool,
@@ -132,12 +133,7 @@ class CurriculumConfig:
         return int(self.stage_steps.get(task, self.steps))
 
     def env_kwargs(self) -> dict:
-        return {
-            "obs_type": self.obs_type,
-            "obs_options": dict(self.obs_options) or None,
-            "reward": self.reward,
-            "reward_options": dict(self.reward_options) or None,
-        }
+        return env_kwargs(self)
 
     def to_dict(self) -> dict:
         d = asdict(self)

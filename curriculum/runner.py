@@ -13,61 +13,56 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-import gymnasium as gym
-
 from agents import DQNAgent, evaluate_with_references
 from agents.checkpoint import FINAL_NAME, RESUME_NAME
 from agents.dqn import chain_callbacks
 from agents.evaluation import PROBES_NAME, StopWhenMastered, format_table
-from agents.transfer import PLANNER, TransferConfig
+from agents.transfer import PLANNER
 from agents.transfer_metrics import curve_from_metrics, transfer_report
+from curriculum import run_spec
 from curriculum.config import CurriculumConfig
 from curriculum.manager import PATHS, CurriculumManager, Stage
+from curriculum.run_spec import RunSpec, transfer_config
 from curriculum.rundir import RunDir, claim, stage_dict
 
 
-def make_env(config: CurriculumConfig, task: str) -> gym.Env:
-    import marine_zoo  # noqa: F401  (registers the ids)
+def stage_spec(config: CurriculumConfig, stage: Stage, expert_dir: Path | str | None = None) -> RunSpec:
+    """The run a stage trains: the config's env and learner on the stage's task and budget; T_trans is the
+    policy's fraction of the stage's budget."""
+    dqn, budget = config.dqn_config(), config.budget(stage.task)
+    transfer = transfer_config(
+        stage.path, expert_dir, dqn, budget,
+        beta0=stage.beta0, t_trans_fraction=stage.t_trans_fraction, t_trans_base="budget",
+    )  # fmt: skip
+    return RunSpec(
+        stage.task, budget, config.seed, config.obs_type, config.obs_options, config.reward,
+        config.reward_options, dqn, transfer,
+    )  # fmt: skip
 
-    return gym.make(f"marine_zoo/Task{task}-v0", **config.env_kwargs())
 
-
-def transfer_config(
-    config: CurriculumConfig, stage: Stage, expert_dir: Path | str | None
-) -> TransferConfig | None:
-    """The learner's path for a stage; T_trans is the policy's fraction of the stage's budget."""
-    if stage.path == 1:
-        return None
-    t_trans = round(stage.t_trans_fraction * config.budget(stage.task)) if stage.path == 3 else 0
-    return TransferConfig(
-        path=stage.path,
-        expert=str(expert_dir),
-        beta0=stage.beta0 if stage.path == 3 else 0.0,
-        t_trans=t_trans,
-        t_expl=max(t_trans, config.dqn_config().exploration_steps),
-    )
+def make_env(config: CurriculumConfig, task: str):
+    """The own-ship env of ``task`` with the curriculum's settings."""
+    return run_spec.make_env(task, **config.env_kwargs())
 
 
 def train(config: CurriculumConfig, stage: Stage, out: Path, expert_dir: Path | None, progress: bool, hooks):
     """Train (or resume) a learner into ``out`` for its stage budget; return it and the steps trained here."""
-    env = make_env(config, stage.task)
+    spec = stage_spec(config, stage, expert_dir)
+    env = spec.make_env()
     if (out / RESUME_NAME).is_file():
         agent = DQNAgent.load(out / RESUME_NAME, env=env)
     else:
-        transfer = transfer_config(config, stage, expert_dir)
-        agent = DQNAgent(
-            env.observation_space, env.action_space, config.dqn_config(), config.seed, transfer=transfer
-        )
+        agent = DQNAgent(env.observation_space, env.action_space, spec.dqn, spec.seed, transfer=spec.transfer)
     start = agent.step
     env = hooks.training_env(env, agent)
     probe = StopWhenMastered(
-        make_env(config, stage.task), config.stop_at or None, config.probe_every, config.probe_episodes,
+        spec.make_env(), config.stop_at or None, config.probe_every, config.probe_episodes,
         log=out / PROBES_NAME, start_step=start,
     )  # fmt: skip
     if probe.mastered_at is None:  # else a probe stopped this stage just before a kill: it stays stopped
         agent.learn(
             env,
-            total_steps=config.budget(stage.task),
+            total_steps=spec.steps,
             run_dir=out,
             callback=chain_callbacks(hooks.callback, probe),
             progress=progress,

@@ -18,7 +18,7 @@ from agents.metrics_log import read_metrics
 from curriculum import cli
 from curriculum.config import CurriculumConfig
 from curriculum.manager import Stage
-from curriculum.runner import NoHooks, make_env, run, train, transfer_config
+from curriculum.runner import NoHooks, make_env, run, stage_spec, train
 
 TINY = dict(
     tasks=["A", "C"],
@@ -116,7 +116,7 @@ def test_transfer_stage_trains_from_the_expert(tiny_run, tmp_path):
     # The runner's path-3 wiring: the student starts from the expert's weights and consults it.
     out, config, _ = tiny_run
     stage = Stage("C", "A", 0.366, 3, 0.5, 0.5, 3.808, (2, 1, 1))
-    tc = transfer_config(config, stage, out / "stages" / "A")
+    tc = stage_spec(config, stage, out / "stages" / "A").transfer
     assert (tc.path, tc.beta0, tc.t_trans) == (3, 0.5, 200)  # half of the 400-step budget
     student, trained, _ = train(config, stage, tmp_path, out / "stages" / "A", False, NoHooks())
     rows = list(csv.DictReader(open(tmp_path / "metrics.csv")))

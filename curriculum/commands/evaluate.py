@@ -17,7 +17,7 @@ from agents import DQNAgent, evaluate_with_references, format_table
 from agents.checkpoint import write_json
 from agents.dqn import resolve_device
 from curriculum.commands import non_negative_int, positive_int
-from curriculum.commands.train import make_env
+from curriculum.run_spec import make_env
 from curriculum.rundir import trained_on
 from marine_zoo.spec import TASKS
 
@@ -43,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     own_task = settings.get("task")
     settings["task"] = args.task or own_task
     settings["obs"] = args.obs or settings["obs"]
-    env = make_env(settings)
+    env = make_env(settings["task"], obs_type=settings["obs"], reward=settings["reward"])
     agent = DQNAgent.load(args.run, env=env, device=args.device)
     results = evaluate_with_references(agent, env, args.episodes, args.seed, name="agent")
     print(f"{args.run} on Task {settings['task']} ({settings['obs']})\n")

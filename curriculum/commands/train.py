@@ -17,10 +17,9 @@ import json
 import time
 from pathlib import Path
 
-import gymnasium as gym
 import torch
 
-from agents import DQNAgent, DQNConfig, StopWhenMastered, TransferConfig
+from agents import DQNAgent, DQNConfig, StopWhenMastered
 from agents.checkpoint import FINAL_NAME, RESUME_NAME, read_json, write_json
 from agents.dqn import chain_callbacks, resolve_device
 from agents.evaluation import PROBES_NAME
@@ -32,6 +31,7 @@ from curriculum.commands import (
     probability,
     success_rate,
 )
+from curriculum.run_spec import RunSpec, transfer_config
 from curriculum.rundir import claim
 from marine_zoo.spec import TASKS
 
@@ -106,51 +106,45 @@ def dqn_config(args: argparse.Namespace) -> DQNConfig:
     return DQNConfig.preset(args.preset).replace(**changes)
 
 
-def transfer_config(args: argparse.Namespace, config: DQNConfig) -> TransferConfig:
-    path = args.path or (3 if args.expert else 1)
-    t_expl = args.t_expl if args.t_expl is not None else config.exploration_steps
-    t_trans = args.t_trans if args.t_trans is not None else round(T_TRANS_FRACTION * t_expl)
-    expert = str(args.expert) if args.expert else None
-    return TransferConfig(
-        path, expert, args.copy_layers, args.beta0, t_trans, max(t_expl, t_trans), args.concavity
-    )
-
-
-def make_env(run: dict) -> gym.Env:
-    import marine_zoo  # noqa: F401  (registers the ids)
-
-    return gym.make(f"marine_zoo/Task{run['task']}-v0", obs_type=run["obs"], reward=run["reward"])
+def run_spec(args: argparse.Namespace) -> RunSpec:
+    """The run the flags ask for (T_trans: ``--t-trans`` steps, else 0.7 of the exploration period)."""
+    dqn = dqn_config(args)
+    transfer = transfer_config(
+        args.path or (3 if args.expert else 1), args.expert, dqn, args.steps,
+        beta0=args.beta0, t_trans_fraction=T_TRANS_FRACTION, t_trans_base="exploration",
+        t_trans=args.t_trans, t_expl=args.t_expl, copy_layers=args.copy_layers, concavity=args.concavity,
+    )  # fmt: skip
+    return RunSpec(args.task, args.steps, args.seed, obs_type=args.obs, reward=args.reward, dqn=dqn,
+                   transfer=transfer)  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:
-    config = dqn_config(args)
-    transfer = transfer_config(args, config)
-    wanted = {"task": args.task, "obs": args.obs, "reward": args.reward, "seed": args.seed,
-              "dqn": config.to_dict(), "transfer": transfer.to_dict()}  # fmt: skip
-    env = make_env(wanted)  # a bad --obs or --reward fails here, before --out is touched
+    spec = run_spec(args)
+    env = spec.make_env()  # a bad --obs or --reward fails here, before --out is touched
     resolve_device(args.device)  # and so does a --device this machine does not have
     with claim(args.out, "train") as out:
         if args.threads is not None:
             torch.set_num_threads(args.threads)
-        return _train(args, out, env, config, transfer, wanted)
+        return _train(args, out, env, spec)
 
 
-def _train(args: argparse.Namespace, out: Path, env, config, transfer, wanted: dict) -> int:
+def _train(args: argparse.Namespace, out: Path, env, spec: RunSpec) -> int:
     if (out / RESUME_NAME).is_file():
-        previous = read_json(out / "config.json", "train config")
-        changed = sorted(k for k in wanted if previous.get(k) != wanted[k])
+        changed = spec.differences(read_json(out / "config.json", "train config"))
         if changed:
             raise ValueError(f"{out} holds a run with other settings ({', '.join(changed)}); "
                              "re-run with the same ones to resume, or choose a new --out")  # fmt: skip
         agent = DQNAgent.load(out / RESUME_NAME, env=env, device=args.device)
         print(f"resuming {out} at step {agent.step:,}")
     else:
-        agent = DQNAgent(env.observation_space, env.action_space, config, args.seed, args.device, transfer)
-    write_json(out / "config.json", {**wanted, "steps": args.steps})
+        agent = DQNAgent(
+            env.observation_space, env.action_space, spec.dqn, spec.seed, args.device, spec.transfer
+        )
+    write_json(out / "config.json", spec.to_dict())
     started = time.monotonic()
     probe = None
     if args.stop_at is not None:  # logged, so that a resumed run probes where an uninterrupted one does
-        probe = StopWhenMastered(make_env(wanted), args.stop_at, log=out / PROBES_NAME, start_step=agent.step)
+        probe = StopWhenMastered(spec.make_env(), args.stop_at, log=out / PROBES_NAME, start_step=agent.step)
     recorder = None
     if args.rerun:
         from agents.recording import RunRecorder
@@ -162,7 +156,7 @@ def _train(args: argparse.Namespace, out: Path, env, config, transfer, wanted: d
                     callback=chain_callbacks(probe, recorder and recorder.callback),
                     progress=not args.no_progress, checkpoint_every=args.checkpoint_every)  # fmt: skip
     if recorder is not None:
-        recorder.record_evaluation(agent, make_env(wanted), seed=0, label=f"evaluation {args.task}")
+        recorder.record_evaluation(agent, spec.make_env(), seed=0, label=f"evaluation {args.task}")
         recorder.close()
     if probe is not None and probe.mastered_at is not None:
         print(f"mastered: probe success {probe.history[-1][1]:.0%} at step {probe.mastered_at:,}")

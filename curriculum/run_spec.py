@@ -1,0 +1,136 @@
+"""`RunSpec`: one training run, the single description that `marine-zoo train` and every curriculum stage
+build their env, learner and transfer from, and that a train run directory's ``config.json`` records.
+
+=================  ==========================================================================
+field              meaning
+=================  ==========================================================================
+``task``           the task learned (``marine_zoo.TASKS``)
+``steps``          the budget: global steps to reach (raising it on a re-run trains on)
+``seed``           the learner's seed (episode seeds derive from it)
+``obs_type``, ...  ``obs_options``, ``reward``, ``reward_options``: the env's settings
+``dqn``            the learner's `agents.DQNConfig`
+``transfer``       the learning path (`agents.TransferConfig`), None for scratch
+=================  ==========================================================================
+
+T_trans, the consult-expert period of Eq. 11, is given in both places as a fraction of a named base
+(`transfer_config`): ``"exploration"`` (the paper's: 700 K of its 1 M exploration frames, `marine-zoo
+train`'s default 0.7) or ``"budget"`` (the run's step budget: the curriculum's ``t_trans_fraction``, whose
+stages are shorter than the paper's exploration period). The base is written beside the fraction, so a 0.7
+never means two things.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from agents import DQNConfig, TransferConfig
+from marine_zoo.validation import check_choice, check_finite
+
+#: what a T_trans fraction is a fraction of
+T_TRANS_BASES = ("exploration", "budget")
+
+_ENV_FIELDS = ("obs_type", "obs_options", "reward", "reward_options")
+
+
+def transfer_config(
+    path: int,
+    expert: str | Path | None,
+    dqn: DQNConfig,
+    budget: int,
+    *,
+    beta0: float = 0.9,
+    t_trans_fraction: float = 0.7,
+    t_trans_base: str = "exploration",
+    t_trans: int | None = None,
+    t_expl: int | None = None,
+    copy_layers: int | None = None,
+    concavity: float = 2.0,
+) -> TransferConfig | None:
+    """The learner's path: None for scratch (path 1); else its `TransferConfig`, with T_trans as
+    ``t_trans_fraction`` of the base (or ``t_trans`` steps when given) and T_expl the learner's exploration
+    period (or ``t_expl``), stretched to cover T_trans."""
+    if path == 1 and expert is None:
+        return None
+    check_choice("T_trans base", t_trans_base, T_TRANS_BASES)
+    check_finite("t_trans_fraction", t_trans_fraction, 0.0)
+    t_expl = dqn.exploration_steps if t_expl is None else t_expl
+    if path != 3:
+        t_trans = 0
+    elif t_trans is None:
+        t_trans = round(t_trans_fraction * (t_expl if t_trans_base == "exploration" else budget))
+    return TransferConfig(
+        path=path,
+        expert=None if expert is None else str(expert),
+        copy_layers=copy_layers,
+        beta0=beta0 if path == 3 else 0.0,
+        t_trans=t_trans,
+        t_expl=max(t_expl, t_trans),
+        concavity=concavity,
+    )
+
+
+def env_kwargs(settings) -> dict:
+    """The env keywords of anything holding the four env fields (a `RunSpec`, a curriculum config)."""
+    return {
+        "obs_type": settings.obs_type,
+        "obs_options": dict(settings.obs_options) or None,
+        "reward": settings.reward,
+        "reward_options": dict(settings.reward_options) or None,
+    }
+
+
+def make_env(task: str, **env_kwargs):
+    """``gymnasium.make("marine_zoo/Task<task>-v0", **env_kwargs)``: the own-ship env every run trains in."""
+    import gymnasium as gym
+
+    import marine_zoo  # noqa: F401  (registers the ids)
+
+    return gym.make(f"marine_zoo/Task{task}-v0", **env_kwargs)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One training run (table above)."""
+
+    task: str
+    steps: int
+    seed: int = 0
+    obs_type: str = "kinematics"
+    obs_options: Mapping = field(default_factory=dict)
+    reward: str = "typical"
+    reward_options: Mapping = field(default_factory=dict)
+    dqn: DQNConfig = field(default_factory=DQNConfig.cpu)
+    transfer: TransferConfig | None = None
+
+    def env_kwargs(self) -> dict:
+        return env_kwargs(self)
+
+    def make_env(self, task: str | None = None):
+        """The own-ship Gymnasium env of this run (or of another ``task`` with the same settings)."""
+        return make_env(task or self.task, **self.env_kwargs())
+
+    def to_dict(self) -> dict:
+        """What config.json holds (JSON types only)."""
+        return {
+            "task": self.task,
+            "steps": self.steps,
+            "seed": self.seed,
+            **{k: getattr(self, k) if isinstance(getattr(self, k), str) else dict(getattr(self, k))
+               for k in _ENV_FIELDS},
+            "dqn": self.dqn.to_dict(),
+            "transfer": None if self.transfer is None else self.transfer.to_dict(),
+        }  # fmt: skip
+
+    def differences(self, previous: Mapping) -> list[str]:
+        """The settings in which a run directory's config.json (``previous``) differs from this spec; the
+        budget may differ (a re-run with more steps trains on). A file written before ``obs_type`` was the
+        key (``obs``), before the env options were recorded, or with a path-1 transfer dict, reads as the same."""
+        previous = {"obs_options": {}, "reward_options": {}, **previous}
+        if "obs" in previous:
+            previous.setdefault("obs_type", previous["obs"])
+        if (previous.get("transfer") or {}).get("path") == 1:  # older files wrote scratch's unused schedule
+            previous["transfer"] = None
+        mine = self.to_dict()
+        return sorted(k for k in mine if k != "steps" and previous.get(k) != mine[k])
