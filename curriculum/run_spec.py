@@ -126,7 +126,8 @@ class RunSpec:
     def differences(self, previous: Mapping) -> list[str]:
         """The settings in which a run directory's config.json (``previous``) differs from this spec; the
         budget may differ (a re-run with more steps trains on). A file written before ``obs_type`` was the
-        key (``obs``), before the env options were recorded, or with a path-1 transfer dict, reads as the same."""
+        key (``obs``), before the env options were recorded, or with a path-1 transfer dict, reads as the
+        same."""
         previous = {"obs_options": {}, "reward_options": {}, **previous}
         if "obs" in previous:
             previous.setdefault("obs_type", previous["obs"])

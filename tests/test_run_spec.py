@@ -45,8 +45,8 @@ def test_train_writes_its_spec_and_resumes_an_older_config_json(tmp_path, capsys
     assert config["obs_type"] == "kinematics" and config["steps"] == 200 and config["transfer"] is None
     # a run directory written before the spec named its observation "obs" (and had no options) resumes
     old = {k: v for k, v in config.items() if k not in ("obs_type", "obs_options", "reward_options")}
-    scratch = {"path": 1, "expert": None, "copy_layers": None, "beta0": 0.9, "t_trans": 35000, "t_expl": 50000,
-               "concavity": 2.0}  # fmt: skip
+    scratch = {"path": 1, "expert": None, "copy_layers": None, "beta0": 0.9, "t_trans": 35000,
+               "t_expl": 50000, "concavity": 2.0}  # fmt: skip
     (out / "config.json").write_text(json.dumps({**old, "obs": "kinematics", "transfer": scratch}))
     assert main([*args[:4], "300", *args[5:]]) == 0
     assert "resuming" in capsys.readouterr().out
