@@ -41,8 +41,7 @@ class Estimate:
         bound the symmetric t interval reaches past it (an efficiency above 1, a negative time)."""
         if not values:
             return cls(math.nan, math.nan, math.nan)
-        mean, low, high = mean_interval(values)
-        return cls(mean, max(low, lo), min(high, hi))
+        return cls(*mean_interval(values, bounds=(lo, hi)))
 
 
 @dataclass(frozen=True)

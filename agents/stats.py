@@ -123,14 +123,18 @@ def _mean_var(values: Iterable[float], what: str) -> tuple[float, float, int]:
     return mean, var, n
 
 
-def mean_interval(values: Iterable[float], confidence: float = 0.95) -> Interval:
-    """(mean, lo, hi): the mean with its Student-t interval. One value gives lo = hi = mean."""
+def mean_interval(
+    values: Iterable[float], confidence: float = 0.95, bounds: tuple[float, float] | None = None
+) -> Interval:
+    """(mean, lo, hi): the mean with its Student-t interval, clipped to ``bounds`` (the physical range, such
+    as (0, 1) for success rates) when given. One value gives lo = hi = mean."""
     _check_confidence(confidence)
     mean, var, n = _mean_var(values, "mean_interval")
     if n == 1:
         return mean, mean, mean
     half = t_ppf(0.5 + confidence / 2, n - 1) * math.sqrt(var / n)
-    return mean, mean - half, mean + half
+    lo, hi = (-math.inf, math.inf) if bounds is None else bounds
+    return mean, max(mean - half, lo), min(mean + half, hi)
 
 
 def _welch_half_width(se2_a: float, n_a: int, se2_b: float, n_b: int, confidence: float) -> float:

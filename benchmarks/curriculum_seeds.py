@@ -24,7 +24,7 @@ from benchmarks.common import markdown_table  # noqa: E402
 
 
 def interval(values: list[float]) -> str:
-    mean, lo, hi = mean_interval(values)
+    mean, lo, hi = mean_interval(values, bounds=(0.0, 1.0))  # success rates
     return f"{mean:.3f} [{lo:.3f}, {hi:.3f}]"
 
 

@@ -95,7 +95,8 @@ def report(folder: Path) -> str:
     for (label, task), runs in groups.items():
         runs.sort(key=lambda r: r["seed"])
         finals = [r["final"]["success_rate"]["value"] for r in runs]
-        mean, lo, hi = mean_interval(finals) if len(finals) > 1 else (finals[0], float("nan"), float("nan"))
+        one = (finals[0], float("nan"), float("nan"))
+        mean, lo, hi = mean_interval(finals, bounds=(0.0, 1.0)) if len(finals) > 1 else one
         rows.append([
             label, task, f"{runs[0]['steps']:,}", " / ".join(f"{v:.3f}" for v in finals),
             f"{mean:.3f} [{lo:.3f}, {hi:.3f}]",

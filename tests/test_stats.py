@@ -122,3 +122,10 @@ def test_ratio_interval_edge_cases():
     assert ratio_interval([0.4], [0.2, 0.2]) == pytest.approx((2.0, 0.0, math.inf))
     with pytest.raises(ValueError, match="non-negative"):
         ratio_interval([0.5, -0.1], [0.3, 0.3])
+
+
+def test_mean_interval_stays_in_the_physical_range_it_is_given():
+    values = [0.99, 1.0, 0.93]  # success rates near 1: the t interval reaches past it
+    mean, lo, hi = mean_interval(values)
+    assert hi > 1.0
+    assert mean_interval(values, bounds=(0.0, 1.0)) == (mean, lo, 1.0)
