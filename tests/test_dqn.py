@@ -112,6 +112,26 @@ def test_n_steps_save_load_m_steps_equals_n_plus_m_straight(tmp_path, changes):
     )
 
 
+def test_an_annealed_learning_rate_falls_to_its_final_fraction_and_resumes_on_schedule(tmp_path):
+    config = TINY.replace(lr_final_fraction=0.0, learning_rate=1e-3)
+    straight = DQNAgent(task_a().observation_space, task_a().action_space, config, seed=3, device="cpu")
+    straight.learn(task_a(), 700, progress=False)
+    # the last update came at step 700 - (700 % train_freq): its rate is 1e-3 x (1 - step / 700)
+    last = 700 - 700 % config.train_freq
+    assert straight.optimizer.param_groups[0]["lr"] == pytest.approx(1e-3 * (1 - last / 700))
+    # killed at an episode's end past step 300 of the same 700-step budget, then resumed
+    first = DQNAgent(task_a().observation_space, task_a().action_space, config, seed=3, device="cpu")
+    first.learn(task_a(), 700, callback=lambda agent, row: row["step"] < 300, progress=False)
+    assert 300 <= first.step < 700
+    first.save(tmp_path / "mid.pt")
+    second = DQNAgent.load(tmp_path / "mid.pt", env=task_a(), device="cpu")
+    second.learn(task_a(), 700, progress=False)
+    for (k, a), b in zip(weights(straight).items(), weights(second).values()):
+        assert torch.equal(a, b), k
+    with pytest.raises(ValueError, match="lr_final_fraction"):
+        DQNConfig(lr_final_fraction=1.5)
+
+
 def test_total_steps_is_a_target_so_rerunning_does_nothing_more():
     agent = DQNAgent(task_a().observation_space, task_a().action_space, TINY, device="cpu")
     agent.learn(task_a(), 200, progress=False)
