@@ -25,7 +25,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from agents import DQNConfig, TransferConfig
+from agents import DQNAgent, DQNConfig, TransferConfig
+from agents.checkpoint import RESUME_NAME
 from marine_zoo.validation import check_choice, check_finite
 
 #: what a T_trans fraction is a fraction of
@@ -122,6 +123,12 @@ class RunSpec:
             "dqn": self.dqn.to_dict(),
             "transfer": None if self.transfer is None else self.transfer.to_dict(),
         }  # fmt: skip
+
+    def learner(self, out: Path, env, device: str = "cpu") -> DQNAgent:
+        """The run's learner: resumed from ``out``'s checkpoint when there is one, else a new one."""
+        if (Path(out) / RESUME_NAME).is_file():
+            return DQNAgent.load(Path(out) / RESUME_NAME, env=env, device=device)
+        return DQNAgent(env.observation_space, env.action_space, self.dqn, self.seed, device, self.transfer)
 
     def differences(self, previous: Mapping) -> list[str]:
         """The settings in which a run directory's config.json (``previous``) differs from this spec; the

@@ -13,8 +13,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from agents import DQNAgent, evaluate_with_references
-from agents.checkpoint import FINAL_NAME, RESUME_NAME
+from agents import evaluate_with_references
+from agents.checkpoint import FINAL_NAME
 from agents.dqn import chain_callbacks
 from agents.evaluation import PROBES_NAME, StopWhenMastered, format_table
 from agents.transfer import PLANNER
@@ -49,10 +49,7 @@ def train(config: CurriculumConfig, stage: Stage, out: Path, expert_dir: Path | 
     """Train (or resume) a learner into ``out`` for its stage budget; return it and the steps trained here."""
     spec = stage_spec(config, stage, expert_dir)
     env = spec.make_env()
-    if (out / RESUME_NAME).is_file():
-        agent = DQNAgent.load(out / RESUME_NAME, env=env)
-    else:
-        agent = DQNAgent(env.observation_space, env.action_space, spec.dqn, spec.seed, transfer=spec.transfer)
+    agent = spec.learner(out, env)
     start = agent.step
     env = hooks.training_env(env, agent)
     probe = StopWhenMastered(

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import torch
 
-from agents import DQNAgent, DQNConfig, StopWhenMastered
+from agents import DQNConfig, StopWhenMastered
 from agents.checkpoint import FINAL_NAME, RESUME_NAME, read_json, write_json
 from agents.dqn import chain_callbacks, resolve_device
 from agents.evaluation import PROBES_NAME
@@ -134,12 +134,9 @@ def _train(args: argparse.Namespace, out: Path, env, spec: RunSpec) -> int:
         if changed:
             raise ValueError(f"{out} holds a run with other settings ({', '.join(changed)}); "
                              "re-run with the same ones to resume, or choose a new --out")  # fmt: skip
-        agent = DQNAgent.load(out / RESUME_NAME, env=env, device=args.device)
+    agent = spec.learner(out, env, args.device)
+    if agent.step:
         print(f"resuming {out} at step {agent.step:,}")
-    else:
-        agent = DQNAgent(
-            env.observation_space, env.action_space, spec.dqn, spec.seed, args.device, spec.transfer
-        )
     write_json(out / "config.json", spec.to_dict())
     started = time.monotonic()
     probe = None
