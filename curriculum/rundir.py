@@ -35,6 +35,7 @@ KINDS = {
     "curriculum": "a curriculum run (marine-zoo curriculum run)",
     "train": "a single-task run (marine-zoo train)",
     "learner": "a learner's files without a config.json (a curriculum stage, or learn(run_dir=...))",
+    "sweep": "a sweep (marine-zoo sweep)",
 }
 #: the keys of a stage's record in state.json: always, and once the stage is done
 _STAGE_KEYS = ("stage", "done")
@@ -44,6 +45,8 @@ _DONE_KEYS = ("mastered", "steps", "wall_s", "evaluation")
 def run_kind(path: Path) -> str | None:
     """The kind of run ``path`` holds (a key of :data:`KINDS`), or None: no such directory, an empty
     one, or one without a run's files."""
+    if (path / "sweep.json").is_file():
+        return "sweep"
     config = path / "config.json"
     if config.is_file():
         data = read_json(config, "run config")

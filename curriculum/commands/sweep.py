@@ -1,0 +1,43 @@
+"""`marine-zoo sweep CONFIG --out DIR` (run or resume a sweep) and `marine-zoo sweep report DIR` (redraw its
+tables and figures from results.json alone). See `curriculum.sweep` for the config and the directory."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from curriculum.commands import positive_int
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "sweep",
+        help="run a grid of trainings over seeds (re-run to resume), or `sweep report DIR`",
+        description="Train one base run over a grid of settings and seeds, on a process pool or Ray; "
+        "re-running the same command skips finished trials and resumes the others. "
+        "`marine-zoo sweep report DIR` redraws the table and figures from DIR/results.json.",
+    )
+    p.add_argument("config", help="sweep config (TOML), or `report`")
+    p.add_argument("dir", nargs="?", type=Path, help="with `report`: the sweep's directory")
+    p.add_argument("--out", type=Path, help="the sweep's directory")
+    p.add_argument("--backend", default="local", choices=("local", "ray"), help="local process pool or Ray")
+    p.add_argument("--workers", type=positive_int, default=2, help="parallel trials (default: 2)")
+    p.add_argument("--address", help="with --backend ray: an existing cluster (default: start a local one)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from curriculum import sweep
+
+    if args.config == "report":
+        if args.dir is None:
+            raise ValueError("sweep report needs the sweep's directory: marine-zoo sweep report DIR")
+        print(sweep.report(args.dir))
+        return 0
+    if args.out is None or args.dir is not None:
+        raise ValueError("sweep needs one CONFIG and --out DIR: marine-zoo sweep CONFIG --out DIR")
+    config = sweep.SweepConfig.load(args.config)
+    rows = sweep.run(config, args.out, args.backend, args.workers, args.address)
+    data = sweep.read_json(args.out / "results.json", "sweep results")
+    print(f"\n{len(rows)} trials in {args.out}\n\n{sweep.markdown(rows, data['references'])}")
+    return 0

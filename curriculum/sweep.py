@@ -1,0 +1,491 @@
+"""Sweeps: one base training run over a grid of settings and seeds, each trial its own run directory, on a
+process pool or a Ray cluster; resumable; results as CSV/JSON and figures like the paper's Figures 8-13.
+
+A sweep config (TOML)::
+
+    name = "reward"                         # the study, as figures title it
+    seeds = [0, 1, 2, 3, 4]
+    eval_episodes = 500                     # greedy evaluation on seeds 0.. after each trial
+    [base]                                  # one trial's settings: the keys of TRIAL_DEFAULTS
+    task = "B"
+    steps = 60000
+    reward = "enhanced"
+    [grid]                                  # axes: a dotted key into base, and the values it takes
+    "reward_options.w_dev" = [0.0, 0.5, 1.0, 1.5, 2.0]
+    [baseline]                              # optional: one more setting, base with these changes
+    reward = "typical"
+
+Trials are every grid point (and the baseline) times every seed. ``expert = "A"`` in a setting trains, per
+seed, an expert on task A first (``expert_steps``, the setting's env and learner, from scratch) and
+transfers from it by ``path``; ``expert = "planner"`` consults the planner. The run directory::
+
+    DIR/sweep.json                  the config (a re-run must match it)
+    DIR/experts/<task>-s<seed>/     the experts the trials learn from
+    DIR/trials/<id>/                a trial: trial.json (its settings), metrics.csv, checkpoint.pt,
+                                    final.pt, evaluation.json (written last: a trial with it is done)
+    DIR/references.json             random / straight / planner on each task's evaluation seeds
+    DIR/results.csv, results.json   one row per trial; results.json also holds each trial's learning curve
+    DIR/curves.png, bars.png        mean learning curves with 95% bands, and final success and goal time
+
+A killed sweep re-run with the same command skips finished trials and resumes the others from their
+checkpoints. ``marine-zoo sweep report DIR`` redraws the tables and figures from results.json alone.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import io
+import itertools
+import json
+import math
+import time
+from collections.abc import Callable, Iterable
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from agents.checkpoint import FINAL_NAME, atomic_write, read_json, write_json
+from curriculum.config import tomllib
+from curriculum.run_spec import RunSpec, transfer_config
+from marine_zoo.spec import TASKS
+from marine_zoo.validation import check_choice, check_keys, check_non_negative_int, check_positive_int
+
+#: a trial's settings and their defaults; a grid axis names one of these (dotted into the dict-valued ones)
+TRIAL_DEFAULTS = {
+    "task": "A",
+    "steps": 50_000,
+    "obs_type": "kinematics",
+    "obs_options": {},
+    "reward": "typical",
+    "reward_options": {},
+    "preset": "cpu",
+    "dqn": {},  # DQNConfig overrides of the preset
+    "expert": None,  # None, "planner", or a task the sweep trains an expert on
+    "expert_steps": 50_000,
+    "path": 1,  # 1 scratch, 2 copy, 3 copy + consult (consult only with the planner)
+    "beta0": 0.9,
+    "t_trans_fraction": 0.7,  # of the exploration period, as the paper's Figs 11-12 give it
+    "checkpoint_every": 10_000,
+}
+SWEEP_KEYS = ("name", "seeds", "eval_episodes", "base", "grid", "baseline")
+BACKENDS = ("local", "ray")
+CURVE_POINTS = 50
+#: the evaluation's measures in a result row, each with its interval
+METRICS = ("success_rate", "goal_time", "efficiency", "collision_rate")
+
+
+@dataclass(frozen=True)
+class Setting:
+    label: str  # "w_dev=0.5", or "baseline"
+    values: dict  # the full trial settings
+    changes: dict = field(default_factory=dict)  # what the grid (or the baseline) changed, by dotted key
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    name: str
+    seeds: tuple[int, ...]
+    eval_episodes: int
+    settings: tuple[Setting, ...]
+    raw: dict  # the config as read (what sweep.json holds)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> SweepConfig:
+        """Validate a sweep config: unknown keys, empty or non-list axes and bad values are refused with the
+        key named; every setting is built into its run spec once, so a value of the wrong type fails here,
+        before anything is trained."""
+        check_keys("sweep", data, SWEEP_KEYS)
+        seeds = data.get("seeds", [0, 1, 2])
+        if not isinstance(seeds, list) or not seeds:
+            raise ValueError(f"sweep seeds must be a non-empty list of ints, got {seeds!r}")
+        for s in seeds:
+            check_non_negative_int("sweep seed", s)
+        episodes = check_positive_int("eval_episodes", data.get("eval_episodes", 500))
+        base = {**copy.deepcopy(TRIAL_DEFAULTS), **_table(data, "base")}
+        check_keys("sweep base", base, TRIAL_DEFAULTS)
+        grid = _table(data, "grid")
+        for key, values in grid.items():
+            _dotted_check(key)
+            if not isinstance(values, list) or not values:
+                raise ValueError(f"sweep grid axis {key!r} must be a non-empty list, got {values!r}")
+        settings = []
+        for combo in itertools.product(*grid.values()):
+            changes = dict(zip(grid, combo))
+            label = ", ".join(f"{k.split('.')[-1]}={v}" for k, v in changes.items()) or "base"
+            settings.append(Setting(label, _apply(base, changes), changes))
+        if "baseline" in data:
+            changes = _table(data, "baseline")
+            for key in changes:
+                _dotted_check(key)
+            settings.append(Setting("baseline", _apply(base, changes), changes))
+        for s in settings:
+            try:
+                trial_spec(s.values, seeds[0], expert_dir=Path("expert"))
+            except (TypeError, ValueError) as e:
+                raise ValueError(f"sweep setting {s.label!r}: {e}") from None
+        return cls(str(data.get("name", "sweep")), tuple(seeds), episodes, tuple(settings), data)
+
+    @classmethod
+    def load(cls, path: str | Path) -> SweepConfig:
+        try:
+            data = tomllib.loads(Path(path).read_text())
+        except FileNotFoundError:
+            raise FileNotFoundError(f"sweep config {str(path)!r} does not exist") from None
+        except tomllib.TOMLDecodeError as e:
+            raise ValueError(f"sweep config {str(path)!r} is not valid TOML: {e}") from None
+        return cls.from_dict(data)
+
+
+def _table(data: dict, key: str) -> dict:
+    value = data.get(key, {})
+    if not isinstance(value, dict):
+        raise ValueError(f"sweep {key} must be a table, got {value!r}")
+    return value
+
+
+def _dotted_check(key: str) -> None:
+    head, _, tail = key.partition(".")
+    check_choice("sweep key", head, tuple(TRIAL_DEFAULTS))
+    if tail and not isinstance(TRIAL_DEFAULTS[head], dict):
+        raise ValueError(f"sweep key {key!r}: {head!r} is not a table; allowed dotted keys go into "
+                         f"{[k for k, v in TRIAL_DEFAULTS.items() if isinstance(v, dict)]}")  # fmt: skip
+
+
+def _apply(base: dict, changes: dict) -> dict:
+    out = copy.deepcopy(base)
+    for key, value in changes.items():
+        head, _, tail = key.partition(".")
+        if tail:
+            out[head] = {**out[head], tail: value}
+        else:
+            out[head] = value
+    return out
+
+
+def trial_spec(values: dict, seed: int, expert_dir: Path | str | None) -> RunSpec:
+    """The run of one trial (or, with ``expert_dir`` None and ``path`` 1, of an expert)."""
+    from agents import DQNConfig
+
+    check_choice("task", values["task"], tuple(TASKS))
+    dqn = DQNConfig.preset(values["preset"]).replace(**values["dqn"])
+    expert = values["expert"]
+    source = "planner" if expert == "planner" else expert_dir if expert is not None else None
+    if expert not in (None, "planner"):
+        check_choice("expert task", expert, tuple(TASKS))
+    transfer = transfer_config(
+        values["path"] if expert is not None else 1, source, dqn, values["steps"],
+        beta0=values["beta0"], t_trans_fraction=values["t_trans_fraction"], t_trans_base="exploration",
+    )  # fmt: skip
+    steps = check_positive_int("steps", values["steps"])
+    spec = RunSpec(values["task"], steps, seed, values["obs_type"], values["obs_options"], values["reward"],
+                   values["reward_options"], dqn, transfer)  # fmt: skip
+    spec.make_env().close()  # a bad observation or reward option fails now
+    return spec
+
+
+# --------------------------------------------------------------------------------------------- jobs
+def run_job(job: dict) -> dict:
+    """Train (or resume) one trial or expert, evaluate it, write evaluation.json; return its row. Runs in
+    a worker process (a pool's or a Ray task's) with one torch thread."""
+    import torch
+
+    from agents import evaluate
+    from agents.metrics_log import read_csv_rows
+    from agents.transfer_metrics import curve_from_metrics
+
+    torch.set_num_threads(1)
+    out = Path(job["dir"])
+    done = out / "evaluation.json"
+    if not done.is_file():
+        started = time.monotonic()
+        spec: RunSpec = job["spec"]
+        env = spec.make_env()
+        agent = spec.learner(out, env)
+        agent.learn(env, spec.steps, run_dir=out, progress=False, checkpoint_every=job["checkpoint_every"])
+        agent.save(out / FINAL_NAME, include_replay=False)
+        result = evaluate(agent, spec.make_env(), episodes=job["eval_episodes"], seed=0)
+        episodes = len(read_csv_rows(out / "metrics.csv"))  # a short trial averages what it has
+        curve = curve_from_metrics(out, window=min(100, episodes))
+        grid = np.linspace(curve.steps[0], spec.steps, CURVE_POINTS)
+        values = np.interp(grid, curve.steps, curve.values)
+        write_json(done, {"evaluation": result.to_dict(), "steps": agent.step,
+                          "wall_s": round(time.monotonic() - started, 1),
+                          "curve": [grid.round(1).tolist(), values.round(4).tolist()]})  # fmt: skip
+    return read_json(done, "trial evaluation")
+
+
+def references_job(job: dict) -> dict:
+    """The reference policies on one task's evaluation seeds (the same for every trial of that task)."""
+    from agents.evaluation import evaluate
+    from agents.policies import reference_policies
+
+    env = job["spec"].make_env()
+    return {name: evaluate(p, env, job["eval_episodes"], seed=0).to_dict()
+            for name, p in reference_policies(env, seed=0).items()}  # fmt: skip
+
+
+def execute(jobs: list[dict], fn: Callable, backend: str, workers: int, address: str | None,
+            done: Callable[[dict, dict], None]) -> None:  # fmt: skip
+    """Run ``fn`` on every job on the backend, calling ``done(job, result)`` as each one finishes."""
+    if not jobs:
+        return
+    if backend == "ray":
+        ray = _import_ray()
+        task = ray.remote(num_cpus=1)(fn)
+        pending = {task.remote(job): job for job in jobs}
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            done(pending.pop(ready[0]), ray.get(ready[0]))
+        return
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = {pool.submit(fn, job): job for job in jobs}
+        for future in as_completed(futures):
+            done(futures[future], future.result())
+
+
+@contextmanager
+def _ray_session(backend: str, workers: int, address: str | None):
+    """With ``ray``: connect to the cluster at ``address``, or start a local one of ``workers`` CPUs, for
+    the block, and disconnect (stopping a local one) after it."""
+    if backend != "ray":
+        yield
+        return
+    ray = _import_ray()
+    ray.init(address=address, num_cpus=None if address else workers, include_dashboard=False,
+             log_to_driver=False)  # fmt: skip
+    try:
+        yield
+    finally:
+        ray.shutdown()
+
+
+def _import_ray():
+    try:
+        import ray
+    except ImportError:
+        raise ValueError(
+            "--backend ray needs Ray, which is an optional extra: pip install -e '.[ray]'"
+        ) from None
+    return ray
+
+
+# --------------------------------------------------------------------------------------------- sweep
+def run(config: SweepConfig, out: str | Path, backend: str = "local", workers: int = 2,
+        address: str | None = None) -> list[dict]:  # fmt: skip
+    """Run (or resume) the sweep into ``out``; return the result rows (also in results.csv/json)."""
+    from curriculum.rundir import claim
+
+    check_choice("backend", backend, BACKENDS)
+    check_positive_int("--workers", workers)
+    if backend == "ray":
+        _import_ray()  # say how to get it before anything is written
+    with claim(out, "sweep") as out:
+        saved = out / "sweep.json"
+        if saved.is_file() and read_json(saved, "sweep config") != config.raw:
+            raise ValueError(f"{str(out)!r} holds a sweep with another config; choose another --out")
+        write_json(saved, config.raw)
+        experts, trials = plan(config, out)
+        todo = [
+            [j for j in jobs if not (Path(j["dir"]) / "evaluation.json").is_file()]
+            for jobs in (experts, trials)
+        ]
+        progress = Progress(sum(map(len, todo)), done_before=len(experts) + len(trials) - sum(map(len, todo)))
+        with _ray_session(backend, workers, address):
+            for jobs in todo:  # the experts first: the trials copy or consult them
+                execute(jobs, run_job, backend, workers, address, progress.done)
+        references = out / "references.json"
+        if not references.is_file():
+            tasks = {}
+            for job in _reference_jobs(config, trials):
+                tasks[job["task"]] = references_job(job)
+            write_json(references, tasks)
+        rows = collect(config, out)
+        write_results(out, rows, read_json(references, "references"))
+        return rows
+
+
+def plan(config: SweepConfig, out: Path) -> tuple[list[dict], list[dict]]:
+    """The expert jobs and the trial jobs (each trial's settings written to its trial.json)."""
+    experts, trials = {}, []
+    for index, setting in enumerate(config.settings):
+        for seed in config.seeds:
+            v = setting.values
+            expert_dir = None
+            if v["expert"] not in (None, "planner"):
+                expert_dir = out / "experts" / f"{v['expert']}-s{seed}"
+                key = (str(expert_dir), json.dumps(_expert_values(v), sort_keys=True))
+                experts.setdefault(key, {
+                    "dir": str(expert_dir), "spec": trial_spec(_expert_values(v), seed, None),
+                    "checkpoint_every": v["checkpoint_every"], "eval_episodes": config.eval_episodes,
+                })  # fmt: skip
+            trial_dir = out / "trials" / f"{index:03d}-s{seed}"
+            trial_dir.mkdir(parents=True, exist_ok=True)
+            info = {"label": setting.label, "changes": setting.changes, "settings": v, "seed": seed}
+            if not (trial_dir / "trial.json").is_file():
+                write_json(trial_dir / "trial.json", info)
+            trials.append({"dir": str(trial_dir), "spec": trial_spec(v, seed, expert_dir),
+                           "checkpoint_every": v["checkpoint_every"],
+                           "eval_episodes": config.eval_episodes})  # fmt: skip
+    dirs = [e["dir"] for e in experts.values()]
+    if len(set(dirs)) != len(dirs):
+        raise ValueError(
+            "two settings train different experts on the same task; give them one expert setting"
+        )
+    return list(experts.values()), trials
+
+
+def _expert_values(v: dict) -> dict:
+    return {**v, "task": v["expert"], "steps": v["expert_steps"], "expert": None, "path": 1}
+
+
+def _reference_jobs(config: SweepConfig, trials: list[dict]) -> Iterable[dict]:
+    seen = set()
+    for job in trials:
+        spec = job["spec"]
+        if spec.task not in seen:
+            seen.add(spec.task)
+            yield {"task": spec.task, "spec": spec, "eval_episodes": config.eval_episodes}
+
+
+class Progress:
+    """One line per finished job: how many are done, and the time left at the rate so far."""
+
+    def __init__(self, total: int, done_before: int = 0) -> None:
+        self.total, self.count, self.started = total, 0, time.monotonic()
+        if done_before:
+            print(f"{done_before} jobs already done (skipped); {total} to run", flush=True)
+
+    def done(self, job: dict, result: dict) -> None:
+        self.count += 1
+        elapsed = time.monotonic() - self.started
+        eta = elapsed / self.count * (self.total - self.count)
+        success = result["evaluation"]["success_rate"]["value"]
+        print(f"[{self.count}/{self.total}] {job['dir']}: success {success:.3f}; elapsed {elapsed:.0f} s, "
+              f"ETA {eta:.0f} s", flush=True)  # fmt: skip
+
+
+def collect(config: SweepConfig, out: Path) -> list[dict]:
+    rows = []
+    for trial_dir in sorted((out / "trials").iterdir()):
+        info = read_json(trial_dir / "trial.json", "trial settings")
+        ev = read_json(trial_dir / "evaluation.json", "trial evaluation")
+        e = ev["evaluation"]
+        rows.append({
+            "trial": trial_dir.name, "label": info["label"], **info["changes"], "seed": info["seed"],
+            "task": info["settings"]["task"], "steps": ev["steps"],
+            **{f"{m}{suffix}": e[m][key] for m in METRICS
+               for suffix, key in (("", "value"), ("_lo", "lo"), ("_hi", "hi"))},
+            "auc": round(float(np.mean(ev["curve"][1])), 4), "wall_s": ev["wall_s"], "curve": ev["curve"],
+        })  # fmt: skip
+    return rows
+
+
+def write_results(out: Path, rows: list[dict], references: dict) -> None:
+    """results.csv (no curves), results.json (with them and the references), the figures."""
+    write_json(out / "results.json", {"rows": rows, "references": references})
+    columns = list(dict.fromkeys(k for r in rows for k in r if k != "curve"))
+    text = io.StringIO()
+    w = csv.DictWriter(text, columns, extrasaction="ignore", lineterminator="\n")
+    w.writeheader()
+    w.writerows(rows)
+    atomic_write(out / "results.csv", lambda f: f.write(text.getvalue().encode()))
+    figures(out, rows, references)
+
+
+def summary(rows: list[dict]) -> list[dict]:
+    """Per setting: the mean over seeds of success, goal time and AUC, with 95% intervals."""
+    from agents.stats import mean_interval
+
+    out = []
+    for label in dict.fromkeys(r["label"] for r in rows):
+        mine = [r for r in rows if r["label"] == label]
+        entry = {"label": label, "seeds": len(mine)}
+        for metric, bounds in (("success_rate", (0.0, 1.0)), ("goal_time", (0.0, math.inf)),
+                               ("auc", (0.0, 1.0))):  # fmt: skip
+            # None (JSON's nan): no successful episode, so no goal time
+            values = [r[metric] for r in mine if r[metric] is not None and r[metric] == r[metric]]
+            entry[metric] = mean_interval(values, bounds=bounds) if values else (math.nan,) * 3
+        out.append(entry)
+    return out
+
+
+def markdown(rows: list[dict], references: dict) -> str:
+    """The per-setting table (means over seeds with 95% intervals) beside the references."""
+    from curriculum.manager import markdown_table
+
+    def cell(t, fmt="{:.3f}"):
+        return "-" if t[0] != t[0] else f"{fmt.format(t[0])} [{fmt.format(t[1])}, {fmt.format(t[2])}]"
+
+    table = [[e["label"], str(e["seeds"]), cell(e["success_rate"]), cell(e["goal_time"], "{:.1f}"),
+              cell(e["auc"])] for e in summary(rows)]  # fmt: skip
+    for task, refs in references.items():
+        table += [[f"{name} (Task {task})", "-", f"{r['success_rate']['value']:.3f}", "-", "-"]
+                  for name, r in refs.items()]  # fmt: skip
+    return markdown_table(
+        ["setting", "seeds", "success", "goal time", "AUC (mean success in training)"], table
+    )
+
+
+def figures(out: Path, rows: list[dict], references: dict) -> None:
+    """curves.png: each setting's mean learning curve with its 95% band over seeds; bars.png: final success
+    and goal time per setting with 95% intervals, the references as lines."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from agents.stats import t_ppf
+
+    if not rows:
+        return
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for label in dict.fromkeys(r["label"] for r in rows):
+        curves = [r["curve"] for r in rows if r["label"] == label]
+        grid = np.asarray(curves[0][0])
+        values = np.array([np.interp(grid, c[0], c[1]) for c in curves])
+        mean = values.mean(axis=0)
+        ax.plot(grid, mean, label=label)
+        if len(values) > 1:
+            half = t_ppf(0.975, len(values) - 1) * values.std(axis=0, ddof=1) / math.sqrt(len(values))
+            ax.fill_between(grid, np.clip(mean - half, 0, 1), np.clip(mean + half, 0, 1), alpha=0.2)
+    ax.set(xlabel="training step", ylabel="success (last 100 episodes)", ylim=(0, 1.02))
+    ax.legend(fontsize=8)
+    _save(fig, out / "curves.png")
+
+    entries = summary(rows)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    x = np.arange(len(entries))
+    panels = ((axes[0], "success_rate", "success"), (axes[1], "goal_time", "goal time (steps)"))
+    for ax, metric, name in panels:
+        mean = np.array([e[metric][0] for e in entries])
+        err = np.array([[e[metric][0] - e[metric][1], e[metric][2] - e[metric][0]] for e in entries]).T
+        ax.bar(x, mean, yerr=np.nan_to_num(err), capsize=4, color="tab:blue", alpha=0.8)
+        ax.set_xticks(x, [e["label"] for e in entries], rotation=30, ha="right", fontsize=8)
+        ax.set_ylabel(name)
+    for task, refs in references.items():
+        for (name, r), style in zip(refs.items(), (":", "--", "-.")):
+            rate = r["success_rate"]["value"]
+            axes[0].axhline(rate, ls=style, color="gray", lw=1, label=f"{name} ({task})")
+    axes[0].set_ylim(0, 1.02)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    _save(fig, out / "bars.png")
+
+
+def _save(fig, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    atomic_write(path, lambda f: fig.savefig(f, dpi=110, format="png"))
+    plt.close(fig)
+
+
+def report(out: str | Path) -> str:
+    """Redraw the figures from ``out/results.json`` alone and return the table."""
+    data = read_json(Path(out) / "results.json", "sweep results")
+    figures(Path(out), data["rows"], data["references"])
+    return markdown(data["rows"], data["references"])

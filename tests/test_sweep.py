@@ -1,0 +1,115 @@
+"""`marine-zoo sweep`: a tiny sweep on the local pool, its files, a kill and resume, bad configs."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from agents.metrics_log import read_csv_rows
+from curriculum.cli import main
+from curriculum.sweep import SweepConfig
+
+TINY = """
+name = "tiny"
+seeds = [0, 1]
+eval_episodes = 3
+[base]
+task = "A"
+steps = 400
+checkpoint_every = 100
+[base.dqn]
+learning_starts = 100
+buffer_size = 1000
+exploration_steps = 300
+hidden_sizes = [32, 32]
+[grid]
+"dqn.learning_rate" = [0.001, 0.0005]
+"""
+
+
+def test_a_tiny_sweep_writes_every_file_and_its_results_are_the_trials(tmp_path, capsys):
+    cfg, out = tmp_path / "s.toml", tmp_path / "out"
+    cfg.write_text(TINY.replace("seeds = [0, 1]", "seeds = [0]"))
+    assert main(["sweep", str(cfg), "--out", str(out), "--workers", "2"]) == 0
+    assert {p.name for p in out.iterdir()} >= {"sweep.json", "results.csv", "results.json", "references.json",
+                                               "curves.png", "bars.png", "trials"}  # fmt: skip
+    rows = list(csv.DictReader(open(out / "results.csv")))
+    assert [(r["trial"], r["dqn.learning_rate"]) for r in rows] == [("000-s0", "0.001"), ("001-s0", "0.0005")]
+    for r in rows:
+        ev = json.loads((out / "trials" / r["trial"] / "evaluation.json").read_text())
+        assert float(r["success_rate"]) == ev["evaluation"]["success_rate"]["value"]
+        assert int(r["steps"]) == ev["steps"] == 400 and ev["evaluation"]["episodes"] == 3
+    assert "learning_rate=0.0005" in capsys.readouterr().out
+    # the figures and the table come back from results.json alone
+    for png in ("curves.png", "bars.png"):
+        (out / png).unlink()
+    assert main(["sweep", "report", str(out)]) == 0
+    assert (out / "curves.png").stat().st_size > 0 and (out / "bars.png").stat().st_size > 0
+    assert "| learning_rate=0.001 " in capsys.readouterr().out
+
+
+def test_a_killed_sweep_resumes_and_runs_no_trial_twice(tmp_path):
+    cfg, out = tmp_path / "s.toml", tmp_path / "out"
+    cfg.write_text(TINY.replace('"dqn.learning_rate" = [0.001, 0.0005]', '"dqn.learning_rate" = [0.001]'))
+    cmd = [sys.executable, "-m", "curriculum.cli", "sweep", str(cfg), "--out", str(out), "--workers", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    first, second = out / "trials" / "000-s0", out / "trials" / "000-s1"
+
+    def mid_second_trial() -> bool:  # the first is done, the second has checkpointed and played on
+        rows = read_csv_rows(second / "metrics.csv") if (second / "metrics.csv").is_file() else []
+        return (
+            (first / "evaluation.json").is_file()
+            and (second / "checkpoint.pt").is_file()
+            and any(int(r["step"]) > 100 for r in rows)
+        )
+
+    deadline = time.monotonic() + 240  # a wait on the sweep's files, not a guess at its speed
+    while not mid_second_trial() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.01)
+    os.killpg(proc.pid, signal.SIGKILL)  # the pool's worker too
+    proc.wait()
+    assert mid_second_trial() and not (second / "evaluation.json").is_file()
+    done_at = (first / "evaluation.json").stat().st_mtime_ns
+
+    assert subprocess.run(cmd, capture_output=True, timeout=300).returncode == 0
+    assert (first / "evaluation.json").stat().st_mtime_ns == done_at  # not run again
+    episodes = [int(r["episode"]) for r in read_csv_rows(second / "metrics.csv")]
+    assert episodes == list(range(len(episodes)))  # resumed: no episode counted twice or lost
+    assert len(list(csv.DictReader(open(out / "results.csv")))) == 2
+
+
+def test_the_ray_backend_gives_the_local_results(tmp_path):
+    pytest.importorskip("ray")  # the [ray] extra; `make install` installs it
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(TINY.replace("seeds = [0, 1]", "seeds = [0]"))
+    for backend in ("local", "ray"):
+        assert main(["sweep", str(cfg), "--out", str(tmp_path / backend), "--backend", backend]) == 0
+    local, ray = (list(csv.DictReader(open(tmp_path / b / "results.csv"))) for b in ("local", "ray"))
+    assert [{k: v for k, v in r.items() if k != "wall_s"} for r in local] == [
+        {k: v for k, v in r.items() if k != "wall_s"} for r in ray
+    ]
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"seeds": [0], "colour": 1}, r"unknown sweep key\(s\) \['colour'\]"),
+        ({"grid": {"dqn.learning_rate": []}}, r"grid axis 'dqn.learning_rate' must be a non-empty list"),
+        ({"grid": {"speed": [1]}}, r"unknown sweep key 'speed'"),
+        (
+            {"grid": {"reward_options.w_dev": ["high"]}},
+            r"setting 'w_dev=high'.*w_dev must be a finite number",
+        ),
+        ({"grid": {"steps": [1.5]}}, r"setting 'steps=1.5'.*steps must be an int"),
+        ({"base": {"task": "Z"}}, r"unknown task 'Z'"),
+    ],
+)
+def test_bad_sweep_configs_are_refused_with_the_key_named(change, message):
+    data = {"seeds": [0], "base": {"task": "A", "reward": "enhanced"}, **change}
+    with pytest.raises(ValueError, match=message):
+        SweepConfig.from_dict(data)
