@@ -107,20 +107,16 @@ class SweepConfig:
         base = {**copy.deepcopy(TRIAL_DEFAULTS), **_table(data, "base")}
         check_keys("sweep base", base, TRIAL_DEFAULTS)
         grid = _table(data, "grid")
-        for key, values in grid.items():
+        for key in grid:
             _dotted_check(key)
-            if not isinstance(values, list) or not values:
-                raise ValueError(f"sweep grid axis {key!r} must be a non-empty list, got {values!r}")
-        settings = []
-        for combo in itertools.product(*grid.values()):
-            changes = dict(zip(grid, combo))
-            label = ", ".join(f"{k.split('.')[-1]}={v}" for k, v in changes.items()) or "base"
-            settings.append(Setting(label, _apply(base, changes), changes))
-        if "baseline" in data:
-            changes = _table(data, "baseline")
-            for key in changes:
+        settings = list(_grid_settings(base, grid, ""))
+        if "baseline" in data:  # its list values are axes of its own (one scratch baseline per task, say)
+            baseline = _table(data, "baseline")
+            for key in baseline:
                 _dotted_check(key)
-            settings.append(Setting("baseline", _apply(base, changes), changes))
+            fixed = {k: v for k, v in baseline.items() if not isinstance(v, list)}
+            axes = {k: v for k, v in baseline.items() if isinstance(v, list)}
+            settings += _grid_settings(_apply(base, fixed), axes, "baseline", fixed)
         for s in settings:
             try:
                 trial_spec(s.values, seeds[0], expert_dir=Path("expert"))
@@ -137,6 +133,18 @@ class SweepConfig:
         except tomllib.TOMLDecodeError as e:
             raise ValueError(f"sweep config {str(path)!r} is not valid TOML: {e}") from None
         return cls.from_dict(data)
+
+
+def _grid_settings(base: dict, axes: dict, name: str, fixed: dict | None = None):
+    """One setting per point of the axes' product, labelled by its coordinates (after ``name``)."""
+    for key, values in axes.items():
+        if not isinstance(values, list) or not values:
+            raise ValueError(f"sweep grid axis {key!r} must be a non-empty list, got {values!r}")
+    for combo in itertools.product(*axes.values()):
+        changes = dict(zip(axes, combo))
+        coords = ", ".join(f"{k.split('.')[-1]}={v}" for k, v in changes.items())
+        label = ", ".join(p for p in (name, coords) if p) or "base"
+        yield Setting(label, _apply(base, changes), {**(fixed or {}), **changes})
 
 
 def _table(data: dict, key: str) -> dict:
@@ -171,12 +179,14 @@ def trial_spec(values: dict, seed: int, expert_dir: Path | str | None) -> RunSpe
 
     check_choice("task", values["task"], tuple(TASKS))
     dqn = DQNConfig.preset(values["preset"]).replace(**values["dqn"])
-    expert = values["expert"]
-    source = "planner" if expert == "planner" else expert_dir if expert is not None else None
+    expert, path = values["expert"], values["path"]
+    check_choice("path", path, (1, 2, 3))
     if expert not in (None, "planner"):
         check_choice("expert task", expert, tuple(TASKS))
+    # path 1 is scratch whatever the expert (a grid over path keeps one expert for its other values)
+    source = None if expert is None or path == 1 else "planner" if expert == "planner" else expert_dir
     transfer = transfer_config(
-        values["path"] if expert is not None else 1, source, dqn, values["steps"],
+        path if source is not None else 1, source, dqn, values["steps"],
         beta0=values["beta0"], t_trans_fraction=values["t_trans_fraction"], t_trans_base="exploration",
     )  # fmt: skip
     steps = check_positive_int("steps", values["steps"])

@@ -113,3 +113,22 @@ def test_bad_sweep_configs_are_refused_with_the_key_named(change, message):
     data = {"seeds": [0], "base": {"task": "A", "reward": "enhanced"}, **change}
     with pytest.raises(ValueError, match=message):
         SweepConfig.from_dict(data)
+
+
+def test_the_packaged_case_studies_are_valid_sweeps_of_the_papers_settings():
+    from pathlib import Path
+
+    import curriculum
+
+    folder = Path(curriculum.__file__).parent / "configs" / "case-studies"
+    studies = {f.stem: SweepConfig.load(f) for f in sorted(folder.glob("*.toml"))}
+    assert set(studies) == {f"{n}{s}" for n in ("reward", "copy-expert", "transfer-period", "transfer-belief")
+                            for s in ("", "-paper")}  # fmt: skip
+    for name, study in studies.items():
+        assert len(study.seeds) == (10 if name.endswith("-paper") else 5) and study.eval_episodes == 500
+    period = studies["transfer-period"]
+    assert [s.label for s in period.settings][-2:] == ["baseline, task=B", "baseline, task=D"]
+    assert {s.values["path"] for s in period.settings} == {1, 3}
+    assert [s.values["reward_options"].get("w_dev") for s in studies["reward"].settings] == [
+        0.0, 0.5, 1.0, 1.5, 2.0, None
+    ]  # fmt: skip
