@@ -5,7 +5,8 @@ observation), predicts every other ship over a horizon, and scores a fixed famil
 the ship it steers: "hold action a for k steps (k = 1 .. max_hold), then steer towards the goal
 edge", plus "steer towards the goal edge now". Each plan is simulated with the world's own rules
 (`marine_zoo.world.follow` for the dynamics, lag included, `reflect` for scripted ships at the
-boundary, the swept closest-approach test for contacts); the first action of the cheapest plan is
+boundary, the swept closest-approach test for contacts: `swept_gaps` for ships and circle obstacles,
+`capsule_gaps` for segments and the edges of polygons); the first action of the cheapest plan is
 taken, and the planner plans again next step.
 
 | plan outcome | cost |
@@ -31,7 +32,7 @@ from gymnasium import spaces
 
 from marine_zoo.spec import ACTIONS, MAX_SPEED, STRAIGHT_ACTION
 from marine_zoo.validation import check_finite, check_positive_int
-from marine_zoo.world import GOAL_AXES, TAU, follow, reflect, swept_gaps
+from marine_zoo.world import GOAL_AXES, TAU, capsule_gaps, follow, reflect, swept_gaps
 
 #: the cost of a plan that fails (a collision or leaving the area), less its time
 FAIL_COST = 1e6
@@ -121,9 +122,11 @@ class PlannerPolicy:
     def costs(self, snap, me) -> np.ndarray:
         """The cost of every plan from this state (see the module's table)."""
         tx, ty, t_radius = self._tracks(snap, me)
-        obs_x = np.array([o.x for o in snap.obstacles])
-        obs_y = np.array([o.y for o in snap.obstacles])
-        obs_reach = np.array([o.radius for o in snap.obstacles]) + me.radius
+        circles = [o for o in snap.obstacles if o.kind == "circle"]
+        obs_x = np.array([o.x for o in circles])
+        obs_y = np.array([o.y for o in circles])
+        obs_reach = np.array([o.radius for o in circles]) + me.radius
+        edges = _Edges(snap.obstacles, me.radius, self.margin)
         axis, sign = GOAL_AXES[me.goal]
         size = (snap.width, snap.height)[axis]
         goal_fraction = snap.goal_band / size
@@ -147,6 +150,8 @@ class PlannerPolicy:
                 gap = _closest(x, y, nx, ny, tx[t], ty[t], tx[t + 1], ty[t + 1], t_radius + me.radius)
             if len(obs_x):
                 gap = np.minimum(gap, _closest(x, y, nx, ny, obs_x, obs_y, obs_x, obs_y, obs_reach))
+            if edges.count:
+                gap = np.minimum(gap, edges.gaps(x, y, nx, ny))
             x, y = nx, ny
             live = ~done
             min_gap = np.where(live, np.minimum(min_gap, gap), min_gap)
@@ -168,6 +173,50 @@ class PlannerPolicy:
         safe = cost < FAIL_COST / 2
         cost[safe] += np.maximum(self.margin - min_gap[safe], 0.0)
         return cost
+
+
+class _Edges:
+    """The segment obstacles and the polygons' edges, as seen by one ship: ``gaps`` gives each plan's
+    smallest swept gap to them over one step.
+
+    A plan's gap only counts once it is below the margin (a touch, or the closeness cost), so a pair
+    whose boxes, grown by the ship's radius, the edge's half-width and the margin, do not overlap cannot
+    matter: the exact `capsule_gaps` runs on the few pairs that pass that cheap test, and the others
+    read as inf.
+    """
+
+    def __init__(self, obstacles, radius: float, margin: float) -> None:
+        edges = []
+        for o in obstacles:
+            if o.kind == "segment":
+                edges.append((*o.vertices[0], *o.vertices[1], o.edge_radius))
+            elif o.kind == "polygon":
+                corners = o.vertices
+                edges += [(*corners[i - 1], *corners[i], o.edge_radius) for i in range(len(corners))]
+        self.ax, self.ay, self.bx, self.by, half_width = np.array(edges, np.float64).reshape(-1, 5).T
+        self.count = len(edges)
+        self.reach = half_width + radius
+        grow = self.reach + margin
+        self.x_lo, self.x_hi = np.minimum(self.ax, self.bx) - grow, np.maximum(self.ax, self.bx) + grow
+        self.y_lo, self.y_hi = np.minimum(self.ay, self.by) - grow, np.maximum(self.ay, self.by) + grow
+
+    def gaps(self, x, y, nx, ny) -> np.ndarray:
+        """Each plan's smallest gap moving from (x, y) to (nx, ny) (inf where none is near)."""
+        near = (
+            (np.minimum(x, nx)[:, None] <= self.x_hi)
+            & (np.maximum(x, nx)[:, None] >= self.x_lo)
+            & (np.minimum(y, ny)[:, None] <= self.y_hi)
+            & (np.maximum(y, ny)[:, None] >= self.y_lo)
+        )
+        plan, edge = np.nonzero(near)
+        gap = np.full(len(x), np.inf)
+        if len(plan):
+            pair_gaps = capsule_gaps(
+                x[plan], y[plan], nx[plan], ny[plan],
+                self.ax[edge], self.ay[edge], self.bx[edge], self.by[edge], self.reach[edge],
+            )  # fmt: skip
+            np.minimum.at(gap, plan, pair_gaps)
+        return gap
 
 
 def _closest(x, y, nx, ny, ox, oy, onx, ony, reach) -> np.ndarray:

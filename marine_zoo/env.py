@@ -157,6 +157,7 @@ class MarineZooEnv(ParallelEnv):
         self.state_space = spaces.Box(-1.0, 1.0, shape=(n_state,), dtype=np.float32)
         self.np_random, _ = seeding.np_random(None)
         self.world: World | None = None
+        self._window = None  # the render() window, made at the first render()
         self.agents: list[str] = []
 
     # PettingZoo looks spaces up through these; they return the cached objects.
@@ -347,9 +348,11 @@ class MarineZooEnv(ParallelEnv):
             return None
         if self.world is None:
             raise ValueError("render() called before reset()")
-        from marine_zoo.rendering import render_rgb  # OpenCV loads only for envs that draw
+        if self._window is None:
+            from marine_zoo.rendering import Window  # OpenCV loads only for envs that draw
 
-        return render_rgb(self.world)
+            self._window = Window()
+        return self._window.render(self.world)
 
     def close(self) -> None:
         self.world = None

@@ -18,7 +18,9 @@ entity              what
 ``world``           a transform that flips y, so north is up in the viewer while data stay in world px
 ``world/boundary``  the water area's edge (line strip)
 ``world/goal``      the own ship's goal band (box)
-``world/obstacles`` static obstacles (points with their radii), logged at each episode's start
+``world/obstacles`` static circle obstacles (points with their radii), logged at each episode's start
+``world/shapes``    the other static obstacles, logged with them: polygons as closed outlines, segments
+                    as strips as wide as they are (empty when there are none, so none stay from before)
 ``world/ships``     every ship: position, radius, colour (green own ship, red targets), label; ship 0 first
 ``world/headings``  an arrow per ship along its heading
 ``world/trails``    each ship's path so far this episode (line strips)
@@ -58,6 +60,7 @@ OBS_KINDS = ("image", "rays", "vector")
 _FINISHED_COLOUR = (150, 150, 150)  # a learning target that finished and left the water
 _HEADING_LENGTH = 1.8  # heading arrows are this many radii long
 _RAY_COLOUR = (60, 120, 220)
+_OUTLINE_RADIUS = 1.0  # px: the line radius of a polygon's outline, and the least a segment is drawn with
 
 
 class Recording:
@@ -232,9 +235,15 @@ class EpisodeRecorder:
         )  # fmt: skip
         log(
             "world/obstacles",
-            rr.Points2D([(o.x, o.y) for o in w.obstacles], radii=[o.radius for o in w.obstacles],
-                        colors=[RGB_PALETTE["other"]] * len(w.obstacles)),
+            rr.Points2D([(o.x, o.y) for o in w.circles], radii=[o.radius for o in w.circles],
+                        colors=[RGB_PALETTE["other"]] * len(w.circles)),
         )  # fmt: skip
+        outlines = [(*o.vertices, o.vertices[0]) if o.kind == "polygon" else o.vertices for o in w.shapes]
+        widths = [max(o.edge_radius, _OUTLINE_RADIUS) for o in w.shapes]
+        log(
+            "world/shapes",
+            rr.LineStrips2D(outlines, radii=widths, colors=[RGB_PALETTE["other"]] * len(w.shapes)),
+        )
         # What stays put all episode is logged once; the viewer joins it with each step's positions.
         self.radii = np.array([s.radius for s in w.ships])
         labels = ["own_ship" if s.index == 0 else f"target_{s.index - 1}" for s in w.ships]

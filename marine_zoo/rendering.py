@@ -7,9 +7,17 @@ drawing routine. World y points north; image rows point down, so rows are flippe
 
 Coordinates: world point (x, y) lies at continuous image position (x * kx, (H - y) * ky), where pixel
 (i, j) covers [j, j + 1) x [i, i + 1); OpenCV puts pixel centres on integers, hence the ``- 0.5``. Shapes
-are drawn sub-pixel (``SHIFT`` fractional bits) and anti-aliased. Every shape is an axis-aligned ellipse
+are drawn sub-pixel (``SHIFT`` fractional bits) and anti-aliased. Every disc is an axis-aligned ellipse
 with axes (r * kx, r * ky), so a non-square area maps exactly; the heading slice's parametric angles are
 then exactly the world's sector.
+
+Polygons and segments are filled by the area they cover, not by OpenCV's anti-aliased fill (which paints
+about half a pixel past an edge, so a coastline's long edges came out darker at one drawing size than at
+another, and two polygons sharing an edge showed a seam between them): all of them are drawn hard-edged
+into one mask of at least ``COVERAGE_SIZE`` pixels across, averaged down to each pixel's covered fraction
+and blended over the water once per episode. A segment of radius r is the convex polygon of its sides and
+its rounded ends (each end's half circle in ``CAP_POINTS`` corners); one of radius 0 is drawn a pixel wide,
+so that it shows.
 """
 
 from __future__ import annotations
@@ -29,6 +37,11 @@ SLICE_COLOUR = (20, 20, 20)
 SLICE_HALF_ANGLE = 25
 SHIFT = 4  # sub-pixel drawing: coordinates carry 4 fractional bits
 _ONE = 1 << SHIFT
+#: corners along each rounded end of a segment obstacle (its half circle)
+CAP_POINTS = 9
+#: polygons and segments are drawn into a mask at least this many pixels across (a whole multiple of the
+#: canvas: 2 x for the 400 px window, 5 x for the 168 px fast canvas)
+COVERAGE_SIZE = 800
 
 
 def to_gray(rgb: tuple[int, int, int]) -> int:
@@ -65,7 +78,9 @@ class Painter:
     def set_static(self, world) -> None:
         """Paint the parts that do not move during an episode (water, goal band, obstacles)."""
         np.copyto(self.background, self._water_and_goal)
-        for o in world.obstacles:
+        if world.shapes:
+            self._fill_shapes(self.background, world.shapes, self.palette["other"])
+        for o in world.circles:
             self._disc(self.background, o.x, o.y, o.radius, self._colour["other"], None)
         self._static_of = world
 
@@ -82,15 +97,54 @@ class Painter:
             self._disc(self.canvas, ego.x, ego.y, ego.radius, self._colour["ego"], ego.heading, slice_)
         return self.canvas
 
+    def _fill_shapes(self, img, shapes, colour) -> None:
+        """Blend ``colour`` over ``img`` by the fraction of each pixel that the polygons and segments
+        (`marine_zoo.world.Obstacle`) cover, found on a finer mask (``COVERAGE_SIZE``)."""
+        rows, cols = img.shape[:2]
+        f = -(-COVERAGE_SIZE // max(rows, cols))  # the whole factor that reaches COVERAGE_SIZE
+        mask = np.zeros((rows * f, cols * f), np.uint8)
+        for o in shapes:
+            if o.kind == "segment" and o.edge_radius == 0.0:
+                cv2.line(mask, *(self._pixel(x, y, f) for x, y in o.vertices), 255, f, cv2.LINE_8, SHIFT)
+            else:
+                corners = np.array([self._pixel(x, y, f) for x, y in _outline(o)], np.int32)
+                cv2.fillConvexPoly(mask, corners, 255, cv2.LINE_8, SHIFT)
+        cover = cv2.resize(mask, (cols, rows), interpolation=cv2.INTER_AREA)
+        img[cover == 255] = colour
+        edge = (cover > 0) & (cover < 255)  # blend only the partly covered pixels: few, and it is float work
+        alpha = cover[edge].astype(np.float64) / 255.0
+        if img.ndim == 3:
+            alpha = alpha[:, None]
+        img[edge] = np.round(img[edge] * (1.0 - alpha) + np.asarray(colour, np.float64) * alpha)
+
+    def _pixel(self, x: float, y: float, scale: int = 1) -> tuple[int, int]:
+        """A world point's sub-pixel position (``SHIFT`` fractional bits, pixel centres on integers) on the
+        canvas, or on an image ``scale`` times finer."""
+        column = x * self.kx * scale - 0.5
+        row = (self.height - y) * self.ky * scale - 0.5
+        return round(column * _ONE), round(row * _ONE)
+
     def _disc(self, img, x, y, r, colour, heading, slice_colour=None) -> None:
         """A filled disc, with a dark sector along ``heading`` unless it is None (an obstacle)."""
-        c = (round((x * self.kx - 0.5) * _ONE), round(((self.height - y) * self.ky - 0.5) * _ONE))
+        c = self._pixel(x, y)
         axes = (max(round(r * self.kx * _ONE), 1), max(round(r * self.ky * _ONE), 1))
         cv2.ellipse(img, c, axes, 0, 0, 360, colour, -1, cv2.LINE_AA, SHIFT)
         if heading is not None:
             a = -math.degrees(heading)  # image y points down, so angles turn the other way
             half = SLICE_HALF_ANGLE
             cv2.ellipse(img, c, axes, 0, a - half, a + half, slice_colour, -1, cv2.LINE_AA, SHIFT)
+
+
+def _outline(o) -> np.ndarray:
+    """The corners of a polygon obstacle, or of a segment obstacle's rounded outline (world px)."""
+    if o.kind == "polygon":
+        return np.array(o.vertices)
+    ((ax, ay), (bx, by)), r = o.vertices, o.edge_radius
+    along = math.atan2(by - ay, bx - ax)
+    half = np.linspace(-math.pi / 2, math.pi / 2, CAP_POINTS)
+    angles = np.concatenate([along + half, along + math.pi + half])  # round b's end, then a's
+    ends = np.repeat([[bx, by], [ax, ay]], CAP_POINTS, axis=0)
+    return ends + r * np.stack([np.cos(angles), np.sin(angles)], axis=1)
 
 
 def _cv_colour(c) -> tuple:
@@ -113,6 +167,18 @@ def window_painter(world) -> Painter:
     return Painter(world.width, world.height, world.goal_band, rows, cols, RGB_PALETTE)
 
 
-def render_rgb(world) -> np.ndarray:
-    """The window as a fresh (H, W, 3) uint8 array: the own ship green, everything else red."""
-    return window_painter(world).paint(world, world.ships[0]).copy()
+class Window:
+    """An env's ``render()`` window: one full-resolution painter kept from frame to frame, so the static
+    scene is painted once per episode, not once per frame (filling a coastline's polygons by their
+    covered area takes milliseconds)."""
+
+    def __init__(self) -> None:
+        self._painter: Painter | None = None
+        self._geometry = None
+
+    def render(self, world) -> np.ndarray:
+        """The window as a fresh (H, W, 3) uint8 array: the own ship green, everything else red."""
+        geometry = (world.width, world.height, world.goal_band)
+        if geometry != self._geometry:  # a task of another size: a canvas to match
+            self._painter, self._geometry = window_painter(world), geometry
+        return self._painter.paint(world, world.ships[0]).copy()

@@ -3,12 +3,18 @@
 A scenario is a dict in the DESIGN format::
 
     {"own_ship":  {"position": [200, 30], "heading": 1.5708, "radius": 10, "dynamics": "small"},
-     "obstacles": [{"position": [200, 200], "radius": 20}],
+     "obstacles": [{"position": [200, 200], "radius": 20},
+                   {"shape": "polygon", "vertices": [[40, 300], [90, 300], [70, 340]]},
+                   {"shape": "segment", "a": [250, 150], "b": [390, 150], "radius": 4}],
      "targets":   [{"position": [20, 250], "heading": 0.0, "speed": 20, "radius": 10,
                     "behavior": "constant", "boundary": "reflect"}]}
 
-The first ``learning_targets`` targets become agents: their ``behavior`` is ignored and their ``goal``
-edge defaults to the edge opposite the one they start nearest to.
+An obstacle without ``shape`` is a circle. The first ``learning_targets`` targets become agents: their
+``behavior`` is ignored and their ``goal`` edge defaults to the edge opposite the one they start nearest to.
+
+Overlap at the start is judged with the shapes' own geometry (pymunk's point queries for polygons and
+segments): no ship may touch anything, and circle obstacles may not touch each other, as before; polygons
+and segments may touch or overlap other obstacles (a pier runs out from the shore it joins).
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ import math
 from collections.abc import Mapping
 
 import numpy as np
+import pymunk
 
 from marine_zoo.behaviors import BEHAVIORS
 from marine_zoo.spec import (
@@ -25,11 +32,14 @@ from marine_zoo.spec import (
     EDGES,
     MAX_OBSTACLES,
     MAX_SHIPS,
+    OBSTACLE_KINDS,
+    ObstacleShape,
     Placement,
     ShipPlacement,
     TaskSpec,
 )
 from marine_zoo.validation import check_choice, check_finite
+from marine_zoo.world import add_static
 
 OPPOSITE = {"top": "bottom", "bottom": "top", "left": "right", "right": "left"}
 #: learning targets spawn this far inside their start edge, in the middle 60% of it
@@ -38,9 +48,11 @@ _MAX_TRIES = 10_000
 
 _FIELDS = {
     "own_ship": ({"position"}, {"heading", "radius", "dynamics", "speed"}),
-    "obstacles": ({"position", "radius"}, set()),
+    "obstacles": ({"position", "radius"}, {"shape"}),  # a circle
     "targets": ({"position", "heading", "speed", "radius"}, {"behavior", "goal", "dynamics", "boundary"}),
 }
+#: the fields of the obstacles of other shapes: (required, optional)
+_SHAPE_FIELDS = {"polygon": ({"shape", "vertices"}, set()), "segment": ({"shape", "a", "b"}, {"radius"})}
 
 
 def sample_placement(task: TaskSpec, learning_targets: int, rng: np.random.Generator) -> Placement:
@@ -48,12 +60,19 @@ def sample_placement(task: TaskSpec, learning_targets: int, rng: np.random.Gener
     own = ShipPlacement(
         task.own_start, task.own_heading, task.own_speed, task.own_radius, task.dynamics, None, "top"
     )
-    circles = [(np.asarray(own.position), own.radius)]
+    fixed = list(task.fixed_obstacles)
+    circles = [(np.asarray(o.vertices[0]), o.radius) for o in fixed if o.kind == "circle"]
+    land = [shape for _, shape in _shapes_of(fixed)]
 
     def free(p: np.ndarray, r: float, clearance: float = 0.0) -> bool:
-        return all(np.hypot(*(p - q)) > r + rq + clearance for q, rq in circles)
+        return all(np.hypot(*(p - q)) > r + rq + clearance for q, rq in circles) and all(
+            shape.point_query(tuple(p)).distance > r + clearance for shape in land
+        )
 
-    obstacles = []
+    if fixed and not free(np.asarray(own.position), own.radius):
+        raise ValueError(f"task {task.name!r}: a fixed obstacle overlaps the own ship's start")
+    circles.append((np.asarray(own.position), own.radius))
+    obstacles = fixed
     x0, x1, y0, y1 = task.obstacle_region
     r = task.obstacle_radius
     for _ in range(task.n_obstacles):
@@ -67,7 +86,7 @@ def sample_placement(task: TaskSpec, learning_targets: int, rng: np.random.Gener
             task,
         )
         circles.append((p, r))
-        obstacles.append(((float(p[0]), float(p[1])), r))
+        obstacles.append(ObstacleShape.circle((float(p[0]), float(p[1])), r))
 
     targets = []
     rt = task.target_radius
@@ -98,6 +117,16 @@ def sample_placement(task: TaskSpec, learning_targets: int, rng: np.random.Gener
         circles.append((p, rt))
         targets.append(ship)
     return Placement(own, targets, obstacles)
+
+
+def _shapes_of(obstacles: list[ObstacleShape]) -> list[tuple[int, pymunk.Shape]]:
+    """(index, pymunk shape) of every polygon and segment among ``obstacles``, in a space of their own so
+    that their point queries answer."""
+    shaped = [(k, o) for k, o in enumerate(obstacles) if o.kind != "circle"]
+    if not shaped:
+        return []  # no space to build (a reset of a circle task pays nothing)
+    space = pymunk.Space()
+    return [(k, add_static(space, o)) for k, o in shaped]
 
 
 def _rejection(draw, ok, what: str, task: TaskSpec) -> np.ndarray:
@@ -144,10 +173,9 @@ def parse_scenario(scenario: Mapping, task: TaskSpec, learning_targets: int) -> 
         None,
         "top",
     )
-    obstacles = []
-    for k, ob in enumerate(scenario.get("obstacles", [])):
-        ob = _check_object(f"obstacles[{k}]", ob, task)
-        obstacles.append((ob["position"], float(ob["radius"])))
+    obstacles = [
+        _check_obstacle(f"obstacles[{k}]", ob, task) for k, ob in enumerate(scenario.get("obstacles", []))
+    ]
     targets = []
     raw_targets = list(scenario.get("targets", []))
     if 1 + len(raw_targets) > MAX_SHIPS or len(obstacles) > MAX_OBSTACLES:  # the state() layout's capacity
@@ -192,6 +220,27 @@ def _check_keys(where: str, obj: Mapping, required: set, optional: set) -> None:
         raise ValueError(f"{where} has unknown field(s) {unknown}; allowed: {sorted(required | optional)}")
 
 
+def _check_obstacle(where: str, obj, task: TaskSpec) -> ObstacleShape:
+    """An obstacle dict as an `ObstacleShape` (ValueError naming ``where`` and the bad value)."""
+    if not isinstance(obj, Mapping):
+        raise ValueError(f"{where} must be a dict, got {obj!r}")
+    kind = obj.get("shape", "circle")
+    check_choice(f"{where}.shape", kind, OBSTACLE_KINDS)
+    if kind == "circle":
+        obj = _check_object(where, obj, task)
+        return ObstacleShape.circle(obj["position"], float(obj["radius"]))
+    _check_keys(where, obj, *_SHAPE_FIELDS[kind])
+    try:
+        if kind == "polygon":
+            shape = ObstacleShape.polygon(obj["vertices"])
+        else:
+            shape = ObstacleShape.segment(obj["a"], obj["b"], obj.get("radius", 0.0))
+    except ValueError as e:
+        raise ValueError(f"{where}: {e}") from None
+    shape.check_inside(where, task.width, task.height)
+    return shape
+
+
 def _check_object(where: str, obj, task: TaskSpec) -> dict:
     if not isinstance(obj, Mapping):
         raise ValueError(f"{where} must be a dict, got {obj!r}")
@@ -225,11 +274,17 @@ def _check_object(where: str, obj, task: TaskSpec) -> dict:
 
 
 def _check_overlap(p: Placement) -> None:
-    named = [("own_ship", p.own.position, p.own.radius)]
-    named += [(f"targets[{k}]", t.position, t.radius) for k, t in enumerate(p.targets)]
-    named += [(f"obstacles[{k}]", pos, r) for k, (pos, r) in enumerate(p.obstacles)]
+    ships = [("own_ship", p.own.position, p.own.radius)]
+    ships += [(f"targets[{k}]", t.position, t.radius) for k, t in enumerate(p.targets)]
+    named = ships + [
+        (f"obstacles[{k}]", o.vertices[0], o.radius) for k, o in enumerate(p.obstacles) if o.kind == "circle"
+    ]
     for a in range(len(named)):
         for b in range(a + 1, len(named)):
             (na, pa, ra), (nb, pb, rb) = named[a], named[b]
             if math.dist(pa, pb) <= ra + rb:
                 raise ValueError(f"scenario objects {na} and {nb} overlap at the start")
+    for k, shape in _shapes_of(p.obstacles):
+        for name, position, r in ships:
+            if shape.point_query(position).distance <= r:
+                raise ValueError(f"scenario objects {name} and obstacles[{k}] overlap at the start")

@@ -1,4 +1,5 @@
-"""Built-in scenarios: the 22 encounter situations of Imazu (1987), the maritime field's standard test.
+"""Built-in scenarios: the 22 encounter situations of Imazu (1987), the maritime field's standard test, and
+a harbour entrance (:func:`harbour`: shores, breakwaters and a rock as polygons and segments).
 
 (`marine_zoo.scenario`, singular, parses and validates scenario dicts; this module makes them.)
 
@@ -20,6 +21,7 @@ swap a case (the open implementations disagree on cases 8, 12 and 22: docs/imazu
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Mapping
 
@@ -100,3 +102,41 @@ def imazu(case: int, behavior: str = "constant", table: Mapping[int, tuple] = IM
                         "radius": task.target_radius, "behavior": behavior, "boundary": "leave"})  # fmt: skip
     own = {"position": [x0, y0], "heading": north, "speed": task.own_speed, "radius": task.own_radius}
     return {"own_ship": own, "targets": targets}
+
+
+#: The harbour of :func:`harbour`: shores, breakwaters (the entrance between their heads is 60 px wide, its
+#: centre at x = 270, east of the own ship's line north), a rock inside and a buoy off the entrance.
+HARBOUR_OBSTACLES = (
+    {"shape": "polygon", "vertices": [[0, 0], [30, 0], [50, 210], [0, 220]]},  # west shore
+    {"shape": "polygon", "vertices": [[370, 0], [400, 0], [400, 220], [350, 210]]},  # east shore
+    {"shape": "segment", "a": [45, 205], "b": [235, 215], "radius": 5},  # west breakwater
+    {"shape": "segment", "a": [355, 205], "b": [305, 215], "radius": 5},  # east breakwater
+    {"shape": "polygon", "vertices": [[110, 300], [160, 290], [145, 335]]},  # a rock inside
+    {"position": [232, 120], "radius": 8},  # a buoy on the approach
+)
+
+
+def harbour(traffic: bool = True, behavior: str = "constant") -> dict:
+    """The scenario dict of a harbour entrance: the own ship comes in from open water, through the gap
+    between two breakwaters, to the goal band at the top (the inner harbour's quay).
+
+    The own ship starts at (200, 30) heading north, on a line that meets the west breakwater: it must
+    pass the buoy and turn for the entrance, whose centre lies 70 px east. With ``traffic``, a ship
+    leaves the harbour down the middle of the entrance at 8 px/step and sails on out of the water
+    (``"boundary": "leave"``), so the own ship must let it pass the narrows first.
+
+    Args:
+        traffic: add the outgoing ship.
+        behavior: its behaviour (a name in ``marine_zoo.behaviors.BEHAVIORS``).
+
+    Returns:
+        ``{"own_ship": {...}, "obstacles": [...], "targets": [...]}`` for ``reset(options={"scenario": ...})``
+        on any task (obstacles: :data:`HARBOUR_OBSTACLES`).
+    """
+    check_choice("behavior", behavior, tuple(BEHAVIORS))
+    targets = []
+    if traffic:
+        targets.append({"position": [270, 330], "heading": 1.5 * math.pi, "speed": 8.0, "radius": 10.0,
+                        "behavior": behavior, "boundary": "leave"})  # fmt: skip
+    own = {"position": [200, 30], "heading": math.pi / 2, "radius": 10.0}
+    return {"own_ship": own, "obstacles": copy.deepcopy(list(HARBOUR_OBSTACLES)), "targets": targets}

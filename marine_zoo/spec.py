@@ -30,8 +30,127 @@ MAX_SHIPS = 8
 MAX_OBSTACLES = 8
 
 EDGES = ("top", "bottom", "left", "right")
+#: the shapes a static obstacle may have (`ObstacleShape.kind`)
+OBSTACLE_KINDS = ("circle", "polygon", "segment")
 #: what a scripted ship does at the area's edge: mirror back inside, or leave the water (it is removed)
 BOUNDARIES = ("reflect", "leave")
+
+
+def _point(name: str, value) -> tuple[float, float]:
+    """``value`` as an (x, y) pair of finite floats, else a ValueError naming ``name`` and the value."""
+    try:
+        x, y = (float(v) for v in value)
+    except (TypeError, ValueError):
+        x = y = math.nan
+    if not (math.isfinite(x) and math.isfinite(y)) or isinstance(value, str):
+        raise ValueError(f"{name} must be a point [x, y] of finite numbers, got {value!r}")
+    return x, y
+
+
+def _counter_clockwise(vertices: tuple[tuple[float, float], ...], raw) -> tuple[tuple[float, float], ...]:
+    """The corners of a convex polygon in counter-clockwise order, or a ValueError naming ``raw``.
+
+    Every corner must turn the same way, and the turns must add up to one full turn: that refuses
+    dents, three corners on a line (a zero turn, repeated points included) and self-crossing stars. pymunk
+    would take the convex hull of such input without a word, and the shape would not be the one asked for.
+    """
+    crosses, turning = [], 0.0
+    for i in range(len(vertices)):
+        (x0, y0), (x1, y1), (x2, y2) = vertices[i - 1], vertices[i], vertices[(i + 1) % len(vertices)]
+        ex, ey, fx, fy = x1 - x0, y1 - y0, x2 - x1, y2 - y1
+        cross = ex * fy - ey * fx
+        crosses.append(cross)
+        turning += math.atan2(cross, ex * fx + ey * fy)
+    if all(c > 0.0 for c in crosses) and abs(turning - 2 * math.pi) < 1e-6:
+        return vertices
+    if all(c < 0.0 for c in crosses) and abs(turning + 2 * math.pi) < 1e-6:
+        return vertices[::-1]
+    raise ValueError(
+        f"polygon vertices {raw!r} are not a convex polygon; allowed: its corners in order around it "
+        "(either way), every one turning the same way, no three on a line"
+    )
+
+
+@dataclass(frozen=True)
+class ObstacleShape:
+    """A static obstacle: the convex hull of ``vertices`` grown by ``radius`` px (world frame).
+
+    ===========  ===========================================  ================================
+    ``kind``     ``vertices``                                  ``radius``
+    ===========  ===========================================  ================================
+    ``circle``   its centre (one point)                        its radius, > 0
+    ``polygon``  >= 3 corners of a convex polygon, stored       0 (sharp corners)
+                 counter-clockwise (clockwise input is turned)
+    ``segment``  its two ends, distinct (a pier, a coastline)   half its width, >= 0
+    ===========  ===========================================  ================================
+
+    Build one with :meth:`circle`, :meth:`polygon` or :meth:`segment`. A bad shape (unknown kind, a
+    polygon with fewer than 3 corners or one that is not convex, a zero-length segment, NaN or infinite
+    numbers) raises ValueError naming the value.
+    """
+
+    kind: str
+    vertices: tuple[tuple[float, float], ...]
+    radius: float = 0.0
+
+    def __post_init__(self) -> None:
+        check_choice("obstacle shape", self.kind, OBSTACLE_KINDS)
+        raw = self.vertices
+        if isinstance(raw, str) or not hasattr(raw, "__len__"):
+            raise ValueError(f"{self.kind} vertices must be a list of points [x, y], got {raw!r}")
+        name = {"circle": "circle position", "polygon": "polygon vertex", "segment": "segment end"}[self.kind]
+        vertices = tuple(_point(name, v) for v in raw)
+        if self.kind == "circle":
+            check_finite("circle radius", self.radius, 0.0, lo_open=True)
+            if len(vertices) != 1:
+                raise ValueError(f"a circle has one centre, got vertices {raw!r}")
+        elif self.kind == "polygon":
+            if len(vertices) < 3:
+                raise ValueError(f"polygon vertices {raw!r} must be at least 3 points [x, y], got {len(raw)}")
+            if self.radius != 0.0:
+                raise ValueError(f"a polygon has sharp corners (radius 0), got radius {self.radius!r}")
+            vertices = _counter_clockwise(vertices, raw)
+        else:
+            if len(vertices) != 2:
+                raise ValueError(f"a segment has two ends a and b, got vertices {raw!r}")
+            if vertices[0] == vertices[1]:
+                raise ValueError(
+                    f"segment ends a {raw[0]!r} and b {raw[1]!r} coincide; a segment needs two distinct ends"
+                )
+            check_finite("segment radius", self.radius, 0.0)
+        object.__setattr__(self, "vertices", vertices)
+        object.__setattr__(self, "radius", float(self.radius))
+
+    @classmethod
+    def circle(cls, position, radius: float) -> ObstacleShape:
+        return cls("circle", (position,), radius)
+
+    @classmethod
+    def polygon(cls, vertices) -> ObstacleShape:
+        return cls("polygon", vertices)
+
+    @classmethod
+    def segment(cls, a, b, radius: float = 0.0) -> ObstacleShape:
+        return cls("segment", (a, b), radius)
+
+    def bounds(self) -> tuple[float, float, float]:
+        """(x, y, r): the centre of the shape's bounding box and the smallest radius about it that holds
+        the whole shape (a circle's own centre and radius)."""
+        if self.kind == "circle":
+            return (*self.vertices[0], self.radius)
+        xs, ys = [v[0] for v in self.vertices], [v[1] for v in self.vertices]
+        cx, cy = (min(xs) + max(xs)) / 2, (min(ys) + max(ys)) / 2
+        return cx, cy, max(math.hypot(x - cx, y - cy) for x, y in self.vertices) + self.radius
+
+    def check_inside(self, where: str, width: float, height: float) -> None:
+        """Refuse a shape with a vertex (a circle: its centre) outside the ``width`` x ``height`` area."""
+        for x, y in self.vertices:
+            if not (0.0 <= x <= width and 0.0 <= y <= height):
+                what = "position" if self.kind == "circle" else "vertex"
+                raise ValueError(
+                    f"{where} {what} {[x, y]} is outside the area; allowed: x in [0, {width:g}], "
+                    f"y in [0, {height:g}]"
+                )
 
 
 @dataclass(frozen=True)
@@ -66,6 +185,8 @@ class TaskSpec:
     """One collision-avoidance task: counts, sizes, speeds, spawn regions, dynamics, behaviours.
 
     Regions are ``(x_min, x_max, y_min, y_max)`` for object centres. Every field has the DESIGN default.
+    ``fixed_obstacles`` are static obstacles of any shape (`ObstacleShape`: a coastline, piers, islands)
+    placed the same in every episode; the ``n_obstacles`` random circles are sampled around them.
     """
 
     name: str
@@ -91,6 +212,7 @@ class TaskSpec:
     max_cycles: int = 500
     width: float = WIDTH
     height: float = HEIGHT
+    fixed_obstacles: tuple[ObstacleShape, ...] = ()
 
     def __post_init__(self) -> None:
         check_choice("dynamics", self.dynamics, tuple(DYNAMICS))
@@ -100,17 +222,28 @@ class TaskSpec:
             if isinstance(v, (int, float)) and not isinstance(v, bool):
                 check_finite(f"TaskSpec.{f.name}", v, 0.0)
         check_positive_int("TaskSpec.max_cycles", self.max_cycles)
-        if 1 + self.n_targets > MAX_SHIPS or self.n_obstacles > MAX_OBSTACLES:
+        if isinstance(self.fixed_obstacles, (str, bytes)) or not hasattr(self.fixed_obstacles, "__iter__"):
             raise ValueError(
-                f"task {self.name!r} holds {self.n_targets} targets and {self.n_obstacles} obstacles; "
+                f"TaskSpec.fixed_obstacles must be a tuple of ObstacleShape, got {self.fixed_obstacles!r}"
+            )
+        object.__setattr__(self, "fixed_obstacles", tuple(self.fixed_obstacles))  # a list would not hash
+        for k, shape in enumerate(self.fixed_obstacles):
+            if not isinstance(shape, ObstacleShape):
+                raise ValueError(f"TaskSpec.fixed_obstacles[{k}] must be an ObstacleShape, got {shape!r}")
+            shape.check_inside(f"TaskSpec.fixed_obstacles[{k}]", self.width, self.height)
+        n_obstacles = self.n_obstacles + len(self.fixed_obstacles)
+        if 1 + self.n_targets > MAX_SHIPS or n_obstacles > MAX_OBSTACLES:
+            raise ValueError(
+                f"task {self.name!r} holds {self.n_targets} targets and {n_obstacles} obstacles; "
                 f"at most {MAX_SHIPS - 1} targets and {MAX_OBSTACLES} obstacles are allowed"
             )
 
     @property
     def features(self) -> tuple[int, int, int]:
-        """(OD, NO, VD): obstacle dynamics (2 if anything moves), number of objects, vehicle dynamics."""
+        """(OD, NO, VD): obstacle dynamics (2 if anything moves), number of objects (random and fixed
+        obstacles, each fixed shape one, and target ships), vehicle dynamics."""
         od = 2 if self.n_targets > 0 else 1
-        return od, self.n_obstacles + self.n_targets, DYNAMICS[self.dynamics].vd
+        return od, self.n_obstacles + len(self.fixed_obstacles) + self.n_targets, DYNAMICS[self.dynamics].vd
 
     def replace(self, **changes) -> TaskSpec:
         """A copy with some fields changed (unknown fields raise ValueError)."""
@@ -135,10 +268,26 @@ def _paper_tasks() -> dict[str, TaskSpec]:
 #: The paper's Figure 7 tasks A-D and their large-own-ship twins.
 TASKS: dict[str, TaskSpec] = _paper_tasks()
 
-#: Tasks whose episodes are fixed encounter situations, not random placements (kept apart from TASKS,
-#: the paper's complexity cube). ``Imazu``: the 22 situations of `marine_zoo.scenarios.imazu`, chosen
-#: with the env's ``imazu_case``; the own ship starts under way at 10 px/step, targets sail at 10 px/step
-#: and leave the water at the edge.
+#: The ``Coast`` task's shores: a strait between two coasts of convex polygons, with a headland on the
+#: east coast whose point (205, 240) lies across the straight line north from the own ship's start.
+COASTLINE = tuple(
+    ObstacleShape.polygon(corners)
+    for corners in (
+        [(0, 0), (70, 0), (90, 120), (0, 140)],
+        [(0, 140), (90, 120), (115, 260), (0, 280)],
+        [(0, 280), (115, 260), (100, 400), (0, 400)],
+        [(320, 0), (400, 0), (400, 180), (300, 150)],
+        [(300, 150), (400, 180), (400, 300), (205, 240)],
+        [(205, 240), (400, 300), (400, 400), (290, 400)],
+    )
+)
+
+#: Tasks kept apart from TASKS, the paper's complexity cube (so its A-D set and gym ids stay as they are).
+#: ``Imazu``: the 22 encounter situations of `marine_zoo.scenarios.imazu`, chosen with the env's
+#: ``imazu_case``; the own ship starts under way at 10 px/step, targets sail at 10 px/step and leave the
+#: water at the edge. ``Coast``: the strait of :data:`COASTLINE` with 2 random islets (radius 20) in it;
+#: every gap between islets, shores and the own ship's start is over 25 px (``spawn_clearance``), wider
+#: than the own ship (20 px), so a way through always exists, but not straight ahead.
 BENCHMARK_TASKS: dict[str, TaskSpec] = {
     "Imazu": TaskSpec(
         "Imazu",
@@ -147,6 +296,13 @@ BENCHMARK_TASKS: dict[str, TaskSpec] = {
         target_boundary="leave",
         own_start=(200.0, 50.0),
         own_speed=10.0,
+    ),
+    "Coast": TaskSpec(
+        "Coast",
+        n_obstacles=2,
+        obstacle_region=(100.0, 300.0, 90.0, 330.0),
+        spawn_clearance=25.0,
+        fixed_obstacles=COASTLINE,
     ),
 }
 
@@ -176,8 +332,8 @@ class ShipPlacement:
 
 @dataclass
 class Placement:
-    """Every object of one episode: the own ship, target ships, static obstacles ((x, y), r)."""
+    """Every object of one episode: the own ship, target ships, static obstacles."""
 
     own: ShipPlacement
     targets: list[ShipPlacement] = field(default_factory=list)
-    obstacles: list[tuple[tuple[float, float], float]] = field(default_factory=list)
+    obstacles: list[ObstacleShape] = field(default_factory=list)

@@ -3,9 +3,15 @@
 pymunk owns the bodies and integrates their motion; each ship's state is mirrored in a small ``Ship``
 object that observations, rewards and the renderer read (for a handful of objects, Python floats beat
 numpy's per-call overhead). Ship 0 is the own ship; ships 1.. are the target ships in placement order.
+Static obstacles of every shape (circles, convex polygons, segments) are shapes on the space's static
+body, held in pymunk's spatial index.
+
 Collisions are exact: pymunk has no continuous collision detection, so every step each agent's closest
-approach to every other object is solved in closed form over the step's straight-line motion, and a
-touch at any moment inside the step counts.
+approach to every other object over the step's straight-line motion is found, and a touch at any moment
+inside the step counts. Against ships (both move) and circle obstacles it is solved in closed form (the
+form the world always used, so circle tasks give the same results to the bit). Against polygons and
+segments pymunk answers: its swept-circle query (``segment_query`` with the ship's radius, from the
+previous to the new position) finds a touch at any speed, and its point queries give the distance.
 """
 
 from __future__ import annotations
@@ -17,9 +23,16 @@ import numpy as np
 import pymunk
 
 from marine_zoo.behaviors import make_behavior
-from marine_zoo.spec import DYNAMICS, Placement, ShipPlacement
+from marine_zoo.spec import DYNAMICS, ObstacleShape, Placement, ShipPlacement
 
 TAU = 2 * math.pi
+# pymunk categories: ships and circle obstacles (judged in closed form) and the other static shapes, so a
+# query can ask for the latter alone (a shape's default category, every bit, would match any mask).
+_CLOSED_FORM, _SHAPES = 0b01, 0b10
+_CLOSED_FORM_FILTER = pymunk.ShapeFilter(categories=_CLOSED_FORM)
+_SHAPES_FILTER = pymunk.ShapeFilter(categories=_SHAPES)
+#: a query filter that sees the polygons and segments only
+SHAPES_ONLY = pymunk.ShapeFilter(mask=_SHAPES)
 #: Goal edges as (axis, sign): the edge lies at coordinate 0 (sign -1) or the area's size (sign +1).
 GOAL_AXES = {"top": (1, 1), "bottom": (1, -1), "right": (0, 1), "left": (0, -1)}
 
@@ -51,11 +64,35 @@ class Ship:
 
 
 class Obstacle:
-    __slots__ = ("index", "x", "y", "radius")
+    """A static obstacle. ``kind``, ``vertices`` and ``edge_radius`` are its `ObstacleShape`'s kind,
+    vertices and radius; ``x``, ``y``, ``radius`` are its bounding circle (a circle's own), so code that
+    reads every obstacle as a circle stays on the safe side; ``shape`` is its pymunk shape."""
 
-    def __init__(self, index: int, position, radius: float) -> None:
+    __slots__ = ("index", "kind", "vertices", "edge_radius", "x", "y", "radius", "shape")
+
+    def __init__(self, index: int, spec: ObstacleShape, shape: pymunk.Shape) -> None:
         self.index = index
-        self.x, self.y, self.radius = float(position[0]), float(position[1]), float(radius)
+        self.kind, self.vertices, self.edge_radius = spec.kind, spec.vertices, spec.radius
+        self.x, self.y, self.radius = spec.bounds()
+        self.shape = shape
+
+
+def add_static(space: pymunk.Space, spec: ObstacleShape) -> pymunk.Shape:
+    """``spec`` as a pymunk shape on the space's static body, added to the space: indexed at once, so
+    queries see it with no step (a shape outside a space answers them wrongly). It is a sensor: contacts
+    are the world's to judge, not pymunk's solver's."""
+    body = space.static_body
+    if spec.kind == "circle":
+        shape = pymunk.Circle(body, spec.radius, offset=spec.vertices[0])
+    elif spec.kind == "polygon":
+        shape = pymunk.Poly(body, spec.vertices)
+    else:
+        shape = pymunk.Segment(body, *spec.vertices, spec.radius)
+    shape.sensor = True
+    if spec.kind != "circle":
+        shape.filter = _SHAPES_FILTER
+    space.add(shape)
+    return shape
 
 
 class World:
@@ -69,15 +106,21 @@ class World:
         """Build a fresh pymunk space holding the placement's objects."""
         self.space = pymunk.Space()  # no gravity: ships are driven by their commanded velocity
         self.ships = [Ship(i, p) for i, p in enumerate([placement.own, *placement.targets])]
-        self.obstacles = [Obstacle(k, pos, r) for k, (pos, r) in enumerate(placement.obstacles)]
+        hulls = []
         for s in self.ships:
             shape = pymunk.Circle(s.body, s.radius)
             shape.sensor = True  # contacts are ours to judge exactly (see closest_approach)
             self.space.add(s.body, shape)
-        for o in self.obstacles:
-            shape = pymunk.Circle(self.space.static_body, o.radius, offset=(o.x, o.y))
-            shape.sensor = True
-            self.space.add(shape)
+            hulls.append(shape)
+        self.obstacles = [
+            Obstacle(k, o, add_static(self.space, o)) for k, o in enumerate(placement.obstacles)
+        ]
+        #: the circle obstacles (closed-form contacts, numpy lidar) and the rest (pymunk queries)
+        self.circles = [o for o in self.obstacles if o.kind == "circle"]
+        self.shapes = [o for o in self.obstacles if o.kind != "circle"]
+        if self.shapes:  # keep ships and circles out of SHAPES_ONLY queries (a world of circles makes none)
+            for shape in hulls + [o.shape for o in self.circles]:
+                shape.filter = _CLOSED_FORM_FILTER
         for s in self.ships:
             if s.goal is not None:
                 s.goal_fraction = self.goal_band / self.size[GOAL_AXES[s.goal][0]]
@@ -143,7 +186,10 @@ class World:
             )
             for s in self.ships
         )  # fmt: skip
-        obstacles = tuple(ObstacleState(o.index, o.x, o.y, o.radius) for o in self.obstacles)
+        obstacles = tuple(
+            ObstacleState(o.index, o.x, o.y, o.radius, o.kind, o.vertices, o.edge_radius)
+            for o in self.obstacles
+        )
         return WorldSnapshot(self.width, self.height, self.goal_band, ships, obstacles)
 
     # ------------------------------------------------------------------ queries
@@ -151,7 +197,8 @@ class World:
         """Smallest edge-to-edge distance from ship s to any other live object during the last step.
 
         Returns (distance, what); distance <= 0 is a collision. Motion within a step is a straight line,
-        so each pair's closest approach is solved in closed form: no tunnelling at any speed.
+        so each pair's closest approach is solved in closed form (ships, circle obstacles) or found by
+        pymunk's queries (polygons, segments: `_closest_shape`): no tunnelling at any speed.
         """
         best, what = math.inf, None
         for o in self.live:
@@ -161,11 +208,51 @@ class World:
                 )
                 if gap < best:
                     best, what = gap, o
-        for o in self.obstacles:
+        for o in self.circles:
             gap = _swept_gap(s.prev_x - o.x, s.prev_y - o.y, s.x - o.x, s.y - o.y, s.radius + o.radius)
             if gap < best:
                 best, what = gap, o
+        if self.shapes:
+            best, what = self._closest_shape(s, best, what)
         return best, what
+
+    def _closest_shape(self, s: Ship, best: float, what):
+        """`closest_approach` carried on over the polygons and segments: (best, what) updated.
+
+        While apart, the gap is exact: the distance from a straight path to a convex shape is least at
+        an end of the path or at the foot of a corner of the shape on it (the closest pair of two convex
+        sets has a corner of one of them), so pymunk's point distances at those few points give it. A
+        path that crosses the shape between those points (a fast ship through a thin pier) is caught by
+        pymunk's swept-circle query and reads as a touch, gap 0.
+        """
+        x0, y0, r = s.prev_x, s.prev_y, s.radius
+        dx, dy = s.x - x0, s.y - y0
+        dd = dx * dx + dy * dy
+        travel = math.sqrt(dd)
+        start, end = (x0, y0), (s.x, s.y)
+        for o in self.shapes:
+            query = o.shape.point_query
+            gap = query(end).distance - r
+            if gap - travel >= best:
+                continue  # no point of the path is more than `travel` closer than its end: not the nearest
+            gap = min(gap, query(start).distance - r)
+            if dd > 0.0:
+                for vx, vy in o.vertices:
+                    t = ((vx - x0) * dx + (vy - y0) * dy) / dd
+                    if 0.0 < t < 1.0:
+                        gap = min(gap, query((x0 + t * dx, y0 + t * dy)).distance - r)
+            if gap > 0.0 and o.shape.segment_query(start, end, r) is not None:
+                gap = 0.0
+            if gap < best:
+                best, what = gap, o
+        return best, what
+
+    def shape_hit(self, start, end) -> float:
+        """How far along the ray from ``start`` to ``end`` it first meets a polygon or segment, as a
+        fraction of its length (1.0 if it meets none; 0.0 from inside one, where pymunk reports a hit at
+        once). One ray query through pymunk's static index."""
+        hit = self.space.segment_query_first(start, end, 0.0, SHAPES_ONLY)
+        return 1.0 if hit is None else hit.alpha
 
     def remaining(self, s: Ship) -> float:
         """The remaining distance to the goal edge, as a fraction of the area's size along that axis."""
@@ -210,10 +297,20 @@ class ShipState(NamedTuple):
 
 
 class ObstacleState(NamedTuple):
+    """One static obstacle in a `WorldSnapshot`. ``x``, ``y``, ``radius``: its bounding circle (a circle's
+    own), so a reader that takes every obstacle for a circle stays on the safe side. The shape itself:
+    ``kind`` (one of `marine_zoo.spec.OBSTACLE_KINDS`), ``vertices`` and ``edge_radius``, the convex hull of
+    the vertices grown by edge_radius (`marine_zoo.spec.ObstacleShape`: a circle's centre and radius, a
+    polygon's counter-clockwise corners and 0, a segment's ends and half-width). The defaults keep records
+    made by hand with the first four fields alone valid circles."""
+
     index: int
     x: float
     y: float
     radius: float
+    kind: str = "circle"
+    vertices: tuple[tuple[float, float], ...] = ()
+    edge_radius: float = 0.0
 
 
 class WorldSnapshot(NamedTuple):
@@ -258,6 +355,38 @@ def swept_gaps(x0, y0, x1, y1, reach):
     t = np.where(dd == 0.0, 0.0, np.clip(-(x0 * dx + y0 * dy) / safe, 0.0, 1.0))
     cx, cy = x0 + t * dx, y0 + t * dy
     return np.sqrt(cx * cx + cy * cy) - reach
+
+
+def _squared_distance(px, py, ax, ay, ex, ey, ee):
+    """Squared distance from points p to segments a -> a + e (``ee`` = e . e, 1 where e = 0), numpy."""
+    t = np.minimum(np.maximum(((px - ax) * ex + (py - ay) * ey) / ee, 0.0), 1.0)
+    dx, dy = px - ax - t * ex, py - ay - t * ey
+    return dx * dx + dy * dy
+
+
+def capsule_gaps(x0, y0, x1, y1, ax, ay, bx, by, reach):
+    """The numpy swept gap of circles moving from (x0, y0) to (x1, y1) to static segments a-b: the
+    distance between each path and each segment, less ``reach`` (the circle's radius plus the segment's
+    half-width), over broadcast arrays. A polygon is the segments of its edges (a path from outside
+    cannot reach its inside without crossing one). Paths that cross a segment have distance 0; the
+    others' nearest pair has an end of one of the two (the planner's twin of `World._closest_shape`,
+    which a test holds to the same gaps)."""
+    px, py, ex, ey = x1 - x0, y1 - y0, bx - ax, by - ay
+    pp, ee = px * px + py * py, ex * ex + ey * ey
+    pp = np.where(pp == 0.0, 1.0, pp)  # a path that does not move: its ends are one point
+    # The path crosses the segment when each one's ends lie strictly on either side of the other's line.
+    crossing = ((px * (ay - y0) - py * (ax - x0)) * (px * (by - y0) - py * (bx - x0)) < 0.0) & (
+        (ex * (y0 - ay) - ey * (x0 - ax)) * (ex * (y1 - ay) - ey * (x1 - ax)) < 0.0
+    )
+    squared = np.minimum(
+        np.minimum(
+            _squared_distance(x0, y0, ax, ay, ex, ey, ee), _squared_distance(x1, y1, ax, ay, ex, ey, ee)
+        ),
+        np.minimum(
+            _squared_distance(ax, ay, x0, y0, px, py, pp), _squared_distance(bx, by, x0, y0, px, py, pp)
+        ),
+    )
+    return np.where(crossing, 0.0, np.sqrt(squared)) - reach
 
 
 def _swept_gap(x0: float, y0: float, x1: float, y1: float, reach: float) -> float:

@@ -86,7 +86,9 @@ def test_a_soft_target_update_moves_the_target_net_by_tau():
     ],
 )
 def test_n_steps_save_load_m_steps_equals_n_plus_m_straight(tmp_path, changes):
-    config = TINY.replace(**changes)
+    # a constant rate: an annealed one depends on the budget, so learn(n) then learn(n + m) differs from
+    # learn(n + m) by design (its resume is tested below, at one budget)
+    config = TINY.replace(lr_final_fraction=1.0, **changes)
     straight = DQNAgent(task_a().observation_space, task_a().action_space, config, seed=3, device="cpu")
     rows_straight = []
     straight.learn(task_a(), 700, callback=lambda a, r: rows_straight.append(r), progress=False)

@@ -18,6 +18,13 @@ A scripted ship that mirrors off the boundary does not keep its velocity: its pa
 ``tcpa_scale`` steps is folded at each wall it meets (the world's own reflection rule, in closed form),
 and the approach is the closest over the straight pieces of that path (the last piece runs on
 unbounded). Without this, a target about to bounce back reads as one sailing away.
+
+A polygon or segment obstacle reads as the disc that touches it at its nearest point to the ship
+(pymunk's ``point_query``) from the inside: its radius is the shape's bounding radius capped at
+``radius_scale`` (a coast reads as the largest obstacle the row can show, a small rock as a small one),
+its centre lies that far behind the nearest point along the surface normal. The row's gap, offsets and
+TCPA/DCPA are then those of that disc: its edge-to-edge gap is the exact distance to the shape, and it
+follows the surface near the nearest point. Circle obstacles read as themselves, exactly as before.
 """
 
 from __future__ import annotations
@@ -126,8 +133,13 @@ class KinematicsObservation(ObservationType):
             if o is not ship:
                 reflects = o.behavior is not None and o.behavior.reflects
                 rows.append(self._row(world, ship, o.x, o.y, o.vx, o.vy, o.radius, 1.0, c, s, reflects))
-        for o in world.obstacles:
+        for o in world.circles:
             rows.append(self._row(world, ship, o.x, o.y, 0.0, 0.0, o.radius, 0.0, c, s, False))
+        for o in world.shapes:
+            nearest = o.shape.point_query((ship.x, ship.y))
+            (px, py), (nx, ny) = nearest.point, nearest.gradient  # the gradient: the outward unit normal
+            r = min(o.radius, self.radius_scale)
+            rows.append(self._row(world, ship, px - r * nx, py - r * ny, 0.0, 0.0, r, 0.0, c, s, False))
         rows.sort(key=lambda r: r[0])
         values = own_state(world, ship)
         for _, feats in rows[: self.k]:

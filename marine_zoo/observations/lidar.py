@@ -4,13 +4,17 @@
 Layout (float32, [-1, 1])  ``n_rays`` ranges, then the 8 own-state features (``OWN_FEATURES``).
                            Ray k leaves the ship's centre at ``heading + 2 pi k / n_rays``: ray 0
                            straight ahead, counter-clockwise. Its value is the distance to the
-                           first surface it meets (another ship's or an obstacle's circle, or the
+                           first surface it meets (another ship, an obstacle of any shape, or the
                            area's edge) over ``max_range``, clipped to [0, 1]; 0 when the ship's
-                           centre is inside a circle or outside the area.
+                           centre is inside an obstacle or outside the area.
 ========================  =====================================================================
 
-Intersections are exact (ray-circle by the quadratic, ray-wall by the slab distance), vectorised over
-rays and circles with numpy.
+Intersections are exact. Circles and walls (ray-circle by the quadratic, ray-wall by the slab distance)
+are intersected with numpy, all rays and circles at once, which is faster than a pymunk query per ray.
+Polygons and segments, where a world has any, are then met by pymunk's ray queries
+(``segment_query_first`` with radius 0 through the static index), each ray cut at its nearer hit. A
+pymunk query costs a few microseconds of Python whether it hits or not, so only the rays that reach a
+shape's bounding circle before their surface so far are asked (the same numpy ray-circle test).
 """
 
 from __future__ import annotations
@@ -42,13 +46,14 @@ class LidarObservation(ObservationType):
         self._phases = np.stack([self.angles, self.angles - np.pi / 2])
         self._size = np.array([[self.width], [self.height]])
         self.space = spaces.Box(-1.0, 1.0, shape=(self.n_rays + len(OWN_FEATURES),), dtype=np.float32)
-        self._obstacles = np.zeros((0, 3))
+        self._obstacles = self._bounds = np.zeros((0, 3))
         self._obstacles_of = None
 
     def reset(self, world) -> None:
-        # Obstacles do not move: gather their circles once per episode.
-        self._obstacles = np.array([(o.x, o.y, o.radius) for o in world.obstacles], dtype=np.float64)
-        self._obstacles = self._obstacles.reshape(-1, 3)
+        # Obstacles do not move: gather their circles (and the other shapes' bounding circles) once per
+        # episode.
+        self._obstacles = _circles(world.circles)
+        self._bounds = _circles(world.shapes)
         self._obstacles_of = world
 
     def ranges(self, world, ship) -> np.ndarray:
@@ -65,14 +70,19 @@ class LidarObservation(ObservationType):
         ships = [(o.x, o.y, o.radius) for o in world.live if o is not ship]
         circles = np.concatenate([self._obstacles, np.array(ships)]) if ships else self._obstacles
         if len(circles):
-            # |p + t d - c|^2 = r^2  ->  t = b -/+ sqrt(b^2 - (|c - p|^2 - r^2)), with b = d . (c - p)
-            rel = circles[:, :2].T - p  # (2, circles)
-            b = d.T @ rel  # (rays, circles)
-            disc = b * b - ((rel * rel).sum(axis=0) - circles[:, 2] ** 2)
-            root = np.sqrt(np.maximum(disc, 0.0))
-            # A hit needs a real root ahead; from inside a circle the near root is negative: range 0.
-            hit = (disc >= 0.0) & (b + root >= 0.0)
-            t = np.minimum(t, np.where(hit, np.maximum(b - root, 0.0), np.inf).min(axis=1))
+            t = np.minimum(t, _circle_hits(d, p, circles))
+        if len(self._bounds):
+            t = self._cut_at_shapes(world, d, p, t)
+        return t
+
+    def _cut_at_shapes(self, world, d: np.ndarray, p: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Each ray's range cut at the first polygon or segment on it, asked of pymunk up to the surface
+        found so far (`World.shape_hit`), for the rays that reach a shape's bounding circle before it."""
+        ends = d * t + p
+        start = (p[0, 0], p[1, 0])
+        t = t.copy()
+        for k in np.flatnonzero(_circle_hits(d, p, self._bounds) < t):
+            t[k] *= world.shape_hit(start, (ends[0, k], ends[1, k]))
         return t
 
     def mirror(self, obs: np.ndarray) -> None:
@@ -85,3 +95,21 @@ class LidarObservation(ObservationType):
         out[: self.n_rays] = np.minimum(self.ranges(world, ship) / self.max_range, 1.0)
         out[self.n_rays :] = own_state(world, ship)
         return out
+
+
+def _circles(obstacles) -> np.ndarray:
+    """The (x, y, radius) rows of obstacles' (bounding) circles, (n, 3)."""
+    return np.array([(o.x, o.y, o.radius) for o in obstacles], dtype=np.float64).reshape(-1, 3)
+
+
+def _circle_hits(d: np.ndarray, p: np.ndarray, circles: np.ndarray) -> np.ndarray:
+    """Per ray (unit directions ``d``, (2, rays), from the point ``p``, (2, 1)), the distance to the first
+    of ``circles`` ((n, 3): x, y, r) it meets: inf if none, 0 from inside one."""
+    # |p + t d - c|^2 = r^2  ->  t = b -/+ sqrt(b^2 - (|c - p|^2 - r^2)), with b = d . (c - p)
+    rel = circles[:, :2].T - p  # (2, circles)
+    b = d.T @ rel  # (rays, circles)
+    disc = b * b - ((rel * rel).sum(axis=0) - circles[:, 2] ** 2)
+    root = np.sqrt(np.maximum(disc, 0.0))
+    # A hit needs a real root ahead; from inside a circle the near root is negative: range 0.
+    hit = (disc >= 0.0) & (b + root >= 0.0)
+    return np.where(hit, np.maximum(b - root, 0.0), np.inf).min(axis=1)

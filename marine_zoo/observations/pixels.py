@@ -35,6 +35,9 @@ PIPELINES = ("fast", "paper")
 #: per frame, mean |difference| <= "mean"; over all pixels of all frames, the 99.9th percentile of
 #: |difference| <= "p99.9" (for the default ``supersample=2``; the worst 0.1% are slice and hull edges).
 AGREEMENT = {"mean": 0.3, "p99.9": 40.0}
+#: the same for frames with polygons and segments (the Coast task, the harbour), checked by
+#: tests/test_geometry.py: measured 0.26 on average, 0.30 for the worst of 200 frames, p99.9 34
+SHAPE_AGREEMENT = {"mean": 0.35, "p99.9": 40.0}
 
 
 @register("pixels")
