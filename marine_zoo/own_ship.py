@@ -134,10 +134,11 @@ class FrameStack:
 
 
 def register_envs() -> None:
-    """Register ``marine_zoo/Task{A..D}-v0`` and ``marine_zoo/Task{A..D}Large-v0`` with Gymnasium."""
-    from marine_zoo.spec import TASKS
+    """Register ``marine_zoo/Task{A..D}-v0``, ``marine_zoo/Task{A..D}Large-v0`` and the benchmark tasks
+    (``marine_zoo/TaskImazu-v0``, ``marine_zoo/TaskCoast-v0``) with Gymnasium."""
+    from marine_zoo.spec import BENCHMARK_TASKS, TASKS
 
-    for name in TASKS:
+    for name in (*TASKS, *BENCHMARK_TASKS):
         env_id = f"marine_zoo/Task{name}-v0"
         if env_id not in gym.registry:
             gym.register(env_id, entry_point="marine_zoo.own_ship:OwnShipEnv", kwargs={"task": name})

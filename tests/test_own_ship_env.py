@@ -17,8 +17,15 @@ OBS = {
 
 
 def test_every_task_has_a_registered_id():
-    assert sorted(IDS) == sorted(i for i in gym.registry if i.startswith("marine_zoo/"))
+    benchmarks = [f"marine_zoo/Task{name}-v0" for name in marine_zoo.BENCHMARK_TASKS]
+    assert sorted(IDS + benchmarks) == sorted(i for i in gym.registry if i.startswith("marine_zoo/"))
     assert "marine_zoo/TaskALarge-v0" in IDS and "marine_zoo/TaskD-v0" in IDS
+    assert "marine_zoo/TaskImazu-v0" in benchmarks and "marine_zoo/TaskCoast-v0" in benchmarks
+
+
+@pytest.mark.parametrize("env_id", ["marine_zoo/TaskImazu-v0", "marine_zoo/TaskCoast-v0"])
+def test_the_benchmark_tasks_pass_gymnasiums_checker(env_id):
+    check_env(gym.make(env_id).unwrapped, skip_render_check=True)
 
 
 @pytest.mark.parametrize("obs", list(OBS))
