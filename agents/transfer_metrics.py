@@ -159,11 +159,15 @@ class Comparison:
         return hi < 0 if self.higher_is_better else lo > 0
 
 
-def _compare(name: str, transfer: list[float], scratch: list[float], higher: bool, conf: float) -> Comparison:
+def _compare(
+    name: str, transfer: list[float], scratch: list[float], higher: bool, conf: float, bounds=None
+) -> Comparison:
+    """Each side's mean interval kept in ``bounds`` (the range the values can take), and Welch's interval
+    of the difference."""
     return Comparison(
         name,
-        mean_interval(transfer, conf),
-        mean_interval(scratch, conf),
+        mean_interval(transfer, conf, bounds),
+        mean_interval(scratch, conf, bounds),
         difference_interval(transfer, scratch, conf),
         higher,
     )
@@ -249,8 +253,13 @@ def transfer_report(
     scratch: Sequence,
     threshold: float = 0.9,
     confidence: float = 0.95,
+    bounds: tuple[float, float] | None = (0.0, 1.0),
 ) -> TransferReport:
-    """Compare transfer runs' curves with scratch runs' curves (one curve per seed, ``(steps, values)``)."""
+    """Compare transfer runs' curves with scratch runs' curves (one curve per seed, ``(steps, values)``).
+
+    ``bounds`` is the range the measure can take ((0, 1): a success rate; None: unbounded): each side's
+    interval of the initial, mean and final values stays inside it, and the time to the threshold inside
+    the compared range of steps."""
     if not math.isfinite(threshold):
         raise ValueError(f"threshold must be a finite number, got {threshold!r}")
     if len(transfer) == 0 or len(scratch) == 0:
@@ -276,11 +285,13 @@ def transfer_report(
     t, s = per_run(t_curves), per_run(s_curves)
     nonneg = min(t["auc"] + s["auc"]) >= 0
     return TransferReport(
-        jumpstart=_compare("initial performance", t["initial"], s["initial"], True, confidence),
-        time_to_threshold=_compare(f"steps to {threshold:g}", t["time"], s["time"], False, confidence),
-        auc=_compare("area under the curve", t["auc"], s["auc"], True, confidence),
+        jumpstart=_compare("initial performance", t["initial"], s["initial"], True, confidence, bounds),
+        time_to_threshold=_compare(
+            f"steps to {threshold:g}", t["time"], s["time"], False, confidence, (start, end)
+        ),
+        auc=_compare("area under the curve", t["auc"], s["auc"], True, confidence, bounds),
         auc_ratio=ratio_interval(t["auc"], s["auc"], confidence) if nonneg else (math.nan,) * 3,
-        final=_compare("final performance", t["final"], s["final"], True, confidence),
+        final=_compare("final performance", t["final"], s["final"], True, confidence, bounds),
         threshold=float(threshold),
         reached=(sum(t["reached"]), sum(s["reached"])),
         runs=(len(t_curves), len(s_curves)),

@@ -47,6 +47,15 @@ def test_flat_curves_give_their_levels_with_the_stats_intervals():
     assert not report.negative_transfer
 
 
+def test_success_intervals_stay_between_0_and_1():
+    transfer = [flat(v) for v in (0.95, 1.0, 0.90)]
+    scratch = [flat(v) for v in (0.05, 0.0, 0.10)]
+    report = transfer_report(transfer, scratch)
+    for c in (report.jumpstart, report.auc, report.final):
+        assert c.transfer[2] == 1.0 and c.scratch[1] == 0.0  # the raw t intervals pass 1 and 0
+    assert transfer_report(transfer, scratch, bounds=None).final.transfer[2] > 1.0
+
+
 def test_ramps_give_exact_times_areas_and_jumpstart():
     # transfer starts at 0.5 and gains 0.5 per 1000 steps: 0.9 at step 800, area 0.75
     # scratch starts at 0 and gains 1 per 1000 steps: 0.9 at step 900, area 0.5
@@ -57,8 +66,10 @@ def test_ramps_give_exact_times_areas_and_jumpstart():
     assert report.jumpstart.difference[0] == pytest.approx(0.5 - 0.1 / 3)
     times_t = [800.0, 500 / 0.6, 750.0]
     times_s = [900.0, 800 / 0.9, 1000.0]
-    assert report.time_to_threshold.transfer == pytest.approx(mean_interval(times_t))
-    assert report.time_to_threshold.scratch == pytest.approx(mean_interval(times_s))
+    # times stay in the compared range of steps [0, 1000]: scratch's t interval reaches past its end
+    assert report.time_to_threshold.transfer == pytest.approx(mean_interval(times_t, bounds=(0, 1000)))
+    assert report.time_to_threshold.scratch == pytest.approx(mean_interval(times_s, bounds=(0, 1000)))
+    assert report.time_to_threshold.scratch[2] == 1000.0
     assert report.reached == (3, 3)
     assert report.auc.transfer[0] == pytest.approx(np.mean([0.75, 0.7, 0.8]))
     assert report.auc.scratch[0] == pytest.approx(np.mean([0.5, 0.55, 0.45]))
