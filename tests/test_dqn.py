@@ -236,7 +236,7 @@ def test_a_few_seconds_of_training_on_task_a_improve_the_return():
 
 
 #: DESIGN's learning numbers: (budget, success over seeds 0..499) per task, from scratch, no early stop
-LEARNING_TARGETS = {"A": (150_000, 0.98), "B": (150_000, 0.97), "C": (200_000, 0.93), "D": (300_000, 0.90)}
+LEARNING_TARGETS = {"A": (60_000, 0.98), "B": (60_000, 0.97), "C": (200_000, 0.93), "D": (300_000, 0.90)}
 
 
 @pytest.mark.slow
