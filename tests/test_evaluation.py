@@ -130,3 +130,22 @@ def test_train_then_evaluate_from_the_command_line(tmp_path, capsys):
     assert config["transfer"]["path"] == 3 and config["transfer"]["t_trans"] == 100
     assert main(["train", "--task", "B", "--steps", "300", "--out", str(student), "--no-progress"]) == 2
     assert "other settings (transfer)" in capsys.readouterr().err
+
+
+def test_probing_never_changes_what_is_learned():
+    # so a run's results hold whatever its probe settings: only the probes' own figures depend on them
+    config = DQNConfig.cpu().replace(learning_starts=100, exploration_steps=400, hidden_sizes=(32, 32))
+
+    def trained(probe_episodes):
+        agent = DQNAgent(task_a().observation_space, task_a().action_space, config, seed=1, device="cpu")
+        probe = None
+        if probe_episodes:
+            probe = StopWhenMastered(task_a(), threshold=None, every=200, episodes=probe_episodes)
+        agent.learn(task_a(), 800, callback=probe, progress=False)
+        return agent
+
+    plain, probed, other = trained(0), trained(5), trained(12)
+    for learner in (probed, other):
+        for (k, a), b in zip(plain.q_net.state_dict().items(), learner.q_net.state_dict().values()):
+            assert torch.equal(a, b), k
+        assert learner.rng.bit_generator.state == plain.rng.bit_generator.state
