@@ -63,8 +63,8 @@ class CurriculumConfig:
     #: end a stage early once a greedy probe (probe_episodes on seeds 10000.., apart from the evaluation
     #: seeds) every probe_every steps reaches this success rate; 0 trains every stage to its full budget
     stop_at: float = 0.98
-    probe_every: int = 25_000
-    probe_episodes: int = 200
+    probe_every: int = 50_000
+    probe_episodes: int = 500
     #: per-task expert overrides: ``{"D": "planner"}`` makes the privileged planner that stage's
     #: consult-only expert (L-Path3 with ``planner_beta0`` over ``planner_t_trans_fraction`` of its budget)
     experts: dict = field(default_factory=dict)
