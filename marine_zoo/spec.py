@@ -261,7 +261,18 @@ def _paper_tasks() -> dict[str, TaskSpec]:
         "C": TaskSpec("C", n_targets=1),
         "D": TaskSpec("D", n_targets=2),
     }
-    large = {f"{k}Large": v.replace(name=f"{k}Large", dynamics="large") for k, v in base.items()}
+    # The large ship needs about tau_speed steps to get under way; a target that starts within what it sails
+    # meanwhile can make a start unavoidable (docs/tasks.md, "The planner"), so the twins keep targets that
+    # much further off.
+    lag = DYNAMICS["large"].tau_speed
+    large = {
+        f"{k}Large": v.replace(
+            name=f"{k}Large",
+            dynamics="large",
+            target_min_start_distance=v.target_min_start_distance + v.target_speed * lag,
+        )
+        for k, v in base.items()
+    }
     return {**base, **large}
 
 

@@ -73,6 +73,27 @@ def test_planner_succeeds_on_every_evaluation_seed_sampled(task):
     assert result.efficiency.value > 0.8
 
 
+#: DLarge evaluation seeds whose starts no policy could escape while its targets spawned 80 px away
+#: (benchmarks/planner_check.py, docs/results/planner_check.md)
+FORMERLY_UNAVOIDABLE = (157, 163, 164, 178, 202, 282, 309, 393, 470)
+
+
+def test_large_tasks_keep_targets_out_of_reach_of_a_ship_getting_under_way():
+    for name in ("CLarge", "DLarge"):
+        spec = marine_zoo.TASKS[name]
+        assert spec.target_min_start_distance == 180.0  # 80 + 20 px/step x the 5 steps of tau_speed
+        env = gym.make(f"marine_zoo/Task{name}-v0")
+        for seed in FORMERLY_UNAVOIDABLE:
+            env.reset(seed=seed)
+            snap = env.unwrapped.snapshot()
+            own_ship, *others = snap.ships
+            gaps = [np.hypot(s.x - own_ship.x, s.y - own_ship.y) for s in others]
+            assert min(gaps) >= 180.0
+    env = gym.make("marine_zoo/TaskDLarge-v0")
+    for seed in FORMERLY_UNAVOIDABLE:
+        assert evaluate(PlannerPolicy(env), env, episodes=1, seed=seed).success_rate.value == 1.0
+
+
 def test_planner_refuses_what_it_cannot_plan_for():
     with pytest.raises(ValueError, match="needs a marine_zoo env with snapshot"):
         PlannerPolicy(gym.make("CartPole-v1"))
