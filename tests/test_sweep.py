@@ -129,6 +129,8 @@ def test_the_packaged_case_studies_are_valid_sweeps_of_the_papers_settings():
     period = studies["transfer-period"]
     assert [s.label for s in period.settings][-2:] == ["baseline, task=B", "baseline, task=D"]
     assert {s.values["path"] for s in period.settings} == {1, 3}
+    belief = studies["transfer-belief"]  # against the paper's L-Path2 baseline
+    assert [(s.values["path"], s.values["beta0"]) for s in belief.settings][-2:] == [(3, 0.9), (2, 0.9)]
     assert [s.values["reward_options"].get("w_dev") for s in studies["reward"].settings] == [
         0.0, 0.5, 1.0, 1.5, 2.0, None
     ]  # fmt: skip
