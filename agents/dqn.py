@@ -86,6 +86,11 @@ class _Episode:
     loss_n: int = 0
     obs: np.ndarray | None = None  # the env's current observation, to check a replay against
 
+    def add_loss(self, loss: torch.Tensor | None) -> None:
+        if loss is not None:
+            self.loss_sum = loss if self.loss_sum is None else self.loss_sum + loss
+            self.loss_n += 1
+
 
 class DQNAgent:
     """Double + dueling DQN for a Box observation and a Discrete action space.
@@ -173,24 +178,44 @@ class DQNAgent:
         return int(self._greedy(self._input(obs))[0])
 
     def _select(self, obs: np.ndarray, p1: float, p2: float, counts: list[int]) -> int:
-        u = self.rng.random()
+        return self._select_many(lambda: self._input(obs), 1, p1, p2, [counts])[0]
+
+    def _select_many(self, inputs, n: int, p1: float, p2: float, counts: list[list[int]]) -> list[int]:
+        """Actions for ``n`` observations at once (several ships sharing this network, or one).
+
+        ``inputs()`` gives the (n, ...) input tensor; it is built only when a greedy action is needed.
+        Each observation draws its own u (and its random action when it explores) in order, so one
+        observation draws exactly what `_select` always drew; the greedy actions of all n then come from
+        one forward pass. ``counts[i]`` is observation i's per-source tally (indexed as COUNTERS).
+        """
+        drawn = [self._draw(p1, p2) for _ in range(n)]
+        # a costly expert (the planner) is asked only when it acts
+        asked = [self.expert is not None and (s == TRANSFER or not self.expert.costly) for s, _ in drawn]
         own = expert = None
+        if self.expert is not None or any(source == EXPLOIT for source, _ in drawn):
+            x = inputs()
+            own = self._greedy(x).tolist()
+            if any(asked):
+                expert = self.expert.greedy(x).tolist()
+        actions = []
+        for i, (source, random_action) in enumerate(drawn):
+            counts[i][source] += 1
+            if asked[i]:
+                counts[i][DISAGREE] += own[i] != expert[i]
+            actions.append(
+                expert[i] if source == TRANSFER else random_action if source == EXPLORE else own[i]
+            )
+        self.last_source = SOURCES[drawn[-1][0]]
+        return actions
+
+    def _draw(self, p1: float, p2: float) -> tuple[int, int | None]:
+        """One action's source from u ~ U(0, 1), and its random action if it explores."""
+        u = self.rng.random()
         if self.expert is None:
             source = EXPLORE if u < p2 else EXPLOIT
         else:
-            x = self._input(obs)
-            own, transfer = int(self._greedy(x)[0]), u < p1
-            if transfer or not self.expert.costly:  # a costly expert (the planner) only when it acts
-                expert = int(self.expert.greedy(x)[0])
-                counts[DISAGREE] += own != expert
-            source = TRANSFER if transfer else EXPLORE if u < p1 + p2 else EXPLOIT
-        counts[source] += 1
-        self.last_source = SOURCES[source]
-        if source == TRANSFER:
-            return expert
-        if source == EXPLORE:
-            return int(self.rng.integers(self.n_actions))
-        return own if own is not None else int(self._greedy(self._input(obs))[0])
+            source = TRANSFER if u < p1 else EXPLORE if u < p1 + p2 else EXPLOIT
+        return source, int(self.rng.integers(self.n_actions)) if source == EXPLORE else None
 
     # --------------------------------------------------------------------------------------- learning
     def learn(
@@ -232,19 +257,7 @@ class DQNAgent:
                 self.replay.add(obs, action, reward * cfg.reward_scale, next_obs, terminated, truncated)
                 ep.actions.append(action)
                 ep.ret += float(reward)
-                self.step += 1
-
-                if self.step > cfg.learning_starts and self.step % cfg.train_freq == 0:
-                    if cfg.lr_final_fraction != 1.0:  # linear, by the global step: exact on resume
-                        done = min(self.step / max(total_steps, 1), 1.0)
-                        lr = cfg.learning_rate * (1.0 - (1.0 - cfg.lr_final_fraction) * done)
-                        for group in self.optimizer.param_groups:
-                            group["lr"] = lr
-                    loss = self._update()
-                    ep.loss_sum = loss if ep.loss_sum is None else ep.loss_sum + loss
-                    ep.loss_n += 1
-                if not self.two_networks and self.step % cfg.target_update_interval == 0:
-                    self._update_target()
+                ep.add_loss(self._learn_step(total_steps))
 
                 stop = False
                 if terminated or truncated:
@@ -272,6 +285,27 @@ class DQNAgent:
         if run_dir is not None:
             self.save(run_dir / checkpoint.RESUME_NAME)
         return self
+
+    def _learn_step(self, total_steps: int, clock: int | None = None) -> torch.Tensor | None:
+        """Count one stored transition and do what the schedule asks at it: a gradient update every
+        ``train_freq`` steps past ``learning_starts`` (its loss is returned, else None), a target update
+        every ``target_update_interval``. The learning rate anneals by ``clock / total_steps`` (``clock``:
+        this learner's step; a multi-ship run passes its env step, the counter its budget is in)."""
+        cfg = self.config
+        self.step += 1
+        loss = None
+        # len(replay) is never 0 here in a single-ship run; a multi-ship run stores a ship's transitions
+        # when its episode ends (agents.multi), so its first steps may find the replay still empty
+        if self.step > cfg.learning_starts and self.step % cfg.train_freq == 0 and len(self.replay):
+            if cfg.lr_final_fraction != 1.0:  # linear, by the global step: exact on resume
+                done = min((self.step if clock is None else clock) / max(total_steps, 1), 1.0)
+                lr = cfg.learning_rate * (1.0 - (1.0 - cfg.lr_final_fraction) * done)
+                for group in self.optimizer.param_groups:
+                    group["lr"] = lr
+            loss = self._update()
+        if not self.two_networks and self.step % cfg.target_update_interval == 0:
+            self._update_target()
+        return loss
 
     def _make_replay(self):
         cfg = self.config
@@ -358,13 +392,18 @@ class DQNAgent:
         return obs
 
     def _finish_episode(self, info: dict, truncated: bool) -> dict:
-        ep = self._episode
+        row = self._episode_row(self._episode, info, truncated, self.episode, self.step)
+        self.episode += 1
+        return row
+
+    def _episode_row(self, ep: _Episode, info: dict, truncated: bool, episode: int, step: int) -> dict:
+        """The metrics row of finished episode ``ep``; its action-source counts join the totals."""
         event = info.get("event") or ("truncated" if truncated else "terminated")
         for name, n in zip(COUNTERS, ep.counts, strict=True):
             self.totals[name] += n
-        row = {
-            "episode": self.episode,
-            "step": self.step,
+        return {
+            "episode": episode,
+            "step": step,
             "return": round(ep.ret, 6),
             "length": len(ep.actions),
             "event": event,
@@ -378,8 +417,6 @@ class DQNAgent:
             "n_disagree": ep.counts[DISAGREE],
             "loss": round(float(ep.loss_sum) / ep.loss_n, 6) if ep.loss_n else "",
         }
-        self.episode += 1
-        return row
 
     def _check_env(self, env) -> None:
         for what, mine, theirs in (
@@ -397,41 +434,48 @@ class DQNAgent:
         ``include_replay=False`` leaves out the replay buffer: a smaller file for using the agent (or
         as an expert); training on from it is then not the same run as an uninterrupted one.
         """
+        checkpoint.save(path, self._record(include_replay))
+
+    def _record(self, include_replay: bool = True) -> checkpoint.Checkpoint:
+        """This learner as a checkpoint record (what `save` writes; a multi-ship run holds several)."""
         ep = self._episode
-        checkpoint.save(
-            path,
-            checkpoint.Checkpoint(
-                config=self.config.to_dict(),
-                seed=self.seed,
-                transfer=self.transfer.to_dict(),
-                schedule=self.schedule.to_dict(),
-                observation_space=checkpoint.describe_space(self.observation_space),
-                action_space=checkpoint.describe_space(self.action_space),
-                q_net=self.q_net.state_dict(),
-                target_net=self.target_net.state_dict(),
-                optimizer=self.optimizer.state_dict(),
-                expert=self.expert.state_dict() if self.expert is not None else None,
-                counters=checkpoint.Counters(
-                    step=self.step, episode=self.episode, updates=self.updates, **self.totals
-                ),
-                rng=self.rng.bit_generator.state,
-                episode_in_progress=checkpoint.EpisodeRecord(
-                    seed=ep.seed,
-                    actions=torch.tensor(ep.actions, dtype=torch.int64),
-                    ret=ep.ret,
-                    counts=list(ep.counts),
-                    loss_sum=ep.loss_sum,
-                    loss_n=ep.loss_n,
-                    obs=torch.from_numpy(np.array(ep.obs)) if ep.obs is not None else None,
-                ),
-                replay=self.replay.state_dict() if include_replay and self.replay is not None else None,
+        return checkpoint.Checkpoint(
+            config=self.config.to_dict(),
+            seed=self.seed,
+            transfer=self.transfer.to_dict(),
+            schedule=self.schedule.to_dict(),
+            observation_space=checkpoint.describe_space(self.observation_space),
+            action_space=checkpoint.describe_space(self.action_space),
+            q_net=self.q_net.state_dict(),
+            target_net=self.target_net.state_dict(),
+            optimizer=self.optimizer.state_dict(),
+            expert=self.expert.state_dict() if self.expert is not None else None,
+            counters=checkpoint.Counters(
+                step=self.step, episode=self.episode, updates=self.updates, **self.totals
             ),
+            rng=self.rng.bit_generator.state,
+            episode_in_progress=checkpoint.EpisodeRecord(
+                seed=ep.seed,
+                actions=torch.tensor(ep.actions, dtype=torch.int64),
+                ret=ep.ret,
+                counts=list(ep.counts),
+                loss_sum=ep.loss_sum,
+                loss_n=ep.loss_n,
+                obs=torch.from_numpy(np.array(ep.obs)) if ep.obs is not None else None,
+            ),
+            replay=self.replay.state_dict() if include_replay and self.replay is not None else None,
         )
 
     @classmethod
     def load(cls, path: str | Path, env=None, device: str | torch.device = "auto") -> DQNAgent:
         """An agent from a checkpoint file or run directory; with ``env``, its spaces must match."""
-        saved = checkpoint.load(checkpoint.resolve(path))
+        return cls._from_record(checkpoint.load(checkpoint.resolve(path)), str(path), env, device)
+
+    @classmethod
+    def _from_record(
+        cls, saved: checkpoint.Checkpoint, source: str, env=None, device: str | torch.device = "auto"
+    ) -> DQNAgent:
+        """The agent a checkpoint record holds (``source`` names where it came from, for messages)."""
         if env is not None:
             for what, stored, actual in (
                 ("observation space", saved.observation_space, env.observation_space),
@@ -439,7 +483,7 @@ class DQNAgent:
             ):
                 problem = checkpoint.space_mismatch(what, stored, actual)
                 if problem:
-                    raise ValueError(f"checkpoint {str(path)!r} does not fit the env: {problem}")
+                    raise ValueError(f"checkpoint {source!r} does not fit the env: {problem}")
         agent = cls(
             checkpoint.space_from_description(saved.observation_space),
             checkpoint.space_from_description(saved.action_space),

@@ -4,7 +4,7 @@ A small copy-expert sweep (Task B, L-Path1 and L-Path2 from an A expert per seed
 once per backend, with the same number of workers, into fresh directories under ``--out``. Both must give
 the same results row for row (each trial is deterministic given its seed on one machine); the wall times
 include starting the pool or the Ray instance, the experts, the trials, the references and the figures.
-Run (about 10 minutes on a free 2-core machine):
+Run (about 5 minutes on a free 2-core machine):
 
     .venv/bin/python benchmarks/sweep_backends.py --json docs/results/sweep-backends.json
 """
@@ -23,7 +23,7 @@ CONFIG = {
     "name": "backends (copy expert, reduced)",
     "seeds": [0, 1],
     "eval_episodes": 200,
-    "base": {"task": "B", "expert": "A", "expert_steps": 15000, "steps": 15000},
+    "base": {"task": "B", "expert": "A", "expert_steps": 10000, "steps": 10000},
     "grid": {"path": [1, 2]},
 }
 

@@ -4,6 +4,11 @@ A config file holds top-level keys of :class:`CurriculumConfig`, a ``[dqn]`` tab
 preset (any :class:`agents.DQNConfig` field), and optional ``[[policy]]`` rows replacing the manager's
 similarity-band policy. Unknown keys and bad values raise ValueError naming them. The default config is
 ``curriculum/configs/default.toml``.
+
+``targets = { D = "self" }`` makes a stage's target ships learning agents (docs/multi-agent.md): ``"self"``,
+driven by the student itself (parameter-shared self-play through the ParallelEnv), or ``"expert:C"``,
+driven by the frozen final policy of the earlier stage C; ``"scripted"`` (the default) keeps the task's
+scripted traffic.
 """
 
 from __future__ import annotations
@@ -35,6 +40,9 @@ else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
 DEFAULT_CONFIG = Path(__file__).parent / "configs" / "default.toml"
+#: what drives a stage's target ships (``targets``): the task's scripted traffic, the student, or an expert
+SCRIPTED, SELF, EXPERT_PREFIX = "scripted", "self", "expert:"
+TARGET_MODES = (SCRIPTED, SELF, f"{EXPERT_PREFIX}<task>")
 
 
 @dataclass(frozen=True)
@@ -70,6 +78,11 @@ class CurriculumConfig:
     experts: dict = field(default_factory=dict)
     planner_beta0: float = 0.9
     planner_t_trans_fraction: float = 0.7
+    #: per-task target ships: ``{"D": "self"}``: every target ship of D learns, driven by the student (self-
+    #: play); ``{"D": "expert:C"}``: driven by stage C's frozen final policy; "scripted" (default): the task's
+    #: traffic. Mastery is judged as for every stage, the own ship among the task's scripted traffic; the
+    #: stage's multi-ship evaluation is reported beside it
+    targets: dict = field(default_factory=dict)
     #: also train each transfer stage from scratch on the same budget and seed, to measure the transfer
     scratch_baseline: bool = False
     checkpoint_every: int = 5_000
@@ -86,7 +99,7 @@ class CurriculumConfig:
             check_choice("task", t, tuple(TASKS))
         set_(self, "weights", check_weights(self.weights))
         set_(self, "policy", check_policy(self.policy))
-        for name in ("obs_options", "reward_options", "dqn", "stage_steps", "experts"):
+        for name in ("obs_options", "reward_options", "dqn", "stage_steps", "experts", "targets"):
             value = getattr(self, name)
             if not isinstance(value, dict):
                 raise ValueError(f"config {name} must be a table (key = value pairs), got {value!r}")
@@ -107,11 +120,42 @@ class CurriculumConfig:
                 raise ValueError(
                     f"experts.{task} must be {PLANNER!r} (the only expert override), got {expert!r}"
                 )
+        for task, mode in self.targets.items():
+            self._check_targets(task, mode)
         for name in ("planner_beta0", "planner_t_trans_fraction"):
             check_finite(f"config {name}", getattr(self, name), 0.0, 1.0, lo_open=True)
         check_bool("config scratch_baseline", self.scratch_baseline)
         self.dqn_config()  # unknown preset or DQN key -> ValueError naming it
         self._check_env_options()
+
+    def _check_targets(self, task: str, mode) -> None:
+        where = f"targets.{task}"
+        if task not in self.tasks:
+            raise ValueError(f"targets names task {task!r}, which is not in tasks {list(self.tasks)}")
+        if not isinstance(mode, str) or not (mode in (SCRIPTED, SELF) or mode.startswith(EXPERT_PREFIX)):
+            raise ValueError(f"unknown {where} {mode!r}; allowed: {', '.join(map(repr, TARGET_MODES))}")
+        if mode == SCRIPTED:
+            return
+        if TASKS[task].n_targets == 0:
+            raise ValueError(
+                f"{where} = {mode!r} but task {task!r} has no target ships; allowed: {SCRIPTED!r}"
+            )
+        if self.experts.get(task) == PLANNER:
+            raise ValueError(
+                f"{where} = {mode!r} and experts.{task} = {PLANNER!r} do not combine: the planner plays the "
+                "own ship among scripted traffic"
+            )
+        if mode.startswith(EXPERT_PREFIX):
+            driver = mode[len(EXPERT_PREFIX) :]
+            if driver not in self.tasks or driver == task:
+                others = [f"{EXPERT_PREFIX}{t}" for t in self.tasks if t != task]
+                raise ValueError(
+                    f"unknown {where} {mode!r}; allowed: {', '.join(map(repr, (SCRIPTED, SELF, *others)))}"
+                )
+
+    def target_mode(self, task: str) -> str:
+        """What drives ``task``'s target ships: ``"scripted"``, ``"self"`` or ``"expert:<task>"``."""
+        return self.targets.get(task, SCRIPTED)
 
     def _check_env_options(self) -> None:
         """Build the env once, so that a bad observation or reward fails here, before a run directory
@@ -139,6 +183,8 @@ class CurriculumConfig:
         d = asdict(self)
         d["tasks"], d["weights"] = list(self.tasks), list(self.weights)
         d["policy"] = [asdict(r) for r in self.policy]
+        if not d["targets"]:  # the key came later: a run without it must still read as the same config
+            del d["targets"]
         return d
 
     @classmethod

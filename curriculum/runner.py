@@ -5,6 +5,13 @@ when it was mastered, else the next best, else scratch), train the student for t
 evaluate it beside the ``random``, ``straight`` and ``planner`` references on fixed seeds, and mark it
 mastered at the success threshold. A stage that is not mastered is never used as an expert. A stage
 killed midway continues from its last checkpoint; finished stages are skipped.
+
+A stage's target ships (config ``targets``) are the task's scripted traffic, or learning agents: driven
+by the student itself (``"self"``: every ship learns with one shared network, `agents.ParallelLearner`)
+or by an earlier stage's frozen final policy (``"expert:<task>"``: the own ship learns alone among them).
+Such a stage is still judged as every stage is (the own ship among the task's scripted traffic, so that
+it can teach the later stages); its multi-ship evaluation (`agents.evaluate_multi_with_references`) goes
+beside it into evaluation-multi.json, the stage's record and the summary.
 """
 
 from __future__ import annotations
@@ -13,17 +20,25 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from agents import evaluate_with_references
-from agents.checkpoint import FINAL_NAME
+from agents import (
+    DQNAgent,
+    ParallelLearner,
+    evaluate_multi_with_references,
+    evaluate_with_references,
+    format_multi_table,
+)
+from agents.checkpoint import FINAL_NAME, RESUME_NAME
 from agents.dqn import chain_callbacks
 from agents.evaluation import PROBES_NAME, StopWhenMastered, format_table
+from agents.multi import OWN, multi_ship_env
 from agents.transfer import PLANNER
 from agents.transfer_metrics import curve_from_metrics, transfer_report
 from curriculum import run_spec
-from curriculum.config import CurriculumConfig
-from curriculum.manager import PATHS, CurriculumManager, Stage
+from curriculum.config import EXPERT_PREFIX, SCRIPTED, SELF, CurriculumConfig
+from curriculum.manager import PATHS, CurriculumManager, Stage, markdown_table
 from curriculum.run_spec import RunSpec, transfer_config
 from curriculum.rundir import RunDir, claim, stage_dict
+from marine_zoo.spec import TASKS
 
 
 def stage_spec(config: CurriculumConfig, stage: Stage, expert_dir: Path | str | None = None) -> RunSpec:
@@ -45,10 +60,44 @@ def make_env(config: CurriculumConfig, task: str):
     return run_spec.make_env(task, **config.env_kwargs())
 
 
+def target_driver(config: CurriculumConfig, task: str, stages: Path):
+    """The frozen policy driving ``task``'s target ships under ``"expert:<task>"`` (from ``stages``, the
+    run's stage directories), else None."""
+    mode = config.target_mode(task)
+    if not mode.startswith(EXPERT_PREFIX):
+        return None
+    source = stages / mode[len(EXPERT_PREFIX) :] / FINAL_NAME
+    if not source.is_file():
+        raise ValueError(f"targets.{task} = {mode!r}, but that stage has no final policy yet ({source})")
+    return DQNAgent.load(source, device="cpu")
+
+
+class OwnShip:
+    """What the runner reads of a self-play stage's `agents.ParallelLearner`: the own ship's policy and
+    the run's env step (a probe's clock, the stage's steps)."""
+
+    def __init__(self, learner: ParallelLearner) -> None:
+        self.learner = learner
+
+    @property
+    def step(self) -> int:
+        return self.learner.step
+
+    def predict(self, obs, deterministic: bool = True) -> int:
+        return self.learner.learners[OWN].predict(obs, deterministic)
+
+
 def train(config: CurriculumConfig, stage: Stage, out: Path, expert_dir: Path | None, progress: bool, hooks):
     """Train (or resume) a learner into ``out`` for its stage budget; return it and the steps trained here."""
+    if config.target_mode(stage.task) == SELF:
+        return _train_self(config, stage, out, expert_dir, progress)
     spec = stage_spec(config, stage, expert_dir)
-    env = spec.make_env()
+    driver = target_driver(config, stage.task, out.parent)
+    if driver is None:
+        env = spec.make_env()
+    else:  # every target ship learns, driven by the frozen expert: the own ship learns alone among them
+        n = TASKS[stage.task].n_targets
+        env = run_spec.make_env(stage.task, **config.env_kwargs(), learning_targets=n, target_policy=driver)
     agent = spec.learner(out, env)
     start = agent.step
     env = hooks.training_env(env, agent)
@@ -69,6 +118,52 @@ def train(config: CurriculumConfig, stage: Stage, out: Path, expert_dir: Path | 
     agent.save(out / FINAL_NAME, include_replay=False)
     env.close()
     return agent, agent.step - start, probe
+
+
+def _train_self(config: CurriculumConfig, stage: Stage, out: Path, expert_dir: Path | None, progress: bool):
+    """`train` for a self-play stage: the own ship and every target ship learn with one shared network.
+    The probes, as every stage's, play the own ship among the task's scripted traffic."""
+    spec = stage_spec(config, stage, expert_dir)
+    par = multi_ship_env(stage.task, TASKS[stage.task].n_targets, **config.env_kwargs())
+    if (out / RESUME_NAME).is_file():
+        learner = ParallelLearner.load(out / RESUME_NAME, par, device="cpu")
+    else:
+        learner = ParallelLearner.create(par, "all", spec.dqn, spec.seed, "cpu", spec.transfer)
+    own, start = OwnShip(learner), learner.step
+    probe = StopWhenMastered(
+        spec.make_env(), config.stop_at or None, config.probe_every, config.probe_episodes,
+        log=out / PROBES_NAME, start_step=start,
+    )  # fmt: skip
+    if probe.mastered_at is None:
+        learner.learn(
+            par,
+            total_steps=spec.steps,
+            run_dir=out,
+            callback=lambda _, row: probe(own, row),
+            progress=progress,
+            checkpoint_every=config.checkpoint_every,
+        )
+    probe.final(own)
+    learner.save_policies(out)  # final.pt: the shared network, which later stages may learn from
+    return own, learner.step - start, probe
+
+
+def evaluate_ships(config: CurriculumConfig, task: str, agent, out: Path, rundir: RunDir) -> dict | None:
+    """A stage with learning targets: every ship in the multi-ship evaluation, beside every ship sailing
+    straight, on the config's seeds; writes evaluation-multi.json and returns it (None for scripted)."""
+    mode = config.target_mode(task)
+    if mode == SCRIPTED:
+        return None
+    par = multi_ship_env(task, TASKS[task].n_targets, **config.env_kwargs())
+    policy = agent.learner if isinstance(agent, OwnShip) else agent
+    driver = target_driver(config, task, out.parent)
+    if driver is not None:
+        policy = {a: agent if a == OWN else driver for a in par.possible_agents}
+    results = evaluate_multi_with_references(policy, par, config.eval_episodes, config.eval_seed)
+    data = {"targets": mode, **{name: r.to_dict() for name, r in results.items()}}
+    rundir.write_json(out / "evaluation-multi.json", data)
+    print(format_multi_table(results), flush=True)
+    return data
 
 
 def evaluate_stage(config: CurriculumConfig, task: str, agent, out: Path, rundir: RunDir) -> dict:
@@ -127,8 +222,22 @@ def run(config: CurriculumConfig, out: str | Path, progress: bool = True, rerun:
     another process is running in, is refused before anything is written. ``rerun`` records the run
     into ``out/recording.rrd`` (`agents.recording.RunRecorder`).
     """
+    check_targets(config, CurriculumManager(list(config.tasks), config.weights, config.policy).plan())
     with claim(out, "curriculum"):
         return _run(config, RunDir(out), progress, rerun)
+
+
+def check_targets(config: CurriculumConfig, plan) -> None:
+    """An ``"expert:<task>"`` stage needs that task's stage trained before it, in the plan's order."""
+    order = list(plan.tasks)
+    for task, mode in config.targets.items():
+        driver = mode[len(EXPERT_PREFIX) :] if mode.startswith(EXPERT_PREFIX) else None
+        if driver is not None and order.index(driver) > order.index(task):
+            before = [f"{EXPERT_PREFIX}{t}" for t in order[: order.index(task)]]
+            raise ValueError(
+                f"targets.{task} = {mode!r}, but the plan ({' -> '.join(order)}) trains {driver} after "
+                f"{task}; allowed: {', '.join(map(repr, (SCRIPTED, SELF, *before)))}"
+            )
 
 
 def _run(config: CurriculumConfig, rundir: RunDir, progress: bool, rerun: bool) -> dict:
@@ -166,7 +275,7 @@ def _run(config: CurriculumConfig, rundir: RunDir, progress: bool, rerun: bool) 
             how = _describe_expert(stage)
             print(
                 f"[{n}/{len(plan.stages)}] {stage.task}: {how}{PATHS[stage.path]}, "
-                f"{config.budget(stage.task):,} steps",
+                f"{config.budget(stage.task):,} steps{_describe_targets(config, stage.task)}",
                 flush=True,
             )
             offset = sum(config.budget(t) for t in plan.tasks[: n - 1])  # stages share one global_step axis
@@ -177,6 +286,7 @@ def _run(config: CurriculumConfig, rundir: RunDir, progress: bool, rerun: bool) 
             agent, trained, probe = train(config, stage, stage_dir, expert_dir, progress, hooks)
             trained_here += trained
             evaluation = evaluate_stage(config, stage.task, agent, stage_dir, rundir)
+            ships = evaluate_ships(config, stage.task, agent, stage_dir, rundir)
             hooks.record_evaluation(
                 agent, make_env(config, stage.task), seed=config.eval_seed, label=f"evaluation {stage.task}"
             )
@@ -190,6 +300,8 @@ def _run(config: CurriculumConfig, rundir: RunDir, progress: bool, rerun: bool) 
                 probes=probe.history,
                 collapse=probe.collapse,
             )
+            if ships is not None:
+                record["multi_evaluation"] = ships
             if config.scratch_baseline and stage.expert:
                 record["baseline"] = _baseline(config, stage, rundir, progress, hooks)
             rundir.write_state(state)
@@ -210,8 +322,46 @@ def _run(config: CurriculumConfig, rundir: RunDir, progress: bool, rerun: bool) 
     finally:
         hooks.close()
     summary = rundir.write_summary(plan, state, config)
-    print(rundir.summary_markdown(summary), flush=True)
+    text = rundir.summary_markdown(summary)
+    if config.targets:
+        text = _summary_with_ships(rundir, summary, state)
+    print(text, flush=True)
     return summary
+
+
+def _summary_with_ships(rundir: RunDir, summary: dict, state: dict) -> str:
+    """Add each stage's target mode and multi-ship figures to summary.json's rows and a table of them to
+    summary.md; returns summary.md's text."""
+    rows = []
+    for row in summary["stages"]:
+        ships = state[row["task"]].get("multi_evaluation")
+        row["targets"] = ships["targets"] if ships else SCRIPTED
+        if ships:
+            agent, straight = ships["agent"], ships["straight"]
+            row.update(
+                per_ship_success=agent["per_ship_success"]["value"],
+                all_ships_success=agent["all_ships_success"]["value"],
+                ship_collision_rate=agent["ship_collision_rate"]["value"],
+                straight_all_ships_success=straight["all_ships_success"]["value"],
+            )
+            rows.append([
+                row["task"], row["targets"], _estimate(agent["per_ship_success"]),
+                _estimate(agent["all_ships_success"]), f"{row['ship_collision_rate']:.3f}",
+                f"{straight['per_ship_success']['value']:.3f}", f"{row['straight_all_ships_success']:.3f}",
+            ])  # fmt: skip
+    rundir.write_json(rundir.path / "summary.json", summary)
+    text = rundir.summary_markdown(summary)
+    if rows:
+        header = ["task", "targets", "per-ship success", "all ships success", "ship-ship collision",
+                  "straight per-ship", "straight all ships"]  # fmt: skip
+        note = "Every ship of the task in the same evaluation episodes (95% intervals; docs/multi-agent.md)."
+        text += f"\n## Stages with learning targets\n\n{markdown_table(header, rows)}\n\n{note}\n"
+    rundir.write_text(rundir.path / "summary.md", text)
+    return text
+
+
+def _estimate(e: dict) -> str:
+    return f"{e['value']:.3f} [{e['lo']:.3f}, {e['hi']:.3f}]"
 
 
 def _baseline(config: CurriculumConfig, stage: Stage, rundir: RunDir, progress: bool, hooks) -> dict:
@@ -223,11 +373,23 @@ def _baseline(config: CurriculumConfig, stage: Stage, rundir: RunDir, progress: 
         evaluate_stage(config, stage.task, agent, out, rundir)
     evaluation = rundir.read_json(out / "evaluation.json")
     report = transfer_report(
-        [curve_from_metrics(rundir.stage_dir(stage.task))],
-        [curve_from_metrics(out)],
+        [curve_from_metrics(_metrics_dir(config, stage.task, rundir.stage_dir(stage.task)))],
+        [curve_from_metrics(_metrics_dir(config, stage.task, out))],
         threshold=config.threshold,
     )
     return {"evaluation": evaluation, "transfer": report.to_dict()}
+
+
+def _describe_targets(config: CurriculumConfig, task: str) -> str:
+    mode = config.target_mode(task)
+    if mode == SCRIPTED:
+        return ""
+    return ", target ships driven by the student" if mode == SELF else f", target ships driven by {mode}"
+
+
+def _metrics_dir(config: CurriculumConfig, task: str, stage_dir: Path) -> Path:
+    """Where a stage's own-ship metrics.csv is: a self-play stage writes one per ship, under <agent>/."""
+    return stage_dir / OWN if config.target_mode(task) == SELF else stage_dir
 
 
 def _describe_expert(stage: Stage) -> str:

@@ -4,10 +4,17 @@
 
     marine-zoo train --task A --obs kinematics --preset cpu --steps 100000 --seed 0 --out runs/a
     marine-zoo train --task B --expert runs/a --path 3 --beta0 0.9 --t-trans 21000 --out runs/b
+    marine-zoo train --task D --learning-targets 2 --share all --steps 300000 --out runs/d-ships
 
 The run directory holds config.json (what was asked), metrics.csv (one row per episode),
 checkpoint.pt (the latest state, replay included, for resuming) and final.pt (the trained agent).
 ``--steps`` is the total to reach, so raising it on a re-run trains on from where the run stopped.
+
+With ``--learning-targets k`` the first k target ships learn beside the own ship through the ParallelEnv
+(`agents.learn_parallel`, docs/multi-agent.md): ``--share`` says which ships share a network, each ship's
+episodes go to ``<agent>/metrics.csv``, final.pt holds the own ship's network (and final_targets.pt the
+targets' under ``own_vs_targets``), and ``--eval-episodes`` writes the multi-ship evaluation to
+evaluation-multi.json.
 """
 
 from __future__ import annotations
@@ -19,11 +26,22 @@ from pathlib import Path
 
 import torch
 
-from agents import DQNConfig, StopWhenMastered
+from agents import (
+    SHARE_MODES,
+    DQNConfig,
+    ParallelLearner,
+    StopWhenMastered,
+    evaluate_multi_with_references,
+    evaluate_with_references,
+    format_multi_table,
+    format_table,
+)
 from agents.checkpoint import FINAL_NAME, RESUME_NAME, read_json, write_json
 from agents.dqn import chain_callbacks, resolve_device
 from agents.evaluation import PROBES_NAME
 from agents.metrics_log import read_metrics
+from agents.multi import multi_ship_env
+from agents.transfer import PLANNER
 from curriculum.commands import (
     non_negative_int,
     positive_int,
@@ -82,6 +100,25 @@ def register(subparsers) -> None:
         metavar="RATE",
         help="stop once 200 greedy probe episodes (seeds 10000..) succeed at RATE, checked every 10000 steps",
     )
+    p.add_argument(
+        "--learning-targets",
+        type=non_negative_int,
+        default=0,
+        metavar="K",
+        help="the first K target ships learn beside the own ship (default 0: scripted traffic only)",
+    )
+    p.add_argument(
+        "--share",
+        choices=SHARE_MODES,
+        help="with --learning-targets: 'all' ships share one network (default), or 'own_vs_targets'",
+    )
+    p.add_argument(
+        "--eval-episodes",
+        type=non_negative_int,
+        default=0,
+        metavar="N",
+        help="evaluate the final policy on seeds 0..N-1 beside the references (default 0: do not)",
+    )
     p.add_argument("--device", default="auto", help="cpu, cuda or auto (default)")
     p.add_argument("--threads", type=positive_int, help="torch CPU threads (default: torch's choice)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -118,22 +155,45 @@ def run_spec(args: argparse.Namespace) -> RunSpec:
                    transfer=transfer)  # fmt: skip
 
 
+def ships(args: argparse.Namespace) -> dict:
+    """The multi-ship settings the flags ask for (config.json records them): {} for the own ship alone."""
+    k, share, n = args.learning_targets, args.share, TASKS[args.task].n_targets
+    if k > n:
+        raise ValueError(f"--learning-targets {k}: task {args.task!r} has {n} target ships; allowed: 0..{n}")
+    if k == 0:
+        if share is not None:
+            raise ValueError(f"--share {share!r} needs --learning-targets >= 1: no other ship learns")
+        return {}
+    refused = {"--stop-at": args.stop_at is not None, "--rerun": args.rerun, f"--expert {PLANNER}":
+               args.expert == PLANNER}  # fmt: skip
+    for flag, given in refused.items():
+        if given:  # each plays one ship among scripted traffic
+            raise ValueError(f"{flag} is for a single-ship run; it does not combine with --learning-targets")
+    return {"learning_targets": k, "share": share or "all"}
+
+
 def run(args: argparse.Namespace) -> int:
     spec = run_spec(args)
-    env = spec.make_env()  # a bad --obs or --reward fails here, before --out is touched
-    resolve_device(args.device)  # and so does a --device this machine does not have
+    multi = ships(args)  # a bad --learning-targets or --share fails here, before --out is touched
+    env = spec.make_env()  # and so do a bad --obs or --reward
+    resolve_device(args.device)  # and a --device this machine does not have
     with claim(args.out, "train") as out:
         if args.threads is not None:
             torch.set_num_threads(args.threads)
+        if (out / RESUME_NAME).is_file():
+            previous = read_json(out / "config.json", "train config")
+            changed = spec.differences(previous) + [
+                k for k in ("learning_targets", "share") if previous.get(k) != multi.get(k)
+            ]
+            if changed:
+                raise ValueError(f"{out} holds a run with other settings ({', '.join(changed)}); "
+                                 "re-run with the same ones to resume, or choose a new --out")  # fmt: skip
+        if multi:
+            return _train_ships(args, out, spec, **multi)
         return _train(args, out, env, spec)
 
 
 def _train(args: argparse.Namespace, out: Path, env, spec: RunSpec) -> int:
-    if (out / RESUME_NAME).is_file():
-        changed = spec.differences(read_json(out / "config.json", "train config"))
-        if changed:
-            raise ValueError(f"{out} holds a run with other settings ({', '.join(changed)}); "
-                             "re-run with the same ones to resume, or choose a new --out")  # fmt: skip
     agent = spec.learner(out, env, args.device)
     if agent.step:
         print(f"resuming {out} at step {agent.step:,}")
@@ -164,4 +224,48 @@ def _train(args: argparse.Namespace, out: Path, env, spec: RunSpec) -> int:
     print(f"{out}: {agent.step:,} steps, {agent.episode:,} episodes, success over the last {len(rows)} "
           f"episodes {success:.0%}, {time.monotonic() - started:.0f} s; evaluate with: "
           f"marine-zoo evaluate {out}")  # fmt: skip
+    if args.eval_episodes:
+        results = evaluate_with_references(agent, spec.make_env(), args.eval_episodes, seed=0)
+        print(format_table(results))
+        write_json(out / "evaluation.json", {"task": spec.task, "obs": spec.obs_type,
+                                             **{k: r.to_dict() for k, r in results.items()}})  # fmt: skip
+    return 0
+
+
+def _train_ships(
+    args: argparse.Namespace, out: Path, spec: RunSpec, learning_targets: int, share: str
+) -> int:
+    """The own ship and ``learning_targets`` targets learning together (`agents.ParallelLearner`)."""
+
+    def env(k: int = learning_targets):
+        return multi_ship_env(spec.task, k, **spec.env_kwargs())
+
+    par = env()
+    if (out / RESUME_NAME).is_file():
+        learner = ParallelLearner.load(out / RESUME_NAME, par, args.device)
+        print(f"resuming {out} at step {learner.step:,}")
+    else:
+        learner = ParallelLearner.create(par, share, spec.dqn, spec.seed, args.device, spec.transfer)
+    write_json(out / "config.json", {**spec.to_dict(), "learning_targets": learning_targets, "share": share})
+    started = time.monotonic()
+    learner.learn(par, args.steps, run_dir=out, progress=not args.no_progress,
+                  checkpoint_every=args.checkpoint_every)  # fmt: skip
+    learner.save_policies(out)
+    rows = {a: {int(r["episode"]): int(r["success"]) for r in read_metrics(out / a / "metrics.csv")}
+            for a in learner.agents}  # fmt: skip
+    episodes = sorted(set.intersection(*(set(r) for r in rows.values())))[-100:]
+    per_ship = ", ".join(
+        f"{a} {sum(r[e] for e in episodes) / max(len(episodes), 1):.0%}" for a, r in rows.items()
+    )
+    every = sum(all(r[e] for r in rows.values()) for e in episodes) / max(len(episodes), 1)
+    print(f"{out}: {learner.step:,} steps, {learner.episode:,} episodes; over the last {len(episodes)}: "
+          f"every ship at its goal {every:.0%} ({per_ship}); {time.monotonic() - started:.0f} s")  # fmt: skip
+    if args.eval_episodes:
+        results = evaluate_multi_with_references(
+            learner, env(), args.eval_episodes, seed=0, scripted_env=env(0)
+        )
+        print(format_multi_table(results))
+        write_json(out / "evaluation-multi.json", {"task": spec.task, "obs": spec.obs_type,
+                   "learning_targets": learning_targets, "share": share,
+                   **{k: r.to_dict() for k, r in results.items()}})  # fmt: skip
     return 0
