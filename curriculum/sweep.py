@@ -350,7 +350,10 @@ def plan(config: SweepConfig, out: Path) -> tuple[list[dict], list[dict]]:
 
 
 def _expert_values(v: dict) -> dict:
-    return {**v, "task": v["expert"], "steps": v["expert_steps"], "expert": None, "path": 1}
+    """The settings of a trial's expert: the trial's own, trained from scratch on the expert's task. A grid
+    over how the expert is used (path, beta0, T_trans) shares one expert per seed."""
+    unused = {k: TRIAL_DEFAULTS[k] for k in ("path", "beta0", "t_trans_fraction")}
+    return {**v, **unused, "task": v["expert"], "steps": v["expert_steps"], "expert": None}
 
 
 def _reference_jobs(config: SweepConfig, trials: list[dict]) -> Iterable[dict]:

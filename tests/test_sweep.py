@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -113,6 +114,18 @@ def test_bad_sweep_configs_are_refused_with_the_key_named(change, message):
     data = {"seeds": [0], "base": {"task": "A", "reward": "enhanced"}, **change}
     with pytest.raises(ValueError, match=message):
         SweepConfig.from_dict(data)
+
+
+def test_a_grid_over_how_the_expert_is_used_trains_one_expert_per_seed(tmp_path):
+    from curriculum.sweep import plan
+
+    config = SweepConfig.from_dict({
+        "seeds": [0, 1], "base": {"task": "B", "expert": "A", "expert_steps": 500, "steps": 500, "path": 3},
+        "grid": {"beta0": [0.1, 0.5], "t_trans_fraction": [0.3, 0.7]}, "baseline": {"path": 2},
+    })  # fmt: skip
+    experts, trials = plan(config, tmp_path)
+    assert [Path(e["dir"]).name for e in experts] == ["A-s0", "A-s1"]
+    assert len(trials) == 5 * 2
 
 
 def test_the_packaged_case_studies_are_valid_sweeps_of_the_papers_settings():
