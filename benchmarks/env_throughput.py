@@ -2,6 +2,7 @@
 
     .venv/bin/python benchmarks/env_throughput.py                 # the table in docs/benchmarks.md
     .venv/bin/python benchmarks/env_throughput.py --agreement     # fast-vs-paper pixel agreement
+    .venv/bin/python benchmarks/env_throughput.py --targets 1,2,4,8,16,32,64   # Scale: cost per target
 
 Columns: ``parallel`` is the PettingZoo ParallelEnv stepping the own ship alone; ``gym`` is
 ``gymnasium.make("marine_zoo/Task?-v0")`` (the wrapper learners use; pixels stacked 4 deep); ``sync N`` is a
@@ -14,6 +15,15 @@ Floors: ``pymunk`` is a bare pymunk space holding the same bodies, each step set
 stepping the space and reading every position back; ``draw`` is one 84 x 84 grayscale draw of the same
 scene (``Painter`` straight at 84 px: copy the background, draw every ship). Vector observations are held
 to the pymunk floor, pixels to pymunk + draw; ``x floor`` is the env's cost per step in floors.
+
+``--targets``: the own-ship env (``gym``) on Task D with n target ships instead of 2 (its rules otherwise:
+20 px/step, random headings, >= 80 px from the own ship's start), per observation type, beside the pymunk
+floor of the same bodies. Episodes reset as they end, as above, and in dense traffic random actions end them
+within a few steps: each step and each reset (sampling the placement, building the pymunk space) is clocked on
+its own. ``steps/s`` counts both, ``step us`` is a step alone, ``floor us`` a floor step, ``x floor`` their
+ratio. ``us/target``: the growth of ``step us`` from the first row, per added target (``floor us/target``:
+the same for the floor). The batched env of issue 11's item 1 does not exist yet: only the single env is
+measured.
 """
 
 from __future__ import annotations
@@ -163,6 +173,79 @@ def throughput(tasks, copies, seconds) -> None:
     print("\n".join(checks))
 
 
+def pymunk_rate(task, seconds: float) -> float:
+    """Steps/s of the pymunk floor alone (`PymunkFloor`) for a sampled scene of the task."""
+    env = marine_zoo.parallel_env(task=task)
+    env.reset(seed=0)
+    return per_second(PymunkFloor(env.world).step, seconds)
+
+
+def targets_task(n: int):
+    """Task D with ``n`` target ships."""
+    return marine_zoo.TASKS["D"].replace(name=f"D{n}", n_targets=n)
+
+
+def _timed_steps(env, seconds: float, repeats: int = 3, warmup: int = 20):
+    """(steps/s with resets, us per step alone, us per reset, steps per episode) of random actions: the best
+    of ``repeats`` windows of this process's CPU time, each step and reset clocked on its own."""
+    clock, actions = time.process_time, _actions()
+    env.reset(seed=0)
+    best = None
+    for window in range(repeats + 1):  # window 0 warms up
+        steps = resets = 0
+        stepping = resetting = 0.0
+        start = clock()
+        while steps < warmup if window == 0 else clock() - start < seconds / repeats:
+            t0 = clock()
+            _, _, terminated, truncated, _ = env.step(next(actions))
+            t1 = clock()
+            stepping += t1 - t0
+            steps += 1
+            if terminated or truncated:
+                env.reset()
+                resetting += clock() - t1
+                resets += 1
+        if window and (best is None or steps / (stepping + resetting) > best[0]):
+            best = (steps / (stepping + resetting), 1e6 * stepping / steps, 1e6 * resetting / max(resets, 1),
+                    steps / max(resets, 1))  # fmt: skip
+    return best
+
+
+def scale(targets, observations, seconds) -> None:
+    """The own-ship env's cost per step against the number of target ships, next to the pymunk floor."""
+    rows, base, fits = [], {}, []
+    for obs in observations:
+        measured = []  # (n, step us, floor us, reset us)
+        for n in targets:
+            task = targets_task(n)
+            pymunk_floor = pymunk_rate(task, seconds)
+            env = gym.make("marine_zoo/TaskD-v0", task=task, **OBS[obs])
+            rate, step_us, reset_us, length = _timed_steps(env, seconds)
+            env.close()
+            floor_us = 1e6 / pymunk_floor
+            n0, step0, floor0 = base.setdefault(obs, (n, step_us, floor_us))
+            slopes = [
+                f"{(v - v0) / (n - n0):.2f}" if n > n0 else "-"
+                for v, v0 in ((step_us, step0), (floor_us, floor0))
+            ]
+            rows.append(
+                [n, obs, f"{rate:,.0f}", f"{length:.0f}", f"{reset_us:,.0f}", f"{step_us:.1f}",
+                 f"{floor_us:.1f}", f"{step_us / floor_us:.1f}", *slopes]
+            )  # fmt: skip
+            print(" | ".join(map(str, rows[-1])), file=sys.stderr, flush=True)  # progress
+            measured.append((n, step_us, floor_us, reset_us))
+        if len(measured) > 1:  # a least-squares line through every row: steadier than any one row's slope
+            n, *columns = np.array(measured).T
+            lines = zip(("step", "floor", "reset"), (np.polyfit(n, column, 1) for column in columns))
+            terms = [f"{name} {a:.1f} us + {b:.2f} us/target" for name, (b, a) in lines]
+            fits.append(f"{obs}: " + "; ".join(terms))
+    headers = ["targets", "obs", "steps/s", "episode steps", "reset us", "step us", "floor us", "x floor",
+               "us/target", "floor us/target"]  # fmt: skip
+    print(markdown_table(headers, rows))
+    print()
+    print("\n".join(fits))
+
+
 def _random_worlds(n_per_task: int):
     """Varied states of every task: seeded resets, then a random number of random actions."""
     rng = np.random.default_rng(0)
@@ -203,10 +286,16 @@ def main(argv=None) -> None:
     parser.add_argument("--seconds", type=float, default=0.5, help="timing window per figure")
     parser.add_argument("--agreement", action="store_true", help="measure fast-vs-paper pixel agreement")
     parser.add_argument("--states", type=int, default=100, help="random states per task for --agreement")
+    parser.add_argument(
+        "--targets", help="Scale: comma-separated target counts on Task D (e.g. 1,2,4,8,16,32,64)"
+    )
+    parser.add_argument("--obs", default="kinematics,lidar", help="observation types for --targets")
     args = parser.parse_args(argv)
     single_threaded()
     if args.agreement:
         agreement(args.states)
+    elif args.targets:
+        scale([int(n) for n in args.targets.split(",")], args.obs.split(","), args.seconds)
     else:
         throughput(args.tasks.split(","), [int(n) for n in args.copies.split(",")], args.seconds)
 

@@ -57,6 +57,13 @@ later episodes.
 | ``out_of_bounds`` | its centre leaves the area by a non-goal edge | terminated |
 | ``truncated`` | ``max_cycles`` steps | truncated |
 
+## Global state
+
+``state()``: every ship and obstacle in fixed slots, in ``state_space``. The slots are sized by the task the
+env is made with (``TaskSpec.state_slots``: the own ship and its targets, its obstacles, at least 8 of each),
+and stay so for the env's life: a scenario or a ``reset(options={"task": ...})`` holding more is refused,
+naming its counts and the env's. Observation spaces do not depend on the task.
+
 ## Info (per agent, every step)
 
 ``reward_components`` (dict), ``event``, ``hit`` (``"obstacle_j"``, ``"own_ship"``, ``"target_j"`` or
@@ -86,9 +93,9 @@ from marine_zoo.colreg import ComplianceLog, encounter, port_turn
 from marine_zoo.observations import make_observation
 from marine_zoo.observations.base import pose
 from marine_zoo.rewards import make_reward
-from marine_zoo.scenario import parse_scenario, sample_placement
+from marine_zoo.scenario import check_capacity, parse_scenario, sample_placement
 from marine_zoo.scenarios import IMAZU_CASES, IMAZU_TASK, imazu
-from marine_zoo.spec import MAX_OBSTACLES, MAX_SHIPS, MAX_SPEED, TaskSpec, get_task
+from marine_zoo.spec import MAX_SPEED, TaskSpec, get_task
 from marine_zoo.validation import check_bool, check_non_negative_int, check_positive_int
 from marine_zoo.world import Obstacle, World, _swept_gap
 
@@ -124,6 +131,8 @@ class MarineZooEnv(ParallelEnv):
     ) -> None:
         self.task = get_task(task)
         self.learning_targets = check_non_negative_int("learning_targets", learning_targets)
+        #: (ship, obstacle) slots of state(), fixed for the env's life: sized by the task it is made with
+        self.state_slots = self.task.state_slots
         self._check_task(self.task)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"unknown render_mode {render_mode!r}; allowed: None, 'rgb_array'")
@@ -153,7 +162,7 @@ class MarineZooEnv(ParallelEnv):
         self.agent_index = {a: i for i, a in enumerate(self.possible_agents)}  # ship index in the world
         self.observation_spaces = {a: self.obs_type.space for a in self.possible_agents}
         self.action_spaces = {a: self.actions_type.space for a in self.possible_agents}
-        n_state = MAX_SHIPS * _SHIP_STATE + MAX_OBSTACLES * _OBSTACLE_STATE
+        n_state = self.state_slots[0] * _SHIP_STATE + self.state_slots[1] * _OBSTACLE_STATE
         self.state_space = spaces.Box(-1.0, 1.0, shape=(n_state,), dtype=np.float32)
         self.np_random, _ = seeding.np_random(None)
         self.world: World | None = None
@@ -177,6 +186,8 @@ class MarineZooEnv(ParallelEnv):
         self.max_cycles_override = int(value)
 
     def _check_task(self, task: TaskSpec) -> None:
+        n_obstacles = task.n_obstacles + len(task.fixed_obstacles)
+        check_capacity(f"task {task.name!r}", task.n_targets, n_obstacles, self.state_slots)
         if self.learning_targets > task.n_targets:
             raise ValueError(
                 f"learning_targets={self.learning_targets} but task {task.name!r} has {task.n_targets} "
@@ -197,10 +208,9 @@ class MarineZooEnv(ParallelEnv):
             task = get_task(options["task"])
             self._check_task(task)
             self.task = task
-        if "scenario" in options:
-            placement = parse_scenario(options["scenario"], self.task, self.learning_targets)
-        elif self.task.name == IMAZU_TASK.name:
-            placement = parse_scenario(imazu(self.imazu_case), self.task, self.learning_targets)
+        if "scenario" in options or self.task.name == IMAZU_TASK.name:
+            scenario = options["scenario"] if "scenario" in options else imazu(self.imazu_case)
+            placement = parse_scenario(scenario, self.task, self.learning_targets, self.state_slots)
         else:
             placement = sample_placement(self.task, self.learning_targets, self.np_random)
 
@@ -325,13 +335,17 @@ class MarineZooEnv(ParallelEnv):
 
     # ------------------------------------------------------------------ views
     def state(self) -> np.ndarray:
-        """Every object in the water, in fixed slots: ships then obstacles, each scaled into [-1, 1]."""
+        """Every object in the water, in fixed slots: ships then obstacles, each scaled into [-1, 1].
+
+        ``state_slots`` ship slots (the own ship, then target j in slot j + 1), then the obstacle slots, in
+        placement order; the slots an episode does not fill are zeros."""
         w = self.world
+        n_ships, n_obstacles = self.state_slots
         out = np.zeros(self.state_space.shape, dtype=np.float32)
-        ships = out[: MAX_SHIPS * _SHIP_STATE].reshape(MAX_SHIPS, _SHIP_STATE)
+        ships = out[: n_ships * _SHIP_STATE].reshape(n_ships, _SHIP_STATE)
         for row, s in zip(ships, w.ships):
             row[:] = [s.alive, *pose(w, s, _STATE_SPEED_SCALE), min(s.radius / _STATE_RADIUS_SCALE, 1.0)]
-        obstacles = out[MAX_SHIPS * _SHIP_STATE :].reshape(MAX_OBSTACLES, _OBSTACLE_STATE)
+        obstacles = out[n_ships * _SHIP_STATE :].reshape(n_obstacles, _OBSTACLE_STATE)
         for row, o in zip(obstacles, w.obstacles):
             row[:] = (1.0, o.x / w.width, o.y / w.height, min(o.radius / _STATE_RADIUS_SCALE, 1.0))
         return out

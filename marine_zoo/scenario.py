@@ -30,8 +30,6 @@ from marine_zoo.spec import (
     BOUNDARIES,
     DYNAMICS,
     EDGES,
-    MAX_OBSTACLES,
-    MAX_SHIPS,
     OBSTACLE_KINDS,
     ObstacleShape,
     Placement,
@@ -61,23 +59,36 @@ def sample_placement(task: TaskSpec, learning_targets: int, rng: np.random.Gener
         task.own_start, task.own_heading, task.own_speed, task.own_radius, task.dynamics, None, "top"
     )
     fixed = list(task.fixed_obstacles)
-    circles = [(np.asarray(o.vertices[0]), o.radius) for o in fixed if o.kind == "circle"]
     land = [shape for _, shape in _shapes_of(fixed)]
+    # Every circle placed so far (fixed circles, the own ship, then each one sampled), as columns x, y, r:
+    # a candidate is tested against all of them in one numpy pass, not a Python loop per circle (dense
+    # tasks sample tens of circles, each after several tries).
+    cx, cy, cr = np.empty((3, len(fixed) + 1 + task.n_obstacles + task.n_targets))
+    placed = 0
+
+    def add(p, r: float) -> None:
+        nonlocal placed
+        cx[placed], cy[placed], cr[placed] = p[0], p[1], r
+        placed += 1
 
     def free(p: np.ndarray, r: float, clearance: float = 0.0) -> bool:
-        return all(np.hypot(*(p - q)) > r + rq + clearance for q, rq in circles) and all(
+        n = placed
+        return bool((np.hypot(p[0] - cx[:n], p[1] - cy[:n]) > (r + cr[:n]) + clearance).all()) and all(
             shape.point_query(tuple(p)).distance > r + clearance for shape in land
         )
 
+    for o in fixed:
+        if o.kind == "circle":
+            add(o.vertices[0], o.radius)
     if fixed and not free(np.asarray(own.position), own.radius):
         raise ValueError(f"task {task.name!r}: a fixed obstacle overlaps the own ship's start")
-    circles.append((np.asarray(own.position), own.radius))
+    add(own.position, own.radius)
     obstacles = fixed
     x0, x1, y0, y1 = task.obstacle_region
     r = task.obstacle_radius
     for _ in range(task.n_obstacles):
         p = _rejection(
-            lambda: rng.uniform((x0, y0), (x1, y1)),
+            lambda: _uniform_point(rng, x0, x1, y0, y1),
             lambda p: (
                 free(p, r, task.spawn_clearance)
                 and p[1] + r + task.spawn_clearance <= task.height - task.goal_band
@@ -85,7 +96,7 @@ def sample_placement(task: TaskSpec, learning_targets: int, rng: np.random.Gener
             "obstacle",
             task,
         )
-        circles.append((p, r))
+        add(p, r)
         obstacles.append(ObstacleShape.circle((float(p[0]), float(p[1])), r))
 
     targets = []
@@ -99,7 +110,7 @@ def sample_placement(task: TaskSpec, learning_targets: int, rng: np.random.Gener
             ship = ShipPlacement((float(p[0]), float(p[1])), heading, 0.0, rt, "small", None, OPPOSITE[edge])
         else:
             p = _rejection(
-                lambda: rng.uniform((rt, rt), (task.width - rt, task.height - rt)),
+                lambda: _uniform_point(rng, rt, task.width - rt, rt, task.height - rt),
                 lambda p: free(p, rt) and np.hypot(*(p - start)) >= task.target_min_start_distance,
                 "target",
                 task,
@@ -114,7 +125,7 @@ def sample_placement(task: TaskSpec, learning_targets: int, rng: np.random.Gener
                 task.target_behavior,
                 boundary=task.target_boundary,
             )
-        circles.append((p, rt))
+        add(p, rt)
         targets.append(ship)
     return Placement(own, targets, obstacles)
 
@@ -127,6 +138,13 @@ def _shapes_of(obstacles: list[ObstacleShape]) -> list[tuple[int, pymunk.Shape]]
         return []  # no space to build (a reset of a circle task pays nothing)
     space = pymunk.Space()
     return [(k, add_static(space, o)) for k, o in shaped]
+
+
+def _uniform_point(rng: np.random.Generator, x0: float, x1: float, y0: float, y1: float) -> np.ndarray:
+    """A point uniform in [x0, x1) x [y0, y1): the numbers and the generator's state after it are those of
+    ``rng.uniform((x0, y0), (x1, y1))`` (x then y, each ``low + (high - low) * u``), drawn as two scalars,
+    which costs a tenth of the array call (dense tasks draw one per try)."""
+    return np.array((rng.uniform(x0, x1), rng.uniform(y0, y1)))
 
 
 def _rejection(draw, ok, what: str, task: TaskSpec) -> np.ndarray:
@@ -158,8 +176,15 @@ def _nearest_edge(p: tuple[float, float], task: TaskSpec) -> str:
     return min(d, key=d.get)
 
 
-def parse_scenario(scenario: Mapping, task: TaskSpec, learning_targets: int) -> Placement:
-    """Validate an explicit scenario and turn it into a Placement (ValueError naming what is wrong)."""
+def parse_scenario(
+    scenario: Mapping, task: TaskSpec, learning_targets: int, state_slots: tuple[int, int] | None = None
+) -> Placement:
+    """Validate an explicit scenario and turn it into a Placement (ValueError naming what is wrong).
+
+    ``state_slots``: the (ship, obstacle) slots of the env's global state (`TaskSpec.state_slots` of the
+    task the env was made with; by default ``task``'s own). A scenario that holds more is refused: its
+    extra objects would be missing from ``state()``.
+    """
     if not isinstance(scenario, Mapping):
         raise ValueError(f"scenario must be a dict, got {type(scenario).__name__}")
     _check_keys("scenario", scenario, {"own_ship"}, {"obstacles", "targets"})
@@ -178,11 +203,7 @@ def parse_scenario(scenario: Mapping, task: TaskSpec, learning_targets: int) -> 
     ]
     targets = []
     raw_targets = list(scenario.get("targets", []))
-    if 1 + len(raw_targets) > MAX_SHIPS or len(obstacles) > MAX_OBSTACLES:  # the state() layout's capacity
-        raise ValueError(
-            f"the scenario holds {len(raw_targets)} targets and {len(obstacles)} obstacles; "
-            f"at most {MAX_SHIPS - 1} targets and {MAX_OBSTACLES} obstacles are allowed"
-        )
+    check_capacity("the scenario", len(raw_targets), len(obstacles), state_slots or task.state_slots)
     if learning_targets > len(raw_targets):
         raise ValueError(
             f"learning_targets={learning_targets} but the scenario has {len(raw_targets)} targets; "
@@ -209,6 +230,18 @@ def parse_scenario(scenario: Mapping, task: TaskSpec, learning_targets: int) -> 
     placement = Placement(own, targets, obstacles)
     _check_overlap(placement)
     return placement
+
+
+def check_capacity(what: str, n_targets: int, n_obstacles: int, state_slots: tuple[int, int]) -> None:
+    """Refuse ``what`` (a scenario, a task) holding more targets or obstacles than an env's global state
+    has slots for (``state_slots``: ships, obstacles), naming both."""
+    ships, obstacles = state_slots
+    if 1 + n_targets > ships or n_obstacles > obstacles:
+        raise ValueError(
+            f"{what} holds {n_targets} targets and {n_obstacles} obstacles; at most {ships - 1} targets and "
+            f"{obstacles} obstacles fit this env (its state() has {ships} ship and {obstacles} obstacle "
+            "slots, sized by the task it was made with); make the env with a task that holds as many"
+        )
 
 
 def _check_keys(where: str, obj: Mapping, required: set, optional: set) -> None:
@@ -279,11 +312,21 @@ def _check_overlap(p: Placement) -> None:
     named = ships + [
         (f"obstacles[{k}]", o.vertices[0], o.radius) for k, o in enumerate(p.obstacles) if o.kind == "circle"
     ]
-    for a in range(len(named)):
-        for b in range(a + 1, len(named)):
-            (na, pa, ra), (nb, pb, rb) = named[a], named[b]
-            if math.dist(pa, pb) <= ra + rb:
-                raise ValueError(f"scenario objects {na} and {nb} overlap at the start")
+    n = len(named)
+    pairs = ((a, b) for a in range(n) for b in range(a + 1, n))
+    if n > 16:
+        # A dense scenario has thousands of pairs: numpy sifts them all at once, with a little slack, and the
+        # pairs it keeps are judged as always, with math.dist, in the same order (the first overlap is named).
+        xy = np.array([position for _, position, _ in named], dtype=np.float64)
+        reach = np.array([radius for _, _, radius in named], dtype=np.float64)
+        near = (
+            np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1)) <= reach[:, None] + reach + 1e-6
+        )
+        pairs = zip(*np.nonzero(np.triu(near, 1)), strict=True)
+    for a, b in pairs:
+        (na, pa, ra), (nb, pb, rb) = named[a], named[b]
+        if math.dist(pa, pb) <= ra + rb:
+            raise ValueError(f"scenario objects {na} and {nb} overlap at the start")
     for k, shape in _shapes_of(p.obstacles):
         for name, position, r in ships:
             if shape.point_query(position).distance <= r:

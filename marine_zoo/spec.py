@@ -11,7 +11,7 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
-from marine_zoo.validation import check_choice, check_finite, check_positive_int
+from marine_zoo.validation import check_choice, check_finite, check_non_negative_int, check_positive_int
 
 WIDTH = 400.0
 HEIGHT = 400.0
@@ -25,9 +25,10 @@ MAX_SPEED = float(ACTIONS[:, 0].max())  # the own ship's top speed, 10 px/step
 MAX_TURN = float(np.abs(ACTIONS[:, 1]).max())  # 0.35 rad/step
 STRAIGHT_ACTION = 3  # a4: full ahead
 
-#: Capacity of the global `state()` vector; a task may not hold more.
-MAX_SHIPS = 8
-MAX_OBSTACLES = 8
+#: The global `state()` vector's fewest ship and obstacle slots: an env's state holds this many, or its task's
+#: own counts where they are more (`TaskSpec.state_slots`), so tasks within these share one state layout.
+STATE_SHIPS = 8
+STATE_OBSTACLES = 8
 
 EDGES = ("top", "bottom", "left", "right")
 #: the shapes a static obstacle may have (`ObstacleShape.kind`)
@@ -222,6 +223,8 @@ class TaskSpec:
             if isinstance(v, (int, float)) and not isinstance(v, bool):
                 check_finite(f"TaskSpec.{f.name}", v, 0.0)
         check_positive_int("TaskSpec.max_cycles", self.max_cycles)
+        check_non_negative_int("TaskSpec.n_obstacles", self.n_obstacles)  # counts size the state() layout
+        check_non_negative_int("TaskSpec.n_targets", self.n_targets)
         if isinstance(self.fixed_obstacles, (str, bytes)) or not hasattr(self.fixed_obstacles, "__iter__"):
             raise ValueError(
                 f"TaskSpec.fixed_obstacles must be a tuple of ObstacleShape, got {self.fixed_obstacles!r}"
@@ -231,12 +234,6 @@ class TaskSpec:
             if not isinstance(shape, ObstacleShape):
                 raise ValueError(f"TaskSpec.fixed_obstacles[{k}] must be an ObstacleShape, got {shape!r}")
             shape.check_inside(f"TaskSpec.fixed_obstacles[{k}]", self.width, self.height)
-        n_obstacles = self.n_obstacles + len(self.fixed_obstacles)
-        if 1 + self.n_targets > MAX_SHIPS or n_obstacles > MAX_OBSTACLES:
-            raise ValueError(
-                f"task {self.name!r} holds {self.n_targets} targets and {n_obstacles} obstacles; "
-                f"at most {MAX_SHIPS - 1} targets and {MAX_OBSTACLES} obstacles are allowed"
-            )
 
     @property
     def features(self) -> tuple[int, int, int]:
@@ -244,6 +241,15 @@ class TaskSpec:
         obstacles, each fixed shape one, and target ships), vehicle dynamics."""
         od = 2 if self.n_targets > 0 else 1
         return od, self.n_obstacles + len(self.fixed_obstacles) + self.n_targets, DYNAMICS[self.dynamics].vd
+
+    @property
+    def state_slots(self) -> tuple[int, int]:
+        """(ship slots, obstacle slots) of the global ``state()`` of an env made for this task: the own
+        ship and the targets, the random and fixed obstacles, each at least `STATE_SHIPS` /
+        `STATE_OBSTACLES`. An env keeps the slots of the task it was made with; a scenario or a later task
+        must fit them."""
+        n_obstacles = self.n_obstacles + len(self.fixed_obstacles)
+        return max(STATE_SHIPS, 1 + self.n_targets), max(STATE_OBSTACLES, n_obstacles)
 
     def replace(self, **changes) -> TaskSpec:
         """A copy with some fields changed (unknown fields raise ValueError)."""

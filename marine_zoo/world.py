@@ -3,6 +3,7 @@
 pymunk owns the bodies and integrates their motion; each ship's state is mirrored in a small ``Ship``
 object that observations, rewards and the renderer read (for a handful of objects, Python floats beat
 numpy's per-call overhead). Ship 0 is the own ship; ships 1.. are the target ships in placement order.
+From `BATCH_SHIPS` ships on, velocities go to pymunk and positions come back in one `pymunk.batch` call each.
 Static obstacles of every shape (circles, convex polygons, segments) are shapes on the space's static
 body, held in pymunk's spatial index.
 
@@ -33,6 +34,17 @@ _CLOSED_FORM_FILTER = pymunk.ShapeFilter(categories=_CLOSED_FORM)
 _SHAPES_FILTER = pymunk.ShapeFilter(categories=_SHAPES)
 #: a query filter that sees the polygons and segments only
 SHAPES_ONLY = pymunk.ShapeFilter(mask=_SHAPES)
+#: From this many live ships on, a step sets every velocity and reads every position back through
+#: `pymunk.batch`, one call each way, rather than body by body (about 2 us a body through pymunk's attribute
+#: checks): measured here, the batched step is as fast at 2-3 ships and 1.3x to 2x faster from 4 to 12.
+#: Both move the same floats (tests/test_scale.py runs a world both ways).
+BATCH_SHIPS = 4
+try:  # pymunk calls its batch module experimental: without it (or with another API) worlds step body by body
+    from pymunk.batch import BodyFields, Buffer, get_space_bodies, set_space_bodies
+
+    _VELOCITY, _POSITION, _BODY_ID = BodyFields.VELOCITY, BodyFields.POSITION, BodyFields.BODY_ID
+except (ImportError, AttributeError):  # pragma: no cover
+    BATCH_SHIPS = math.inf
 #: Goal edges as (axis, sign): the edge lies at coordinate 0 (sign -1) or the area's size (sign +1).
 GOAL_AXES = {"top": (1, 1), "bottom": (1, -1), "right": (0, 1), "left": (0, -1)}
 
@@ -43,6 +55,7 @@ class Ship:
     __slots__ = (
         "index", "x", "y", "prev_x", "prev_y", "heading", "speed", "turn", "vx", "vy", "radius",
         "cmd_v", "cmd_w", "speed_gain", "turn_gain", "behavior", "goal", "goal_fraction", "alive", "body",
+        "slot",
     )  # fmt: skip
 
     def __init__(self, index: int, p: ShipPlacement) -> None:
@@ -61,6 +74,7 @@ class Ship:
         self.alive = True
         self.body = pymunk.Body(1.0, float("inf"))  # dynamic, so pymunk integrates its velocity
         self.body.position = (self.x, self.y)
+        self.slot = 0  # its record in the space's native body order (`World._order_bodies`)
 
 
 class Obstacle:
@@ -127,9 +141,28 @@ class World:
         self.n_ships = len(self.ships)
         self.np_random = np_random
         self.live = list(self.ships)
+        self._order_bodies()
         for s in self.ships:
             if s.behavior is not None:
                 s.behavior.reset(self, s)
+
+    def _order_bodies(self) -> None:
+        """Where each live ship's record lies in `pymunk.batch`'s buffers (the space's native body order,
+        which a removal reshuffles), for a world stepped in bulk (`BATCH_SHIPS`)."""
+        self._batch = len(self.live) >= BATCH_SHIPS
+        if not self._batch:
+            return
+        ids = Buffer()
+        get_space_bodies(self.space, _BODY_ID, ids)
+        slot = {b: k for k, b in enumerate(memoryview(ids.int_buf()).cast("P"))}
+        for s in self.live:
+            s.slot = 2 * slot[s.body.id]
+        # The velocities set in bulk, in native order; any other body (the static one) keeps (0, 0).
+        self._velocities = [0.0] * (2 * len(slot))
+        self._velocity_array = np.zeros(len(self._velocities))
+        self._velocity_buffer = Buffer()
+        self._velocity_buffer.set_float_buf(self._velocity_array)
+        self._position_buffer = Buffer()
 
     # ------------------------------------------------------------------ stepping
     def step(self) -> None:
@@ -138,6 +171,8 @@ class World:
 
         Agents' ``cmd_v``/``cmd_w`` are set by the env before the call; scripted ships ask their behaviour.
         """
+        batch = self._batch
+        velocities = self._velocities if batch else None
         for s in self.live:
             if s.behavior is not None:
                 s.cmd_v, s.cmd_w = s.behavior.command(self, s)
@@ -146,12 +181,24 @@ class World:
             )
             s.vx, s.vy = s.speed * math.cos(s.heading), s.speed * math.sin(s.heading)
             s.prev_x, s.prev_y = s.x, s.y
-            s.body.velocity = (s.vx, s.vy)
-        # (pymunk.batch's bulk get/set was measured no faster for a handful of bodies.)
+            if batch:
+                velocities[s.slot], velocities[s.slot + 1] = s.vx, s.vy
+            else:
+                s.body.velocity = (s.vx, s.vy)
+        if batch:
+            self._velocity_array[:] = velocities
+            set_space_bodies(self.space, _VELOCITY, self._velocity_buffer)
         self.space.step(1.0)
+        if batch:
+            self._position_buffer.clear()
+            get_space_bodies(self.space, _POSITION, self._position_buffer)
+            positions = memoryview(self._position_buffer.float_buf()).cast("d").tolist()
         leaving = []
         for s in self.live:
-            s.x, s.y = s.body.position
+            if batch:
+                s.x, s.y = positions[s.slot], positions[s.slot + 1]
+            else:
+                s.x, s.y = s.body.position
             if s.behavior is not None and s.behavior.reflects:
                 self._reflect(s)
             elif s.behavior is not None and self.out_of_bounds(s):
@@ -173,6 +220,7 @@ class World:
         s.speed = s.vx = s.vy = 0.0
         self.space.remove(s.body, *s.body.shapes)
         self.live = [t for t in self.ships if t.alive]
+        self._order_bodies()
 
     def snapshot(self) -> WorldSnapshot:
         """Every ship's and obstacle's state now, as immutable records (a planner's view of the world)."""
@@ -335,6 +383,8 @@ def follow(speed, turn, heading, cmd_v, cmd_w, speed_gain, turn_gain):
 def reflect(x: float, y: float, heading: float, r: float, width: float, height: float):
     """Mirror a ship of radius r that crossed the boundary back inside: (x, y, new heading), or
     (x, y, None) when it is inside."""
+    if r <= x <= width - r and r <= y <= height - r:
+        return x, y, None  # inside, as nearly every ship nearly every step: no trigonometry
     moved = False
     hx, hy = math.cos(heading), math.sin(heading)
     if x < r or x > width - r:

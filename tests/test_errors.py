@@ -110,8 +110,10 @@ def test_a_scenario_refuses_non_finite_numbers(field, value, message):
 
 
 def test_a_scenario_larger_than_the_state_layout_is_refused():
-    # the global state() holds MAX_SHIPS ships: a ninth would be dropped from it silently
-    targets = [target(40 + 40 * k, 300, 0.0) for k in range(marine_zoo.spec.MAX_SHIPS)]
+    # Task D's env has state() slots for 8 ships (marine_zoo.spec.STATE_SHIPS, more than the task's 3): a
+    # ninth would be dropped from it silently (tests/test_scale.py: a task that holds more sizes it larger)
+    assert marine_zoo.parallel_env(task="D").state_slots == (marine_zoo.spec.STATE_SHIPS, 8) == (8, 8)
+    targets = [target(40 + 40 * k, 300, 0.0) for k in range(marine_zoo.spec.STATE_SHIPS)]
     env = marine_zoo.parallel_env(task="D")
     with pytest.raises(ValueError, match=r"holds 8 targets and 0 obstacles; at most 7 targets"):
         env.reset(options={"scenario": {"own_ship": own(), "targets": targets}})

@@ -29,7 +29,9 @@ follows the surface near the nearest point. Circle obstacles read as themselves,
 
 from __future__ import annotations
 
+import heapq
 import math
+from operator import itemgetter
 
 import numpy as np
 from gymnasium import spaces
@@ -43,6 +45,8 @@ from marine_zoo.observations.base import (
     register,
 )
 from marine_zoo.validation import check_finite, check_positive_int
+
+_gap = itemgetter(0)
 
 OBJECT_FEATURES = ("present", "dx", "dy", "dvx", "dvy", "radius", "moving", "tcpa", "dcpa")
 #: under the mirror, lateral offset and lateral relative velocity change sign; the rest stay
@@ -126,38 +130,60 @@ class KinematicsObservation(ObservationType):
         obs += self._mirror_offset
 
     def observe(self, world, ship) -> np.ndarray:
+        values = own_state(world, ship)
         h = ship.heading
         c, s = math.cos(h), math.sin(h)
-        rows = []  # (gap, features) per other object
-        for o in world.live:
-            if o is not ship:
-                reflects = o.behavior is not None and o.behavior.reflects
-                rows.append(self._row(world, ship, o.x, o.y, o.vx, o.vy, o.radius, 1.0, c, s, reflects))
-        for o in world.circles:
-            rows.append(self._row(world, ship, o.x, o.y, 0.0, 0.0, o.radius, 0.0, c, s, False))
-        for o in world.shapes:
-            nearest = o.shape.point_query((ship.x, ship.y))
-            (px, py), (nx, ny) = nearest.point, nearest.gradient  # the gradient: the outward unit normal
-            r = min(o.radius, self.radius_scale)
-            rows.append(self._row(world, ship, px - r * nx, py - r * ny, 0.0, 0.0, r, 0.0, c, s, False))
-        rows.sort(key=lambda r: r[0])
-        values = own_state(world, ship)
-        for _, feats in rows[: self.k]:
-            values.extend(feats)
+        for _, o in self.nearest(world, ship):
+            values.extend(self._features(world, ship, *o, c, s))
         out = np.zeros(self.space.shape, dtype=np.float32)
         out[: len(values)] = values
         return out
 
-    def _row(self, world, ship, x, y, vx, vy, r, moving, c, s, reflects):
+    def nearest(self, world, ship) -> list[tuple[float, tuple]]:
+        """The K objects nearest to ``ship``, nearest first, as (gap edge to edge, (x, y, vx, vy, radius,
+        moving, reflects)): other live ships, circle obstacles, then the discs that stand for polygons and
+        segments; among equal gaps, in that order.
+
+        Only the gaps are worked out for every object (one hypot each); the rows' other features, the
+        costly part (TCPA/DCPA on folded paths), for the K chosen alone. So a step costs about the same
+        with 50 targets in the water as with 5, past a pass over the gaps."""
+        sx, sy, hypot = ship.x, ship.y, math.hypot
+        objects = []  # (gap, (x, y, vx, vy, r, moving, reflects)), the gap as `_row` works it out
+        for o in world.live:
+            if o is not ship:
+                reflects = o.behavior is not None and o.behavior.reflects
+                gap = hypot(o.x - sx, o.y - sy) - o.radius
+                objects.append((gap, (o.x, o.y, o.vx, o.vy, o.radius, 1.0, reflects)))
+        for o in world.circles:
+            objects.append((hypot(o.x - sx, o.y - sy) - o.radius, (o.x, o.y, 0.0, 0.0, o.radius, 0.0, False)))
+        for o in world.shapes:
+            nearest = o.shape.point_query((sx, sy))
+            (px, py), (nx, ny) = nearest.point, nearest.gradient  # the gradient: the outward unit normal
+            r = min(o.radius, self.radius_scale)
+            x, y = px - r * nx, py - r * ny
+            objects.append((hypot(x - sx, y - sy) - r, (x, y, 0.0, 0.0, r, 0.0, False)))
+        # Stable: equal gaps keep the order above. nsmallest is sorted()[:k], in O(n log k).
+        if len(objects) > self.k:
+            objects = heapq.nsmallest(self.k, objects, key=_gap)
+        else:
+            objects.sort(key=_gap)
+        return objects
+
+    def _row(self, world, ship, x, y, vx, vy, r, moving, reflects, c, s):
+        """(gap, features) of one object's row (``c``, ``s``: the cosine and sine of the ship's heading)."""
+        return math.hypot(x - ship.x, y - ship.y) - r, self._features(
+            world, ship, x, y, vx, vy, r, moving, reflects, c, s
+        )
+
+    def _features(self, world, ship, x, y, vx, vy, r, moving, reflects, c, s):
         dx, dy = x - ship.x, y - ship.y
         dvx, dvy = vx - ship.vx, vy - ship.vy
-        gap = math.hypot(dx, dy) - r
         if reflects:
             tcpa, dcpa = reflected_cpa(ship, x, y, vx, vy, r, world.width, world.height, self.tcpa_scale)
         else:
             tcpa, dcpa = closest_point_of_approach(dx, dy, dvx, dvy, r + ship.radius)
         vs = self.velocity_scale
-        return gap, (
+        return (
             1.0,
             (c * dx + s * dy) / self.diag,  # forward
             (c * dy - s * dx) / self.diag,  # left
