@@ -444,6 +444,60 @@ def markdown(rows: list[dict], references: dict) -> str:
     )
 
 
+def _is_reference(row: dict, against: str) -> bool:
+    """``against`` names the reference rows: a label ("baseline" also matches "baseline, task=B") or a
+    grid coordinate "key=value" ("path=1")."""
+    if row["label"] == against or row["label"].startswith(against + ", "):
+        return True
+    key, sep, value = against.partition("=")
+    return bool(sep) and key in row and str(row[key]) == value
+
+
+def paired(rows: list[dict], against: str) -> list[dict]:
+    """Per setting, its difference from the reference rows ``against`` of the same task and seed: success
+    and AUC as differences, goal time as a ratio, each a mean over the pairs with a 95% t interval."""
+    from agents.stats import mean_interval
+
+    refs = {(r["task"], r["seed"]): r for r in rows if _is_reference(r, against)}
+    if not refs:
+        labels = sorted(dict.fromkeys(r["label"] for r in rows))
+        raise ValueError(
+            f"--against {against!r} matches no trial; labels: {labels}, or a key=value of the grid"
+        )
+    out = []
+    for label in dict.fromkeys(r["label"] for r in rows if not _is_reference(r, against)):
+        pairs = [
+            (r, refs[r["task"], r["seed"]])
+            for r in rows
+            if r["label"] == label and (r["task"], r["seed"]) in refs
+        ]
+        if not pairs:
+            continue
+        entry = {"label": label, "pairs": len(pairs)}
+        for metric in ("success_rate", "auc"):
+            entry[metric] = mean_interval([a[metric] - b[metric] for a, b in pairs])
+        ratios = [a["goal_time"] / b["goal_time"] for a, b in pairs if a["goal_time"] and b["goal_time"]]
+        entry["goal_time_ratio"] = (
+            mean_interval(ratios, bounds=(0.0, math.inf)) if ratios else (math.nan,) * 3
+        )
+        out.append(entry)
+    return out
+
+
+def paired_markdown(rows: list[dict], against: str) -> str:
+    from curriculum.manager import markdown_table
+
+    def cell(t, signed=True):
+        f = "{:+.3f}" if signed else "{:.3f}"
+        return "-" if t[0] != t[0] else f"{f.format(t[0])} [{f.format(t[1])}, {f.format(t[2])}]"
+
+    table = [[e["label"], str(e["pairs"]), cell(e["success_rate"]), cell(e["goal_time_ratio"], signed=False),
+              cell(e["auc"])] for e in paired(rows, against)]  # fmt: skip
+    return markdown_table(
+        ["setting", "pairs", f"success - {against}", f"goal time / {against}", f"AUC - {against}"], table
+    )
+
+
 def figures(out: Path, rows: list[dict], references: dict) -> None:
     """curves.png: each setting's mean learning curve with its 95% band over seeds; bars.png: final success
     and goal time per setting with 95% intervals, the references as lines."""
@@ -497,8 +551,12 @@ def _save(fig, path: Path) -> None:
     plt.close(fig)
 
 
-def report(out: str | Path) -> str:
-    """Redraw the figures from ``out/results.json`` alone and return the table."""
+def report(out: str | Path, against: str | None = None) -> str:
+    """Redraw the figures from ``out/results.json`` alone and return the table, and with ``against`` the
+    paired differences from those reference trials (same task and seed)."""
     data = read_json(Path(out) / "results.json", "sweep results")
     figures(Path(out), data["rows"], data["references"])
-    return markdown(data["rows"], data["references"])
+    text = markdown(data["rows"], data["references"])
+    if against is not None:
+        text += "\n\nPaired by task and seed:\n\n" + paired_markdown(data["rows"], against)
+    return text

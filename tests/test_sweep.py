@@ -128,6 +128,26 @@ def test_a_grid_over_how_the_expert_is_used_trains_one_expert_per_seed(tmp_path)
     assert len(trials) == 5 * 2
 
 
+def test_the_report_pairs_each_setting_with_its_reference_of_the_same_task_and_seed():
+    from curriculum.sweep import paired
+
+    def row(label, task, seed, success, goal, auc, **grid):
+        return {"label": label, "task": task, "seed": seed, "success_rate": success, "goal_time": goal,
+                "auc": auc, **grid}  # fmt: skip
+
+    rows = [row("path=1", "B", s, 0.5 + 0.1 * s, 40.0, 0.3, path=1) for s in range(3)]
+    rows += [row("path=2", "B", s, 0.6 + 0.1 * s, 36.0, 0.3 + 0.01 * s, path=2) for s in range(3)]
+    rows += [row("path=2", "D", 0, 0.9, 30.0, 0.5, path=2)]  # no D reference: left out
+    (entry,) = paired(rows, "path=1")
+    assert entry["label"] == "path=2" and entry["pairs"] == 3
+    assert entry["success_rate"][0] == pytest.approx(0.1)  # the same +0.1 on every seed
+    assert entry["success_rate"][1] == pytest.approx(0.1) and entry["success_rate"][2] == pytest.approx(0.1)
+    assert entry["goal_time_ratio"][0] == pytest.approx(0.9)
+    assert entry["auc"][0] == pytest.approx(0.01)
+    with pytest.raises(ValueError, match="'path=3' matches no trial"):
+        paired(rows, "path=3")
+
+
 def test_the_packaged_case_studies_are_valid_sweeps_of_the_papers_settings():
     from pathlib import Path
 

@@ -23,6 +23,11 @@ def register(subparsers) -> None:
     p.add_argument("--backend", default="local", choices=("local", "ray"), help="local process pool or Ray")
     p.add_argument("--workers", type=positive_int, default=2, help="parallel trials (default: 2)")
     p.add_argument("--address", help="with --backend ray: an existing cluster (default: start a local one)")
+    p.add_argument(
+        "--against",
+        help="with `report`: also the differences from these trials, paired by task and seed "
+        "(a label such as baseline, or a grid value such as path=1)",
+    )
     p.set_defaults(func=run)
 
 
@@ -32,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     if args.config == "report":
         if args.dir is None:
             raise ValueError("sweep report needs the sweep's directory: marine-zoo sweep report DIR")
-        print(sweep.report(args.dir))
+        print(sweep.report(args.dir, args.against))
         return 0
     if args.out is None or args.dir is not None:
         raise ValueError("sweep needs one CONFIG and --out DIR: marine-zoo sweep CONFIG --out DIR")
