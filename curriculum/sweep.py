@@ -300,11 +300,16 @@ def run(config: SweepConfig, out: str | Path, backend: str = "local", workers: i
             raise ValueError(f"{str(out)!r} holds a sweep with another config; choose another --out")
         write_json(saved, config.raw)
         experts, trials = plan(config, out)
+        trials_todo = [j for j in trials if not (Path(j["dir"]) / "evaluation.json").is_file()]
+        # an expert is (re)trained only for a trial still to run: a sweep restored from its committed small
+        # files (trials' trial.json and evaluation.json, no checkpoints) retrains just what it needs
+        needed = {j["expert_dir"] for j in trials_todo}
         todo = [
-            [j for j in jobs if not (Path(j["dir"]) / "evaluation.json").is_file()]
-            for jobs in (experts, trials)
+            [j for j in experts if j["dir"] in needed and not (Path(j["dir"]) / "evaluation.json").is_file()],
+            trials_todo,
         ]
-        progress = Progress(sum(map(len, todo)), done_before=len(experts) + len(trials) - sum(map(len, todo)))
+        done_experts = sum(j["dir"] in needed for j in experts) - len(todo[0])
+        progress = Progress(sum(map(len, todo)), done_before=len(trials) - len(trials_todo) + done_experts)
         with _ray_session(backend, workers, address):
             for jobs in todo:  # the experts first: the trials copy or consult them
                 execute(jobs, run_job, backend, workers, address, progress.done)
@@ -339,6 +344,7 @@ def plan(config: SweepConfig, out: Path) -> tuple[list[dict], list[dict]]:
             if not (trial_dir / "trial.json").is_file():
                 write_json(trial_dir / "trial.json", info)
             trials.append({"dir": str(trial_dir), "spec": trial_spec(v, seed, expert_dir),
+                           "expert_dir": None if expert_dir is None else str(expert_dir),
                            "checkpoint_every": v["checkpoint_every"],
                            "eval_episodes": config.eval_episodes})  # fmt: skip
     dirs = [e["dir"] for e in experts.values()]

@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import shutil
 import time
 from pathlib import Path
 
@@ -82,6 +83,29 @@ def test_a_killed_sweep_resumes_and_runs_no_trial_twice(tmp_path):
     episodes = [int(r["episode"]) for r in read_csv_rows(second / "metrics.csv")]
     assert episodes == list(range(len(episodes)))  # resumed: no episode counted twice or lost
     assert len(list(csv.DictReader(open(out / "results.csv")))) == 2
+
+
+def test_a_sweep_restored_from_its_small_files_runs_only_what_is_missing(tmp_path, capsys):
+    # what docs/results keeps of a study: sweep.json, references, and each trial's trial.json and
+    # evaluation.json; no checkpoints, no experts
+    cfg, out = tmp_path / "s.toml", tmp_path / "out"
+    study = TINY.replace("[base.dqn]", 'expert = "A"\nexpert_steps = 300\npath = 2\n[base.dqn]')
+    cfg.write_text(study.replace('"dqn.learning_rate" = [0.001, 0.0005]', '"dqn.learning_rate" = [0.001]'))
+    assert main(["sweep", str(cfg), "--out", str(out), "--workers", "1"]) == 0
+    before = json.loads((out / "results.json").read_text())["rows"]
+    capsys.readouterr()
+    shutil.rmtree(out / "experts")
+    for f in out.glob("trials/*/*"):
+        if f.name not in ("trial.json", "evaluation.json"):
+            f.unlink()
+    assert main(["sweep", str(cfg), "--out", str(out), "--workers", "1"]) == 0  # all done: nothing trains
+    assert "2 jobs already done (skipped); 0 to run" in capsys.readouterr().out and not (out / "experts").exists()
+    (out / "trials" / "000-s1" / "evaluation.json").unlink()
+    assert main(["sweep", str(cfg), "--out", str(out), "--workers", "1"]) == 0
+    assert "1 jobs already done (skipped); 2 to run" in capsys.readouterr().out  # seed 1's expert and trial
+    assert sorted(p.name for p in (out / "experts").iterdir()) == ["A-s1"]
+    after = json.loads((out / "results.json").read_text())["rows"]
+    assert [r["success_rate"] for r in after] == [r["success_rate"] for r in before]
 
 
 def test_the_ray_backend_gives_the_local_results(tmp_path):
