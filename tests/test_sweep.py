@@ -3,10 +3,10 @@
 import csv
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
-import shutil
 import time
 from pathlib import Path
 
@@ -99,7 +99,8 @@ def test_a_sweep_restored_from_its_small_files_runs_only_what_is_missing(tmp_pat
         if f.name not in ("trial.json", "evaluation.json"):
             f.unlink()
     assert main(["sweep", str(cfg), "--out", str(out), "--workers", "1"]) == 0  # all done: nothing trains
-    assert "2 jobs already done (skipped); 0 to run" in capsys.readouterr().out and not (out / "experts").exists()
+    assert "2 jobs already done (skipped); 0 to run" in capsys.readouterr().out
+    assert not (out / "experts").exists()
     (out / "trials" / "000-s1" / "evaluation.json").unlink()
     assert main(["sweep", str(cfg), "--out", str(out), "--workers", "1"]) == 0
     assert "1 jobs already done (skipped); 2 to run" in capsys.readouterr().out  # seed 1's expert and trial
