@@ -557,6 +557,28 @@ def _save(fig, path: Path) -> None:
     plt.close(fig)
 
 
+#: what a study keeps when it is committed or moved: enough to redraw it and to resume it elsewhere
+SMALL_FILES = ("sweep.json", "references.json", "results.csv", "results.json", "curves.png", "bars.png")
+TRIAL_FILES = ("trial.json", "evaluation.json")
+
+
+def export(out: str | Path, dest: str | Path) -> list[Path]:
+    """Copy a sweep's small files (no checkpoints, no metrics, no experts) from ``out`` to ``dest``; a sweep
+    run with ``--out`` a copy of ``dest`` resumes from them, retraining only what its missing trials need."""
+    out, dest = Path(out), Path(dest)
+    if not (out / "sweep.json").is_file():
+        raise ValueError(f"{str(out)!r} holds no sweep (no sweep.json)")
+    files = [out / n for n in SMALL_FILES if (out / n).is_file()]
+    files += [f for n in TRIAL_FILES for f in sorted(out.glob(f"trials/*/{n}"))]
+    copied = []
+    for f in files:
+        target = dest / f.relative_to(out)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(target, lambda fh, f=f: fh.write(f.read_bytes()))
+        copied.append(target)
+    return copied
+
+
 def report(out: str | Path, against: str | None = None) -> str:
     """Redraw the figures from ``out/results.json`` alone and return the table, and with ``against`` the
     paired differences from those reference trials (same task and seed)."""

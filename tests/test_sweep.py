@@ -86,18 +86,19 @@ def test_a_killed_sweep_resumes_and_runs_no_trial_twice(tmp_path):
 
 
 def test_a_sweep_restored_from_its_small_files_runs_only_what_is_missing(tmp_path, capsys):
-    # what docs/results keeps of a study: sweep.json, references, and each trial's trial.json and
-    # evaluation.json; no checkpoints, no experts
+    # what `sweep export` keeps (and docs/results commits) of a study: sweep.json, the results and
+    # references, each trial's trial.json and evaluation.json; no checkpoints, no experts
     cfg, out = tmp_path / "s.toml", tmp_path / "out"
     study = TINY.replace("[base.dqn]", 'expert = "A"\nexpert_steps = 300\npath = 2\n[base.dqn]')
     cfg.write_text(study.replace('"dqn.learning_rate" = [0.001, 0.0005]', '"dqn.learning_rate" = [0.001]'))
     assert main(["sweep", str(cfg), "--out", str(out), "--workers", "1"]) == 0
     before = json.loads((out / "results.json").read_text())["rows"]
+    kept = tmp_path / "kept"
+    assert main(["sweep", "export", str(out), "--out", str(kept)]) == 0
+    assert not list(kept.rglob("*.pt")) and not (kept / "experts").exists()
+    shutil.rmtree(out)
+    shutil.copytree(kept, out)
     capsys.readouterr()
-    shutil.rmtree(out / "experts")
-    for f in out.glob("trials/*/*"):
-        if f.name not in ("trial.json", "evaluation.json"):
-            f.unlink()
     assert main(["sweep", str(cfg), "--out", str(out), "--workers", "1"]) == 0  # all done: nothing trains
     assert "2 jobs already done (skipped); 0 to run" in capsys.readouterr().out
     assert not (out / "experts").exists()
