@@ -2,8 +2,18 @@
 
 from __future__ import annotations
 
+import ast
 import time
 from collections.abc import Callable, Sequence
+
+
+def parse_overrides(items: list[str]) -> dict:
+    """``--set key=value`` items as a dict, each value a Python literal (``lr=1e-3``, ``sizes=(64, 64)``)."""
+    out = {}
+    for item in items:
+        key, _, value = item.partition("=")
+        out[key] = ast.literal_eval(value)
+    return out
 
 
 def single_threaded() -> None:

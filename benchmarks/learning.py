@@ -18,7 +18,6 @@ seeds, best probe and the largest collapse.
 from __future__ import annotations
 
 import argparse
-import ast
 import json
 import os
 import sys
@@ -28,13 +27,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-
-def parse_overrides(items: list[str]) -> dict:
-    out = {}
-    for item in items:
-        key, _, value = item.partition("=")
-        out[key] = ast.literal_eval(value)
-    return out
+from benchmarks.common import parse_overrides  # noqa: E402  (after the path)
 
 
 def train_one(job: dict) -> dict:

@@ -20,7 +20,6 @@ success >= 0.85, all-ships success >= 0.70, and both at least 20 points above ev
 from __future__ import annotations
 
 import argparse
-import ast
 import json
 import os
 import sys
@@ -30,16 +29,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from benchmarks.common import parse_overrides  # noqa: E402  (after the path)
+
 #: the issue's target, over >= 3 training seeds
 TARGET = {"per_ship_success": 0.85, "all_ships_success": 0.70, "margin_over_straight": 0.20}
-
-
-def parse_overrides(items: list[str]) -> dict:
-    out = {}
-    for item in items:
-        key, _, value = item.partition("=")
-        out[key] = ast.literal_eval(value)
-    return out
 
 
 def train_one(args: argparse.Namespace) -> dict:

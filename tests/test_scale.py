@@ -8,6 +8,7 @@ platform's float results (libm's cos, sin, hypot); on another platform recompute
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import math
 
@@ -209,6 +210,13 @@ def test_a_batched_world_step_moves_the_ships_as_one_body_at_a_time(monkeypatch)
     assert fingerprint(steps=100, task=task, learning_targets=2) == batched
 
 
+def _every_row(kin, w, ship, c, s, x, y, vx, vy, r, moving, reflects):
+    """(gap edge to edge, features) of one object: the old way worked out every object's whole row."""
+    return math.hypot(x - ship.x, y - ship.y) - r, kin._features(
+        w, ship, x, y, vx, vy, r, moving, reflects, c, s
+    )
+
+
 def test_kinematics_rows_are_the_k_nearest_of_all_rows():
     """The K rows chosen by their gaps alone are those of the old way: every object's row, sorted."""
     env = marine_zoo.parallel_env(task=DENSE, obs_options={"k_nearest": 6}, learning_targets=10)
@@ -219,9 +227,10 @@ def test_kinematics_rows_are_the_k_nearest_of_all_rows():
         w = env.world
         for ship in [s for s in w.live if s.goal is not None]:
             c, s = math.cos(ship.heading), math.sin(ship.heading)
-            rows = [kin._row(w, ship, o.x, o.y, o.vx, o.vy, o.radius, 1.0, o.behavior is not None, c, s)
+            row = functools.partial(_every_row, kin, w, ship, c, s)
+            rows = [row(o.x, o.y, o.vx, o.vy, o.radius, 1.0, o.behavior is not None and o.behavior.reflects)
                     for o in w.live if o is not ship]  # fmt: skip
-            rows += [kin._row(w, ship, o.x, o.y, 0.0, 0.0, o.radius, 0.0, False, c, s) for o in w.circles]
+            rows += [row(o.x, o.y, 0.0, 0.0, o.radius, 0.0, False) for o in w.circles]
             rows.sort(key=lambda r: r[0])
             expected = np.array([f for _, feats in rows[:6] for f in feats], np.float32)
             np.testing.assert_array_equal(kin.observe(w, ship)[8:], expected)

@@ -169,12 +169,6 @@ class KinematicsObservation(ObservationType):
             objects.sort(key=_gap)
         return objects
 
-    def _row(self, world, ship, x, y, vx, vy, r, moving, reflects, c, s):
-        """(gap, features) of one object's row (``c``, ``s``: the cosine and sine of the ship's heading)."""
-        return math.hypot(x - ship.x, y - ship.y) - r, self._features(
-            world, ship, x, y, vx, vy, r, moving, reflects, c, s
-        )
-
     def _features(self, world, ship, x, y, vx, vy, r, moving, reflects, c, s):
         dx, dy = x - ship.x, y - ship.y
         dvx, dvy = vx - ship.vx, vy - ship.vy
