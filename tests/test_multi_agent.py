@@ -163,23 +163,24 @@ def test_own_vs_targets_keeps_two_networks_each_learning_from_its_own_ships():
 def test_a_shared_run_resumes_exactly_from_a_checkpoint_written_mid_episode(tmp_path, share):
     straight = new_learner(share)
     rows_straight = []
-    straight.learn(env(), 360, tmp_path / "a", lambda l, r: rows_straight.append(r), False, 120)
+    straight.learn(env(), 720, tmp_path / "a", lambda l, r: rows_straight.append(r), False, 120)
 
     class Killed(Exception):
         pass
 
-    def kill(learner, row):  # a kill at the first episode end past step 250: the last checkpoint is 240's
+    def kill(learner, row):  # a kill at the first episode end past step 250, after a checkpoint mid-episode
         if learner.step > 250:
-            raise Killed
+            raise Killed(learner.step)
         rows_split.append(row)
 
     rows_split = []
-    with pytest.raises(Killed):
-        new_learner(share).learn(env(), 360, tmp_path / "b", kill, False, 120)
+    with pytest.raises(Killed) as killed:
+        new_learner(share).learn(env(), 720, tmp_path / "b", kill, False, 120)
     resumed = ParallelLearner.load(tmp_path / "b", env(), device="cpu")
-    assert resumed.step == 240 and resumed._episode.actions, "the checkpoint should fall mid-episode"
-    rows_split = [r for r in rows_split if r["step"] <= 240]
-    resumed.learn(env(), 360, tmp_path / "b", lambda l, r: rows_split.append(r), False, 120)
+    checkpoint = (killed.value.args[0] - 1) // 120 * 120
+    assert resumed.step == checkpoint >= 240 and resumed._episode.actions, "the checkpoint should fall mid-episode"
+    rows_split = [r for r in rows_split if r["step"] <= checkpoint]
+    resumed.learn(env(), 720, tmp_path / "b", lambda l, r: rows_split.append(r), False, 120)
 
     assert rows_split == rows_straight
     assert list(resumed.networks) == list(straight.networks)

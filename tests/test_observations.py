@@ -323,3 +323,30 @@ def test_reflected_cpa_is_the_closest_approach_on_the_folded_path():
 def test_kinematics_scales_are_checked():
     with pytest.raises(ValueError, match="tcpa_scale must be a finite number > 0, got 0"):
         marine_zoo.parallel_env(task="A", obs_options={"tcpa_scale": 0})
+
+
+# ------------------------------------------------------------------ the goal frame
+@pytest.mark.parametrize("obs_type", ["kinematics", "lidar"])
+def test_every_ship_sees_its_own_state_in_its_goal_frame(obs_type):
+    """Four ships at the four edges, each facing the opposite one (its goal), a quarter turn apart about
+    the centre: every ship must see what the own ship sees, step after step while all take the same
+    actions. In world coordinates a target sailing east and the own ship sailing north read differently,
+    and a shared network could not tell which way its goal lies."""
+    task = marine_zoo.TASKS["D"].replace(n_targets=3)
+    env = marine_zoo.parallel_env(task=task, learning_targets=3, end_on_own_done=False, obs_type=obs_type)
+    ships = [own(200, 30), target(30, 200, heading=0.0, speed=0), target(370, 200, heading=math.pi, speed=0),
+             target(200, 370, heading=-NORTH, speed=0)]
+    observations, _ = env.reset(seed=0, options={"scenario": {"own_ship": ships[0], "targets": ships[1:]}})
+    assert [env.unwrapped.world.ships[i].goal for i in range(4)] == ["top", "right", "left", "bottom"]
+    n_own = len(OWN_FEATURES)
+    for step in range(12):
+        mine = observations["own_ship"]
+        for agent, seen in observations.items():
+            if obs_type == "lidar":  # the rays, then the own state: all in the ship's own frame
+                np.testing.assert_allclose(seen, mine, atol=1e-5, err_msg=f"{agent} at step {step}")
+            else:  # own state, then rows whose order among equal gaps follows the ships' indices
+                np.testing.assert_allclose(seen[:n_own], mine[:n_own], atol=1e-5, err_msg=f"{agent} step {step}")
+                rows = sorted(map(tuple, seen[n_own:].reshape(-1, len(OBJECT_FEATURES)).round(5)))
+                assert rows == sorted(map(tuple, mine[n_own:].reshape(-1, len(OBJECT_FEATURES)).round(5)))
+        observations, *_ = env.step({agent: (step * 3) % 7 for agent in env.agents})
+    assert observations["own_ship"][:2].tolist() != mine[:2].tolist()  # they moved

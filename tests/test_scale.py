@@ -52,11 +52,12 @@ BUSY = TASKS["B"].replace(name="Busy", n_targets=7, n_obstacles=8, obstacle_radi
 #: rule-aware traffic: every colreg target asks every other ship each step
 COLREG_5 = TASKS["D"].replace(target_behavior="colreg", n_targets=5)
 
-#: (name, env kwargs, reset options) -> fingerprint, computed before the scale work
+#: (name, env kwargs, reset options) -> fingerprint, computed before the scale work (the two with learning
+#: targets re-pinned when a learning target's own state moved into its goal frame: `observations.base`)
 PINNED = {
     "D-kinematics": ({"task": "D"}, None, "bfb23270847796ea"),
     "D-lidar": ({"task": "D", "obs_type": "lidar"}, None, "bb729da98702e65f"),
-    "D-learning": ({"task": "D", "learning_targets": 1}, None, "b68692a0e9ee9567"),
+    "D-learning": ({"task": "D", "learning_targets": 1}, None, "f13954a6b0ff6fcb"),
     "D-enhanced": ({"task": "D", "reward": "enhanced"}, None, "5e8d1e20c34fe54e"),
     "A-kinematics": ({"task": "A"}, None, "c39f721d40d00287"),
     "B-lidar": ({"task": "B", "obs_type": "lidar"}, None, "33eb775f27afbbdf"),
@@ -71,7 +72,7 @@ PINNED = {
     "colreg-5": ({"task": COLREG_5}, None, "b51ec522b9522cce"),
     "busy-kinematics": ({"task": BUSY, "obs_options": {"k_nearest": 6}}, None, "79e1f7117077728b"),
     "busy-lidar": ({"task": BUSY, "obs_type": "lidar"}, None, "313b97f42ef1c3e2"),
-    "busy-learning": ({"task": BUSY, "learning_targets": 3}, None, "2230c0a90ea90402"),
+    "busy-learning": ({"task": BUSY, "learning_targets": 3}, None, "00cb9fef48998f54"),
     "Coast-traffic": ({"task": BENCHMARK_TASKS["Coast"].replace(n_targets=6)}, None, "15c015496ec56ebe"),
 }
 

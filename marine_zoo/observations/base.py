@@ -62,9 +62,26 @@ def pose(world, ship, speed_scale: float = MAX_SPEED) -> list[float]:
     ]
 
 
+def _goal_frame(goal: str, x: float, y: float, c: float, s: float) -> tuple[float, float, float, float]:
+    """Position (over the area, in [0, 1]) and heading (cos, sin) turned so that ``goal``'s edge is the top.
+
+    A rotation, never a reflection: turn rate, port and starboard keep their sign. For the own ship
+    (goal ``"top"``) it is the identity, so a learning target that sails from the left edge to the right
+    one sees what the own ship sees sailing from the bottom to the top.
+    """
+    if goal == "top":
+        return x, y, c, s
+    if goal == "bottom":  # half a turn
+        return 1.0 - x, 1.0 - y, -c, -s
+    if goal == "right":  # a quarter turn counter-clockwise: east becomes north
+        return 1.0 - y, x, -s, c
+    return y, 1.0 - x, s, -c  # "left": a quarter turn clockwise
+
+
 def own_state(world, ship) -> list[float]:
-    """The ship's own-state features (OWN_FEATURES), each in [-1, 1]."""
+    """The ship's own-state features (OWN_FEATURES), each in [-1, 1], in its goal frame (`_goal_frame`)."""
     values = pose(world, ship)
+    values[:4] = _goal_frame(ship.goal, *values[:4])
     values.append(min(max(world.remaining(ship), -1.0), 1.0))
     values.append(min(world.deviation(ship), 1.0))
     return values
