@@ -345,7 +345,7 @@ def test_every_ship_sees_its_own_state_in_its_goal_frame(obs_type):
             if obs_type == "lidar":  # the rays, then the own state: all in the ship's own frame
                 np.testing.assert_allclose(seen, mine, atol=1e-5, err_msg=f"{agent} at step {step}")
             else:  # own state, then rows whose order among equal gaps follows the ships' indices
-                np.testing.assert_allclose(seen[:n_own], mine[:n_own], atol=1e-5, err_msg=f"{agent} step {step}")
+                np.testing.assert_allclose(seen[:n_own], mine[:n_own], atol=1e-5, err_msg=agent)
                 rows = sorted(map(tuple, seen[n_own:].reshape(-1, len(OBJECT_FEATURES)).round(5)))
                 assert rows == sorted(map(tuple, mine[n_own:].reshape(-1, len(OBJECT_FEATURES)).round(5)))
         observations, *_ = env.step({agent: (step * 3) % 7 for agent in env.agents})
