@@ -178,7 +178,7 @@ def test_a_shared_run_resumes_exactly_from_a_checkpoint_written_mid_episode(tmp_
         new_learner(share).learn(env(), 720, tmp_path / "b", kill, False, 120)
     resumed = ParallelLearner.load(tmp_path / "b", env(), device="cpu")
     checkpoint = (killed.value.args[0] - 1) // 120 * 120
-    assert resumed.step == checkpoint >= 240 and resumed._episode.actions, "the checkpoint should be mid-episode"
+    assert resumed.step == checkpoint >= 240 and resumed._episode.actions, "not mid-episode"
     rows_split = [r for r in rows_split if r["step"] <= checkpoint]
     resumed.learn(env(), 720, tmp_path / "b", lambda l, r: rows_split.append(r), False, 120)
 
