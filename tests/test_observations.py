@@ -334,8 +334,12 @@ def test_every_ship_sees_its_own_state_in_its_goal_frame(obs_type):
     and a shared network could not tell which way its goal lies."""
     task = marine_zoo.TASKS["D"].replace(n_targets=3)
     env = marine_zoo.parallel_env(task=task, learning_targets=3, end_on_own_done=False, obs_type=obs_type)
-    ships = [own(200, 30), target(30, 200, heading=0.0, speed=0), target(370, 200, heading=math.pi, speed=0),
-             target(200, 370, heading=-NORTH, speed=0)]
+    ships = [
+        own(200, 30),
+        target(30, 200, heading=0.0, speed=0),
+        target(370, 200, heading=math.pi, speed=0),
+        target(200, 370, heading=-NORTH, speed=0),
+    ]
     observations, _ = env.reset(seed=0, options={"scenario": {"own_ship": ships[0], "targets": ships[1:]}})
     assert [env.unwrapped.world.ships[i].goal for i in range(4)] == ["top", "right", "left", "bottom"]
     n_own = len(OWN_FEATURES)
