@@ -3,16 +3,25 @@
 Episode i is ``env.reset(seed=seed + i)``, so every policy evaluated with the same ``seed`` meets the
 same scenarios. Success is the final ``info["event"] == "goal"``; efficiency is the final
 ``info["efficiency"]`` (0 for a failed run). Rates carry Wilson intervals, means Student-t intervals.
+
+Episodes run in batches (`run_episodes`): up to ``batch_size`` of them at once, each in its own env, one
+policy call per step for all (one forward pass for a `DQNAgent`, one vectorised plan search for the
+planner). Every episode's record is the one it gets alone, so results do not depend on the batch size.
 """
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import numpy as np
+import torch
+
 from agents.checkpoint import atomic_write
+from agents.dqn import DQNAgent
 from agents.metrics_log import read_csv_rows
 from agents.policies import StraightPolicy, reference_policies
 from agents.stats import mean_interval, wilson_interval
@@ -22,6 +31,11 @@ EVENTS = ("goal", "collision", "out_of_bounds", "truncated")
 OWN = "own_ship"  # the own ship's agent name (marine_zoo.env.OWN)
 #: a run directory's probe curve (step, greedy success on the probe seeds): StopWhenMastered's log
 PROBES_NAME = "probes.csv"
+#: how many episodes `evaluate` plays at once by default, each in its own env, stepped in lockstep
+BATCH_SIZE = 64
+#: `greedy_batch` recomputes alone an observation whose two best Q-values lie within this fraction of its
+#: largest |Q| (a batched forward pass may differ from a one-observation pass in the last bits)
+TIE_TOLERANCE = 1e-3
 
 
 @dataclass(frozen=True)
@@ -72,44 +86,146 @@ def _plain(v):
     return None if isinstance(v, float) and math.isnan(v) else v
 
 
-def evaluate(policy, env, episodes: int = 500, seed: int = 0) -> EvaluationResult:
-    """Roll ``policy.predict(obs, deterministic=True)`` greedily; episode i is reset with seed + i."""
+@dataclass(frozen=True)
+class Episode:
+    """One evaluation episode, as `run_episodes` records it: reset with ``seed``, it ended with ``event``
+    (``info["event"]``, else "truncated" / "terminated") after ``steps`` steps, with the final
+    ``info["efficiency"]`` (0 if absent) and the raw return ``total``."""
+
+    seed: int
+    event: str
+    steps: int
+    efficiency: float
+    total: float
+
+
+def run_episodes(
+    policy, env, episodes: int = 500, seed: int = 0, batch_size: int = BATCH_SIZE
+) -> list[Episode]:
+    """Roll ``policy`` greedily on ``env`` for episodes ``seed`` .. ``seed + episodes - 1``: the records, in
+    episode order.
+
+    Up to ``batch_size`` episodes are in flight at once, each in its own env (``env`` and deep copies of
+    it), stepped in lockstep: each step asks the policy once for the actions of all of them (see
+    `batch_actor`), and an env whose episode ends starts the next one not yet started. Each episode is
+    reset with its own seed, so its record is the same whatever the batch size: ``batch_size=1`` is the
+    one-env, one-episode-at-a-time loop. A policy that cannot act for several episodes at once (no
+    ``predict_batch``: `RandomPolicy`, whose one generator runs on from each episode into the next, or
+    any policy of unknown state) plays one episode at a time, on ``env``, through
+    ``predict(obs, deterministic=True)``.
+    """
     check_positive_int("episodes", episodes)
+    check_positive_int("batch_size", batch_size)
+    act = batch_actor(policy)
+    if act is None:
+        slots = 1
+
+        def act(observations, envs):
+            return [policy.predict(observations[0], deterministic=True)]
+
+    else:
+        slots = min(batch_size, episodes)
+    envs = [env, *(copy.deepcopy(env) for _ in range(slots - 1))]
+    records: list[Episode] = []
+    running: dict[int, list] = {}  # slot -> [episode seed, observation, return, steps]
+    started = 0
+
+    def start(slot: int) -> None:
+        nonlocal started
+        obs, _ = envs[slot].reset(seed=seed + started)
+        running[slot] = [seed + started, obs, 0.0, 0]
+        started += 1
+
+    for slot in range(slots):
+        start(slot)
+    while running:
+        live = list(running)
+        actions = act([running[slot][1] for slot in live], [envs[slot] for slot in live])
+        for slot, action in zip(live, actions):
+            episode = running[slot]
+            obs, reward, terminated, truncated, info = envs[slot].step(action)
+            episode[1] = obs
+            episode[2] += float(reward)
+            episode[3] += 1
+            if terminated or truncated:
+                event = info.get("event") or ("truncated" if truncated else "terminated")
+                efficiency = float(info.get("efficiency", 0.0))
+                records.append(Episode(episode[0], event, episode[3], efficiency, episode[2]))
+                del running[slot]
+                if started < episodes:
+                    start(slot)
+    return sorted(records, key=lambda r: r.seed)
+
+
+def batch_actor(policy):
+    """``policy``'s greedy actions for several episodes at once, ``act(observations, envs) -> actions``
+    (``observations[i]`` is ``envs[i]``'s), or None if it can only act for one episode at a time.
+
+    A `DQNAgent`: one forward pass for all (`greedy_batch`); any other policy with a
+    ``predict_batch(observations, envs)`` method (`StraightPolicy`, `PlannerPolicy`): that method.
+    """
+    if isinstance(policy, DQNAgent):
+        return lambda observations, envs: greedy_batch(policy, observations)
+    predict_batch = getattr(policy, "predict_batch", None)
+    return predict_batch if callable(predict_batch) else None
+
+
+def greedy_batch(agent: DQNAgent, observations) -> list[int]:
+    """``agent.predict(obs)`` for each observation, from one forward pass over all of them.
+
+    A batched forward pass sums in another order than a one-observation pass, so its Q-values may differ
+    in the last bits (measured: up to about 2e-6 of the largest |Q|): where the two best Q-values of an
+    observation lie within `TIE_TOLERANCE` of its largest |Q|, far more than that, its action is
+    ``agent.predict`` itself, so every action is the one-observation pass's.
+    """
+    x = torch.from_numpy(np.stack([np.asarray(o) for o in observations]))
+    x = x.to(device=agent.device, dtype=agent._x.dtype)
+    with torch.inference_mode():
+        q = agent.q_net(x)
+        if agent.two_networks:  # two learners: act on their sum, as predict does
+            q = q + agent.target_net(x)
+        actions = q.argmax(dim=1).tolist()
+        if q.shape[1] > 1:
+            best = q.topk(2, dim=1).values
+            close = best[:, 0] - best[:, 1] <= TIE_TOLERANCE * q.abs().amax(dim=1)
+            for i in torch.nonzero(close).flatten().tolist():
+                actions[i] = agent.predict(observations[i], deterministic=True)
+    return actions
+
+
+def evaluate(
+    policy, env, episodes: int = 500, seed: int = 0, batch_size: int = BATCH_SIZE
+) -> EvaluationResult:
+    """Roll ``policy.predict(obs, deterministic=True)`` greedily; episode i is reset with seed + i; up to
+    ``batch_size`` episodes at once (`run_episodes`: the same result whatever the batch size)."""
+    return summarize(run_episodes(policy, env, episodes, seed, batch_size), seed)
+
+
+def summarize(records: list[Episode], seed: int) -> EvaluationResult:
+    """The `EvaluationResult` of `run_episodes`' records (first episode ``seed``)."""
+    episodes = len(records)
     events = dict.fromkeys(EVENTS, 0)
-    goal_times, efficiencies, returns = [], [], []
-    for i in range(episodes):
-        obs, _ = env.reset(seed=seed + i)
-        total, steps, done = 0.0, 0, False
-        while not done:
-            obs, reward, terminated, truncated, info = env.step(policy.predict(obs, deterministic=True))
-            total += float(reward)
-            steps += 1
-            done = terminated or truncated
-        event = info.get("event") or ("truncated" if truncated else "terminated")
-        events[event] = events.get(event, 0) + 1
-        if event == "goal":
-            goal_times.append(steps)
-        efficiencies.append(float(info.get("efficiency", 0.0)))
-        returns.append(total)
+    for r in records:
+        events[r.event] = events.get(r.event, 0) + 1
     return EvaluationResult(
         episodes=episodes,
         seed=seed,
         success_rate=Estimate.rate(events["goal"], episodes),
-        goal_time=Estimate.mean(goal_times, lo=0.0),
-        efficiency=Estimate.mean(efficiencies, lo=0.0, hi=1.0),
+        goal_time=Estimate.mean([r.steps for r in records if r.event == "goal"], lo=0.0),
+        efficiency=Estimate.mean([r.efficiency for r in records], lo=0.0, hi=1.0),
         collision_rate=Estimate.rate(events["collision"], episodes),
         out_of_bounds_rate=Estimate.rate(events["out_of_bounds"], episodes),
         truncation_rate=Estimate.rate(events["truncated"], episodes),
-        mean_return=Estimate.mean(returns),
+        mean_return=Estimate.mean([r.total for r in records]),
     )
 
 
 def evaluate_with_references(
-    policy, env, episodes: int = 500, seed: int = 0, name: str = "agent"
+    policy, env, episodes: int = 500, seed: int = 0, name: str = "agent", batch_size: int = BATCH_SIZE
 ) -> dict[str, EvaluationResult]:
     """``policy`` beside `random`, `straight` and `planner` on the same seeds: ``{name: result, ...}``."""
     policies = {name: policy, **reference_policies(env, seed)}
-    return {label: evaluate(p, env, episodes, seed) for label, p in policies.items()}
+    return {label: evaluate(p, env, episodes, seed, batch_size) for label, p in policies.items()}
 
 
 COLUMNS = (

@@ -40,6 +40,11 @@ FAIL_COST = 1e6
 _GOAL_HEADING = {"top": math.pi / 2, "bottom": -math.pi / 2, "right": 0.0, "left": math.pi}
 #: steer straight ahead (a4) once the heading error is below this (rad); the smallest turn is 0.1 rad
 _ALIGNED = 0.05
+#: up to this many other ships to predict, Python floats (a ship at a time) beat numpy's per-call overhead
+_FEW_SHIPS = 4
+#: `PlannerPolicy._costs` drops the plans that ended from its arrays once this fraction of them has (with at
+#: least this many rows: below, numpy's per-call overhead outweighs the work saved)
+_COMPACT_FRACTION, _COMPACT_ROWS = 0.3, 256
 
 
 class PlannerPolicy:
@@ -81,146 +86,263 @@ class PlannerPolicy:
         """The first action of the best plan from the env's current state (``obs`` is not used)."""
         return self.act(self.env.snapshot())
 
+    def predict_batch(self, observations, envs) -> list[int]:
+        """`predict` on each of ``envs`` (envs like the bound one: the same ship steered), all their plans
+        searched at once; ``observations`` are not used. What `agents.evaluate` calls for its episodes in
+        flight."""
+        return self.act_batch([getattr(env, "unwrapped", env).snapshot() for env in envs])
+
     def __call__(self, obs=None) -> int:
         return self.predict(obs)
 
     # ------------------------------------------------------------------------------------- planning
     def act(self, snap) -> int:
-        me = snap.ships[self.index]
-        first = self.plans[self._best(snap, me), 0]
-        if first >= 0:
-            return int(first)
-        return int(self._steer(np.array([me.heading]), _GOAL_HEADING[me.goal])[0])
+        return self.act_batch([snap])[0]
 
-    def _steer(self, heading: np.ndarray, desired: float) -> np.ndarray:
-        """The Table 1 action whose turn best closes the heading error; a4 once aligned."""
+    def act_batch(self, snaps) -> list[int]:
+        """`act` on each snapshot: one search, vectorised over every snapshot's plans. Each snapshot's
+        action is the one it gets alone, to the bit: every operation is elementwise (or a min / argmin
+        along a snapshot's own axis), and a snapshot's empty slots (fewer ships or obstacles than
+        another's) read as infinitely far."""
+        mes = [snap.ships[self.index] for snap in snaps]
+        actions = []
+        for me, best in zip(mes, self._costs(snaps, mes).argmin(axis=1)):
+            first = self.plans[best, 0]
+            steer = first < 0  # steer towards the goal edge now
+            actions.append(
+                int(self._steer(np.array([me.heading]), _GOAL_HEADING[me.goal])[0] if steer else first)
+            )
+        return actions
+
+    def _steer(self, heading: np.ndarray, desired) -> np.ndarray:
+        """The Table 1 action whose turn best closes the heading error; a4 once aligned (``desired``
+        broadcasts against ``heading``)."""
         error = (desired - heading + math.pi) % TAU - math.pi
-        pick = np.abs(self._turns[None, :] - error[:, None]).argmin(axis=1)
+        pick = np.abs(self._turns - error[..., None]).argmin(axis=-1)
         return np.where(np.abs(error) < _ALIGNED, STRAIGHT_ACTION, pick)
 
-    def _tracks(self, snap, me):
-        """Predicted centres of the other live ships, (horizon + 1, n) each, and their radii."""
-        others = [s for s in snap.ships if s.alive and s.index != me.index]
-        tx = np.empty((self.horizon + 1, len(others)))
-        ty = np.empty_like(tx)
-        for j, o in enumerate(others):
-            cmd_v, cmd_w = o.expected_command if o.expected_command is not None else (o.speed, o.turn)
-            x, y, heading, speed, turn = o.x, o.y, o.heading, o.speed, o.turn
-            tx[0, j], ty[0, j] = x, y
-            for t in range(1, self.horizon + 1):
-                speed, turn, heading = follow(speed, turn, heading, cmd_v, cmd_w, o.speed_gain, o.turn_gain)
-                x, y = x + speed * math.cos(heading), y + speed * math.sin(heading)
-                if o.reflects:
-                    x, y, turned = reflect(x, y, heading, o.radius, snap.width, snap.height)
-                    heading = heading if turned is None else turned
-                tx[t, j], ty[t, j] = x, y
-        return tx, ty, np.array([o.radius for o in others])
+    def _tracks(self, snaps, mes):
+        """Predicted centres of each snapshot's other live ships, (horizon + 1, B, S) each for B snapshots
+        and S the most other ships any has, and their reaches (B, S): radius plus the own ship's. A
+        snapshot's empty slots lie at 0 with reach -inf, so that every gap to them is inf."""
+        others = [[s for s in snap.ships if s.alive and s.index != me.index] for snap, me in zip(snaps, mes)]
+        ships = [(b, j, o) for b, row in enumerate(others) for j, o in enumerate(row)]
+        tx = np.zeros((self.horizon + 1, len(snaps), max(map(len, others), default=0)))
+        ty = np.zeros_like(tx)
+        reach = np.full(tx.shape[1:], -np.inf)
+        for b, j, o in ships:
+            reach[b, j] = o.radius + mes[b].radius
+        if len(ships) <= _FEW_SHIPS:  # Python floats, one ship at a time: faster than numpy for a few
+            for b, j, o in ships:
+                tx[:, b, j], ty[:, b, j] = self._track(o, snaps[b])
+            return tx, ty, reach
+        # Many ships (many snapshots): every ship's step at once, the same operations on numpy arrays
+        # (numpy's cos and sin are math's, to the bit; a ship past the boundary mirrors back through
+        # `reflect` itself, on floats, as rarely as it happens)
+        b, j = (np.array(v, np.int64) for v in zip(*[(b, j) for b, j, _ in ships]))
+        commands = [
+            o.expected_command if o.expected_command is not None else (o.speed, o.turn) for *_, o in ships
+        ]
+        cmd_v, cmd_w = (np.array(c, np.float64) for c in zip(*commands))
+        x, y, heading, speed, turn, speed_gain, turn_gain, radius = (
+            np.array([getattr(o, f) for *_, o in ships], np.float64)
+            for f in ("x", "y", "heading", "speed", "turn", "speed_gain", "turn_gain", "radius")
+        )
+        width = np.array([snaps[k].width for k in b], np.float64)
+        height = np.array([snaps[k].height for k in b], np.float64)
+        reflects = np.array([o.reflects for *_, o in ships], np.bool_)
+        tx[0, b, j], ty[0, b, j] = x, y
+        for t in range(1, self.horizon + 1):
+            speed, turn, heading = follow(speed, turn, heading, cmd_v, cmd_w, speed_gain, turn_gain)
+            x, y = x + speed * np.cos(heading), y + speed * np.sin(heading)
+            inside = (radius <= x) & (x <= width - radius) & (radius <= y) & (y <= height - radius)
+            for k in np.flatnonzero(reflects & ~inside):
+                x[k], y[k], turned = reflect(x[k].item(), y[k].item(), heading[k].item(), radius[k].item(),
+                                             width[k].item(), height[k].item())  # fmt: skip
+                heading[k] = heading[k] if turned is None else turned
+            tx[t, b, j], ty[t, b, j] = x, y
+        return tx, ty, reach
 
-    def _best(self, snap, me) -> int:
-        return int(self.costs(snap, me).argmin())
+    def _track(self, o, snap) -> tuple[list[float], list[float]]:
+        """One other ship's predicted centres over the horizon (see the module)."""
+        cmd_v, cmd_w = o.expected_command if o.expected_command is not None else (o.speed, o.turn)
+        x, y, heading, speed, turn = o.x, o.y, o.heading, o.speed, o.turn
+        xs, ys = [x], [y]
+        for _ in range(self.horizon):
+            speed, turn, heading = follow(speed, turn, heading, cmd_v, cmd_w, o.speed_gain, o.turn_gain)
+            x, y = x + speed * math.cos(heading), y + speed * math.sin(heading)
+            if o.reflects:
+                x, y, turned = reflect(x, y, heading, o.radius, snap.width, snap.height)
+                heading = heading if turned is None else turned
+            xs.append(x)
+            ys.append(y)
+        return xs, ys
 
     def costs(self, snap, me) -> np.ndarray:
         """The cost of every plan from this state (see the module's table)."""
-        tx, ty, t_radius = self._tracks(snap, me)
-        circles = [o for o in snap.obstacles if o.kind == "circle"]
-        obs_x = np.array([o.x for o in circles])
-        obs_y = np.array([o.y for o in circles])
-        obs_reach = np.array([o.radius for o in circles]) + me.radius
-        edges = _Edges(snap.obstacles, me.radius, self.margin)
-        axis, sign = GOAL_AXES[me.goal]
-        size = (snap.width, snap.height)[axis]
-        goal_fraction = snap.goal_band / size
-        desired = _GOAL_HEADING[me.goal]
+        return self._costs([snap], [me])[0]
 
+    def _costs(self, snaps, mes) -> np.ndarray:
+        """`costs` of every plan from each of B snapshots, (B, plans), all simulated at once: one row per
+        (snapshot, plan), every operation elementwise, so a row's cost is the one its snapshot gets alone.
+        Once enough rows have ended (reached the goal band, failed), they leave the arrays."""
         n = len(self.plans)
-        x, y = np.full(n, me.x), np.full(n, me.y)
-        heading, speed, turn = np.full(n, me.heading), np.full(n, me.speed), np.full(n, me.turn)
-        cost = np.zeros(n)
-        min_gap = np.full(n, np.inf)
-        done = np.zeros(n, np.bool_)
+        tx, ty, t_reach = self._tracks(snaps, mes)
+        circles = [[o for o in snap.obstacles if o.kind == "circle"] for snap in snaps]
+        n_circles = max(map(len, circles), default=0)
+        obs_x = np.zeros((len(snaps), n_circles))
+        obs_y = np.zeros_like(obs_x)
+        obs_reach = np.full_like(obs_x, -np.inf)  # an empty slot: never near
+        for b, (row, me) in enumerate(zip(circles, mes)):
+            obs_x[b, : len(row)] = [o.x for o in row]
+            obs_y[b, : len(row)] = [o.y for o in row]
+            obs_reach[b, : len(row)] = np.array([o.radius for o in row]) + me.radius
+        edges = _Edges([snap.obstacles for snap in snaps], [me.radius for me in mes], self.margin)
+        axes = [GOAL_AXES[me.goal] for me in mes]
+        sizes = [(snap.width, snap.height)[axis] for snap, (axis, _) in zip(snaps, axes)]
+
+        # the rows: which snapshot and plan, where its cost goes, its state and its snapshot's constants
+        snap = np.repeat(np.arange(len(snaps)), n)
+        plan = np.tile(np.arange(n), len(snaps))
+        out = np.arange(len(snap))
+
+        def rows(values, dtype=np.float64) -> np.ndarray:  # one value per snapshot, on each of its rows
+            return np.array(list(values), dtype)[snap]
+
+        on_x, positive = (
+            rows((axis == 0 for axis, _ in axes), np.bool_),
+            rows((s > 0 for _, s in axes), np.bool_),
+        )
+        size = rows(sizes)
+        goal_fraction = rows(snap.goal_band / s for snap, s in zip(snaps, sizes))
+        goal_band = rows(snap.goal_band for snap in snaps)
+        width, height = rows(snap.width for snap in snaps), rows(snap.height for snap in snaps)
+        desired = rows(_GOAL_HEADING[me.goal] for me in mes)
+        speed_gain, turn_gain = rows(me.speed_gain for me in mes), rows(me.turn_gain for me in mes)
+        x, y = rows(me.x for me in mes), rows(me.y for me in mes)
+        heading, speed, turn = (
+            rows(me.heading for me in mes),
+            rows(me.speed for me in mes),
+            rows(me.turn for me in mes),
+        )
+        ships, ox, oy = t_reach[snap], tx[0][snap], ty[0][snap]
+        cx, cy, c_reach = obs_x[snap], obs_y[snap], obs_reach[snap]
+        cost = np.zeros(len(snap))
+        min_gap = np.full(len(snap), np.inf)
+        done = np.zeros(len(snap), np.bool_)
+        costs, gaps = np.zeros(len(snap)), np.full(len(snap), np.inf)  # by `out`: every row's, at its end
         for t in range(self.horizon):
-            action = self.plans[:, t]
+            action = self.plans[plan, t]
             action = np.where(action < 0, self._steer(heading, desired), action)
             speed, turn, heading = follow(
-                speed, turn, heading, ACTIONS[action, 0], ACTIONS[action, 1], me.speed_gain, me.turn_gain
+                speed, turn, heading, ACTIONS[action, 0], ACTIONS[action, 1], speed_gain, turn_gain
             )
             nx, ny = x + speed * np.cos(heading), y + speed * np.sin(heading)
-            gap = np.full(n, np.inf)
-            if len(t_radius):
-                gap = _closest(x, y, nx, ny, tx[t], ty[t], tx[t + 1], ty[t + 1], t_radius + me.radius)
-            if len(obs_x):
-                gap = np.minimum(gap, _closest(x, y, nx, ny, obs_x, obs_y, obs_x, obs_y, obs_reach))
+            gap = np.full(len(x), np.inf)
+            if ships.shape[1]:
+                onx, ony = tx[t + 1][snap], ty[t + 1][snap]
+                gap = _closest(x, y, nx, ny, ox, oy, onx, ony, ships)
+                ox, oy = onx, ony
+            if n_circles:
+                gap = np.minimum(gap, _closest(x, y, nx, ny, cx, cy, cx, cy, c_reach))
             if edges.count:
-                gap = np.minimum(gap, edges.gaps(x, y, nx, ny))
+                gap = np.minimum(gap, edges.gaps(x, y, nx, ny, snap))
             x, y = nx, ny
             live = ~done
             min_gap = np.where(live, np.minimum(min_gap, gap), min_gap)
-            pos = x if axis == 0 else y
-            remaining = (size - pos) / size if sign > 0 else pos / size
+            pos = np.where(on_x, x, y)
+            remaining = np.where(positive, (size - pos) / size, pos / size)
             hit = live & (gap <= 0.0)
             reached = live & ~hit & (remaining <= goal_fraction)
-            failed = hit | (live & ~reached & ((x < 0) | (x > snap.width) | (y < 0) | (y > snap.height)))
+            failed = hit | (live & ~reached & ((x < 0) | (x > width) | (y < 0) | (y > height)))
             cost[failed] = FAIL_COST - t
             cost[reached] = t + 1
             done |= failed | reached
             if done.all():
                 break
+            ended = np.count_nonzero(done)
+            if len(done) >= _COMPACT_ROWS and ended >= _COMPACT_FRACTION * len(done):  # the ended rows leave
+                costs[out[done]], gaps[out[done]] = cost[done], min_gap[done]
+                keep = ~done
+                (snap, plan, out, on_x, positive, size, goal_fraction, goal_band, width, height, desired,
+                 speed_gain, turn_gain, x, y, heading, speed, turn, ships, ox, oy, cx, cy, c_reach, cost,
+                 min_gap, done) = (
+                    a[keep]
+                    for a in (snap, plan, out, on_x, positive, size, goal_fraction, goal_band, width,
+                              height, desired, speed_gain, turn_gain, x, y, heading, speed, turn, ships,
+                              ox, oy, cx, cy, c_reach, cost, min_gap, done)
+                )  # fmt: skip
         open_ = ~done
         if open_.any():
-            pos = x if axis == 0 else y
-            left = ((size - pos) if sign > 0 else pos) - snap.goal_band
+            pos = np.where(on_x, x, y)
+            left = np.where(positive, size - pos, pos) - goal_band
             cost[open_] = self.horizon + np.maximum(left[open_], 0.0) / MAX_SPEED
-        safe = cost < FAIL_COST / 2
-        cost[safe] += np.maximum(self.margin - min_gap[safe], 0.0)
-        return cost
+        costs[out], gaps[out] = cost, min_gap
+        safe = costs < FAIL_COST / 2
+        costs[safe] += np.maximum(self.margin - gaps[safe], 0.0)
+        return costs.reshape(len(snaps), n)
 
 
 class _Edges:
-    """The segment obstacles and the polygons' edges, as seen by one ship: ``gaps`` gives each plan's
-    smallest swept gap to them over one step.
+    """The segment obstacles and the polygons' edges, as seen by one ship in each of B snapshots: ``gaps``
+    gives each plan's smallest swept gap to its snapshot's edges over one step.
 
     A plan's gap only counts once it is below the margin (a touch, or the closeness cost), so a pair
     whose boxes, grown by the ship's radius, the edge's half-width and the margin, do not overlap cannot
     matter: the exact `capsule_gaps` runs on the few pairs that pass that cheap test, and the others
-    read as inf.
+    read as inf. A snapshot with fewer edges than another has empty slots whose box is empty.
     """
 
-    def __init__(self, obstacles, radius: float, margin: float) -> None:
-        edges = []
-        for o in obstacles:
-            if o.kind == "segment":
-                edges.append((*o.vertices[0], *o.vertices[1], o.edge_radius))
-            elif o.kind == "polygon":
-                corners = o.vertices
-                edges += [(*corners[i - 1], *corners[i], o.edge_radius) for i in range(len(corners))]
-        self.ax, self.ay, self.bx, self.by, half_width = np.array(edges, np.float64).reshape(-1, 5).T
-        self.count = len(edges)
-        self.reach = half_width + radius
-        grow = self.reach + margin
-        self.x_lo, self.x_hi = np.minimum(self.ax, self.bx) - grow, np.maximum(self.ax, self.bx) + grow
-        self.y_lo, self.y_hi = np.minimum(self.ay, self.by) - grow, np.maximum(self.ay, self.by) + grow
+    def __init__(self, obstacles_of, radii, margin: float) -> None:
+        per_snapshot = []
+        for obstacles in obstacles_of:
+            edges = []
+            for o in obstacles:
+                if o.kind == "segment":
+                    edges.append((*o.vertices[0], *o.vertices[1], o.edge_radius))
+                elif o.kind == "polygon":
+                    corners = o.vertices
+                    edges += [(*corners[i - 1], *corners[i], o.edge_radius) for i in range(len(corners))]
+            per_snapshot.append(edges)
+        self.count = max(map(len, per_snapshot), default=0)
+        shape = (len(per_snapshot), self.count)
+        self.ax, self.ay, self.bx, self.by, self.reach = (np.zeros(shape) for _ in range(5))
+        self.x_lo, self.y_lo = np.full(shape, np.inf), np.full(shape, np.inf)  # empty slots: empty boxes
+        self.x_hi, self.y_hi = np.full(shape, -np.inf), np.full(shape, -np.inf)
+        for b, (edges, radius) in enumerate(zip(per_snapshot, radii)):
+            ax, ay, bx, by, half_width = np.array(edges, np.float64).reshape(-1, 5).T
+            k = len(edges)
+            reach = half_width + radius
+            grow = reach + margin
+            self.ax[b, :k], self.ay[b, :k], self.bx[b, :k], self.by[b, :k] = ax, ay, bx, by
+            self.reach[b, :k] = reach
+            self.x_lo[b, :k], self.x_hi[b, :k] = np.minimum(ax, bx) - grow, np.maximum(ax, bx) + grow
+            self.y_lo[b, :k], self.y_hi[b, :k] = np.minimum(ay, by) - grow, np.maximum(ay, by) + grow
 
-    def gaps(self, x, y, nx, ny) -> np.ndarray:
-        """Each plan's smallest gap moving from (x, y) to (nx, ny) (inf where none is near)."""
+    def gaps(self, x, y, nx, ny, snap) -> np.ndarray:
+        """Each plan's smallest gap moving from (x, y) to (nx, ny) (inf where none is near): plan i of
+        snapshot ``snap[i]``."""
         near = (
-            (np.minimum(x, nx)[:, None] <= self.x_hi)
-            & (np.maximum(x, nx)[:, None] >= self.x_lo)
-            & (np.minimum(y, ny)[:, None] <= self.y_hi)
-            & (np.maximum(y, ny)[:, None] >= self.y_lo)
+            (np.minimum(x, nx)[:, None] <= self.x_hi[snap])
+            & (np.maximum(x, nx)[:, None] >= self.x_lo[snap])
+            & (np.minimum(y, ny)[:, None] <= self.y_hi[snap])
+            & (np.maximum(y, ny)[:, None] >= self.y_lo[snap])
         )
         plan, edge = np.nonzero(near)
         gap = np.full(len(x), np.inf)
         if len(plan):
+            b = snap[plan]
             pair_gaps = capsule_gaps(
                 x[plan], y[plan], nx[plan], ny[plan],
-                self.ax[edge], self.ay[edge], self.bx[edge], self.by[edge], self.reach[edge],
+                self.ax[b, edge], self.ay[b, edge], self.bx[b, edge], self.by[b, edge], self.reach[b, edge],
             )  # fmt: skip
             np.minimum.at(gap, plan, pair_gaps)
         return gap
 
 
 def _closest(x, y, nx, ny, ox, oy, onx, ony, reach) -> np.ndarray:
-    """Each plan's smallest swept gap over one step to objects moving from (ox, oy) to (onx, ony)."""
+    """Each plan's smallest swept gap over one step to objects moving from (ox, oy) to (onx, ony): plans
+    (rows,), objects broadcasting against (rows, objects)."""
     return swept_gaps(x[:, None] - ox, y[:, None] - oy, nx[:, None] - onx, ny[:, None] - ony, reach).min(
         axis=1
     )

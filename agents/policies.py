@@ -1,6 +1,8 @@
 """Reference policies every learned result is reported beside: `random`, `straight` and `planner`.
 
-They share the learners' interface, ``predict(obs, deterministic=True) -> int``. `random` and `straight`
+They share the learners' interface, ``predict(obs, deterministic=True) -> int``; `straight` and `planner`
+also act for several episodes at once, ``predict_batch(observations, envs) -> actions``, the evaluation's
+batched protocol. `random` and `straight`
 are the floor a learned policy must beat; the privileged `planner` (`agents.planner`) is the ceiling
 it is judged against.
 """
@@ -18,7 +20,10 @@ REFERENCES = ("random", "straight", "planner")
 
 
 class RandomPolicy:
-    """A uniformly random action each step, from its own seeded generator."""
+    """A uniformly random action each step, from its own seeded generator.
+
+    The one generator runs on from each episode into the next (episode i's first draw follows the last
+    of episode i - 1), so an evaluation plays its episodes one at a time: it has no ``predict_batch``."""
 
     name = "random"
 
@@ -39,6 +44,10 @@ class StraightPolicy:
 
     def predict(self, obs, deterministic: bool = True) -> int:
         return STRAIGHT_ACTION
+
+    def predict_batch(self, observations, envs) -> list[int]:
+        """a4 for each of several episodes at once (`agents.evaluate`'s episodes in flight)."""
+        return [STRAIGHT_ACTION] * len(observations)
 
 
 def reference_policies(env, seed: int = 0) -> dict:

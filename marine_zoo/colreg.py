@@ -35,7 +35,7 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from marine_zoo.observations.kinematics import closest_point_of_approach
+from marine_zoo.rules import closest_point_of_approach
 from marine_zoo.spec import MAX_TURN
 
 SITUATIONS = ("head-on", "crossing give-way", "crossing stand-on", "overtaking", "being overtaken", "none")

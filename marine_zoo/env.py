@@ -93,11 +93,12 @@ from marine_zoo.colreg import ComplianceLog, encounter, port_turn
 from marine_zoo.observations import make_observation
 from marine_zoo.observations.base import pose
 from marine_zoo.rewards import make_reward
+from marine_zoo.rules import EVENTS, event_code, swept_gap
 from marine_zoo.scenario import check_capacity, parse_scenario, sample_placement
 from marine_zoo.scenarios import IMAZU_CASES, IMAZU_TASK, imazu
 from marine_zoo.spec import MAX_SPEED, TaskSpec, get_task
 from marine_zoo.validation import check_bool, check_non_negative_int, check_positive_int
-from marine_zoo.world import Obstacle, World, _swept_gap
+from marine_zoo.world import Obstacle, World
 
 OWN = "own_ship"
 RESET_OPTIONS = ("scenario", "task")
@@ -260,14 +261,7 @@ class MarineZooEnv(ParallelEnv):
             if gap < self.min_distance[i]:
                 self.min_distance[i] = gap
             remaining = w.remaining(ship)
-            if gap <= 0.0:
-                event = "collision"
-            elif remaining <= ship.goal_fraction:
-                event = "goal"
-            elif w.out_of_bounds(ship):
-                event = "out_of_bounds"
-            else:
-                event = None
+            event = EVENTS[event_code(gap, remaining, ship.goal_fraction, w.out_of_bounds(ship))]
             port = 0.0
             if self._colreg:  # judged by the situations the action was chosen in, not those it led to
                 port = port_turn(ship.turn, (e for e, _ in self._encounters[agent].values()))
@@ -317,7 +311,7 @@ class MarineZooEnv(ParallelEnv):
         encounters = {
             self._name(o): (
                 encounter(ship, o),
-                _swept_gap(ship.prev_x - o.prev_x, ship.prev_y - o.prev_y, ship.x - o.x, ship.y - o.y,
+                swept_gap(ship.prev_x - o.prev_x, ship.prev_y - o.prev_y, ship.x - o.x, ship.y - o.y,
                            ship.radius + o.radius),
             )
             for o in self.world.live

@@ -141,4 +141,7 @@ def register_envs() -> None:
     for name in (*TASKS, *BENCHMARK_TASKS):
         env_id = f"marine_zoo/Task{name}-v0"
         if env_id not in gym.registry:
-            gym.register(env_id, entry_point="marine_zoo.own_ship:OwnShipEnv", kwargs={"task": name})
+            # `gymnasium.make_vec` builds the batched env of the tasks it runs (A-D and their Large twins)
+            vector = "marine_zoo.vector:MarineZooVectorEnv" if name in TASKS else None
+            gym.register(env_id, entry_point="marine_zoo.own_ship:OwnShipEnv", vector_entry_point=vector,
+                         kwargs={"task": name})  # fmt: skip

@@ -10,6 +10,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
+import numpy as np
+
+from marine_zoo.rules import ARRAYS, EVENTS, FLOATS, NO_EVENT
 from marine_zoo.validation import check_choice, check_finite
 
 TERMINAL_EVENTS = ("goal", "collision", "out_of_bounds")
@@ -47,7 +50,19 @@ class TypicalReward:
         t = self.terminal(event)
         if t is not None:
             return t, {"terminal": t}
+        return self.interim(remaining, deviation, port_turn)
+
+    def interim(self, remaining, deviation, port_turn=0.0, xp=FLOATS) -> tuple:
+        """(reward, components) of a step with no terminal event: floats, or arrays with ``xp=ARRAYS``."""
         return self.step_reward, {"step": self.step_reward}
+
+    def batch(self, events: np.ndarray, remaining: np.ndarray, deviation: np.ndarray) -> np.ndarray:
+        """The rewards of many steps at once (the batched env): ``events`` as `marine_zoo.rules.EVENTS`
+        indices, with the same `terminal` and `interim` as one step at a time. No COLREG term."""
+        terminal = np.array([0.0 if e is None else self.terminal(e) for e in EVENTS])
+        return np.where(
+            events == NO_EVENT, self.interim(remaining, deviation, xp=ARRAYS)[0], terminal[events]
+        )
 
 
 @dataclass(frozen=True)
@@ -73,14 +88,9 @@ class EnhancedReward(TypicalReward):
     def uses_colreg(self) -> bool:
         return self.w_colreg != 0.0
 
-    def __call__(
-        self, event: str | None, remaining: float, deviation: float, port_turn: float = 0.0
-    ) -> tuple[float, dict]:
-        t = self.terminal(event)
-        if t is not None:
-            return t, {"terminal": t}
-        r_g = min(max(self.k_g * remaining + self.b_g, -1.0), 1.0)
-        r_dev = min(max(self.k_dev * deviation + self.b_dev, 0.0), 0.5)
+    def interim(self, remaining, deviation, port_turn=0.0, xp=FLOATS) -> tuple:
+        r_g = xp.clip(self.k_g * remaining + self.b_g, -1.0, 1.0)
+        r_dev = xp.clip(self.k_dev * deviation + self.b_dev, 0.0, 0.5)
         g, dev = -self.w_g * r_g, -self.w_dev * r_dev
         if not self.uses_colreg:  # the paper's reward, bit for bit
             return g + dev, {"goal": g, "deviation": dev}

@@ -176,6 +176,33 @@ def _nearest_edge(p: tuple[float, float], task: TaskSpec) -> str:
     return min(d, key=d.get)
 
 
+def to_scenario(placement: Placement) -> dict:
+    """The scenario dict of a placement (`sample_placement`'s, say), which `parse_scenario` turns back into
+    the same placement: a random start saved, replayed, or given to another env."""
+
+    def ship(p: ShipPlacement) -> dict:
+        out = {"position": list(p.position), "heading": p.heading, "speed": p.speed, "radius": p.radius,
+               "dynamics": p.dynamics}  # fmt: skip
+        if p.behavior is not None:
+            out.update(behavior=p.behavior, boundary=p.boundary)
+        elif p is not placement.own:
+            out["goal"] = p.goal
+        return out
+
+    def obstacle(o: ObstacleShape) -> dict:
+        if o.kind == "circle":
+            return {"position": list(o.vertices[0]), "radius": o.radius}
+        if o.kind == "polygon":
+            return {"shape": "polygon", "vertices": [list(v) for v in o.vertices]}
+        return {"shape": "segment", "a": list(o.vertices[0]), "b": list(o.vertices[1]), "radius": o.radius}
+
+    return {
+        "own_ship": ship(placement.own),
+        "targets": [ship(t) for t in placement.targets],
+        "obstacles": [obstacle(o) for o in placement.obstacles],
+    }
+
+
 def parse_scenario(
     scenario: Mapping, task: TaskSpec, learning_targets: int, state_slots: tuple[int, int] | None = None
 ) -> Placement:

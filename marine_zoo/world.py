@@ -24,9 +24,19 @@ import numpy as np
 import pymunk
 
 from marine_zoo.behaviors import make_behavior
+from marine_zoo.rules import (
+    ARRAYS,
+    GOAL_AXES,
+    TAU,
+    deviation,
+    follow,
+    out_of_bounds,
+    reflect,
+    remaining,
+    swept_gap,
+)
 from marine_zoo.spec import DYNAMICS, ObstacleShape, Placement, ShipPlacement
 
-TAU = 2 * math.pi
 # pymunk categories: ships and circle obstacles (judged in closed form) and the other static shapes, so a
 # query can ask for the latter alone (a shape's default category, every bit, would match any mask).
 _CLOSED_FORM, _SHAPES = 0b01, 0b10
@@ -45,8 +55,6 @@ try:  # pymunk calls its batch module experimental: without it (or with another 
     _VELOCITY, _POSITION, _BODY_ID = BodyFields.VELOCITY, BodyFields.POSITION, BodyFields.BODY_ID
 except (ImportError, AttributeError):  # pragma: no cover
     BATCH_SHIPS = math.inf
-#: Goal edges as (axis, sign): the edge lies at coordinate 0 (sign -1) or the area's size (sign +1).
-GOAL_AXES = {"top": (1, 1), "bottom": (1, -1), "right": (0, 1), "left": (0, -1)}
 
 
 class Ship:
@@ -251,13 +259,13 @@ class World:
         best, what = math.inf, None
         for o in self.live:
             if o is not s:
-                gap = _swept_gap(
+                gap = swept_gap(
                     s.prev_x - o.prev_x, s.prev_y - o.prev_y, s.x - o.x, s.y - o.y, s.radius + o.radius
                 )
                 if gap < best:
                     best, what = gap, o
         for o in self.circles:
-            gap = _swept_gap(s.prev_x - o.x, s.prev_y - o.y, s.x - o.x, s.y - o.y, s.radius + o.radius)
+            gap = swept_gap(s.prev_x - o.x, s.prev_y - o.y, s.x - o.x, s.y - o.y, s.radius + o.radius)
             if gap < best:
                 best, what = gap, o
         if self.shapes:
@@ -304,22 +312,18 @@ class World:
 
     def remaining(self, s: Ship) -> float:
         """The remaining distance to the goal edge, as a fraction of the area's size along that axis."""
-        axis, sign = GOAL_AXES[s.goal]
-        x, size = (s.x, self.width) if axis == 0 else (s.y, self.height)
-        return (size - x) / size if sign > 0 else x / size
+        return remaining(s.x, s.y, s.goal, self.width, self.height)
 
     def deviation(self, s: Ship) -> float:
         """x_dev of Eq. 10 generalised: |lateral / size - 1/2| across the ship's goal direction."""
-        if GOAL_AXES[s.goal][0] == 1:
-            return abs(s.x / self.width - 0.5)
-        return abs(s.y / self.height - 0.5)
+        return deviation(s.x, s.y, s.goal, self.width, self.height)
 
     def goal_distance(self, s: Ship) -> float:
         """Pixels from the ship's centre to its goal band (<= 0 once inside it)."""
         return (self.remaining(s) - s.goal_fraction) * self.size[GOAL_AXES[s.goal][0]]
 
     def out_of_bounds(self, s: Ship) -> bool:
-        return not (0.0 <= s.x <= self.width and 0.0 <= s.y <= self.height)
+        return out_of_bounds(s.x, s.y, self.width, self.height)
 
 
 class ShipState(NamedTuple):
@@ -371,42 +375,6 @@ class WorldSnapshot(NamedTuple):
     obstacles: tuple[ObstacleState, ...]
 
 
-def follow(speed, turn, heading, cmd_v, cmd_w, speed_gain, turn_gain):
-    """One step of a ship's dynamics: a first-order lag of speed and turn rate towards the command (gain 1
-    follows at once, the small ship), then the heading turns. Works on floats and on numpy arrays alike,
-    so the world and the planner share this one rule."""
-    speed = speed + speed_gain * (cmd_v - speed)
-    turn = turn + turn_gain * (cmd_w - turn)
-    return speed, turn, (heading + turn) % TAU
-
-
-def reflect(x: float, y: float, heading: float, r: float, width: float, height: float):
-    """Mirror a ship of radius r that crossed the boundary back inside: (x, y, new heading), or
-    (x, y, None) when it is inside."""
-    if r <= x <= width - r and r <= y <= height - r:
-        return x, y, None  # inside, as nearly every ship nearly every step: no trigonometry
-    moved = False
-    hx, hy = math.cos(heading), math.sin(heading)
-    if x < r or x > width - r:
-        x = 2 * r - x if x < r else 2 * (width - r) - x
-        hx, moved = -hx, True
-    if y < r or y > height - r:
-        y = 2 * r - y if y < r else 2 * (height - r) - y
-        hy, moved = -hy, True
-    return x, y, (math.atan2(hy, hx) % TAU if moved else None)
-
-
-def swept_gaps(x0, y0, x1, y1, reach):
-    """The numpy twin of `_swept_gap` over arrays (the planner tests many motions at once); a test
-    checks that both give the same gaps."""
-    dx, dy = x1 - x0, y1 - y0
-    dd = dx * dx + dy * dy
-    safe = np.where(dd == 0.0, 1.0, dd)
-    t = np.where(dd == 0.0, 0.0, np.clip(-(x0 * dx + y0 * dy) / safe, 0.0, 1.0))
-    cx, cy = x0 + t * dx, y0 + t * dy
-    return np.sqrt(cx * cx + cy * cy) - reach
-
-
 def _squared_distance(px, py, ax, ay, ex, ey, ee):
     """Squared distance from points p to segments a -> a + e (``ee`` = e . e, 1 where e = 0), numpy."""
     t = np.minimum(np.maximum(((px - ax) * ex + (py - ay) * ey) / ee, 0.0), 1.0)
@@ -439,10 +407,6 @@ def capsule_gaps(x0, y0, x1, y1, ax, ay, bx, by, reach):
     return np.where(crossing, 0.0, np.sqrt(squared)) - reach
 
 
-def _swept_gap(x0: float, y0: float, x1: float, y1: float, reach: float) -> float:
-    """min |p0 + t (p1 - p0)| - reach over t in [0, 1]: the closest edge-to-edge approach of a pair."""
-    dx, dy = x1 - x0, y1 - y0
-    dd = dx * dx + dy * dy
-    t = 0.0 if dd == 0.0 else min(max(-(x0 * dx + y0 * dy) / dd, 0.0), 1.0)
-    cx, cy = x0 + t * dx, y0 + t * dy
-    return math.sqrt(cx * cx + cy * cy) - reach
+def swept_gaps(x0, y0, x1, y1, reach):
+    """`swept_gap` over numpy arrays (the planner tests many motions at once)."""
+    return swept_gap(x0, y0, x1, y1, reach, ARRAYS)

@@ -12,9 +12,10 @@ from pettingzoo.test import parallel_api_test
 import marine_zoo
 from marine_zoo.observations import make_observation
 from marine_zoo.observations.base import OWN_FEATURES
-from marine_zoo.observations.kinematics import OBJECT_FEATURES, reflected_cpa
+from marine_zoo.observations.kinematics import OBJECT_FEATURES
 from marine_zoo.observations.pixels import AGREEMENT
 from marine_zoo.rendering import GRAY_PALETTE
+from marine_zoo.rules import ARRAYS, reflected_cpa
 
 K = 84 / 400  # pixels per world px at the default size
 EGO, OTHER = GRAY_PALETTE["ego"], GRAY_PALETTE["other"]
@@ -309,15 +310,23 @@ def test_reflected_cpa_is_the_closest_approach_on_the_folded_path():
     rng = np.random.default_rng(0)
     horizon, r, size = 20.0, 10.0, 400.0
     t = np.arange(0.0, horizon + 300.0, 0.002)
+    cases = []
     for _ in range(200):
         ship = SimpleNamespace(x=rng.uniform(0, 400), y=rng.uniform(0, 400), radius=10.0,
                                vx=rng.uniform(-10, 10), vy=rng.uniform(-10, 10))  # fmt: skip
         x, y = rng.uniform(r, size - r, 2)
         vx, vy = rng.uniform(-20, 20, 2)
-        tcpa, dcpa = reflected_cpa(ship, x, y, vx, vy, r, size, size, horizon)
+        case = (ship.x, ship.y, ship.vx, ship.vy, ship.radius, x, y, vx, vy, r, size, size, horizon)
+        tcpa, dcpa = reflected_cpa(*case)
+        cases.append((case, tcpa, dcpa))
         args = (ship, x, y, vx, vy, r, size, horizon)
         assert dcpa == pytest.approx(_folded_gap(t, *args).min(), abs=0.02)
         assert _folded_gap(np.array([max(tcpa, 0.0)]), *args)[0] == pytest.approx(dcpa, abs=1e-3)
+    # the batched env's call, all 200 at once as arrays, gives the same bits
+    columns = [np.array(c) for c in zip(*(case for case, _, _ in cases), strict=True)]
+    tcpas, dcpas = reflected_cpa(*columns, xp=ARRAYS)
+    np.testing.assert_array_equal(tcpas, [t for _, t, _ in cases])
+    np.testing.assert_array_equal(dcpas, [d for _, _, d in cases])
 
 
 def test_kinematics_scales_are_checked():

@@ -8,7 +8,7 @@ from conftest import NORTH, own, target
 import marine_zoo
 from agents import PlannerPolicy, evaluate
 from agents.policies import StraightPolicy
-from marine_zoo.world import _swept_gap, swept_gaps
+from marine_zoo.world import swept_gap, swept_gaps
 
 
 def test_swept_gaps_is_the_same_rule_as_the_world_contact_test():
@@ -16,8 +16,8 @@ def test_swept_gaps_is_the_same_rule_as_the_world_contact_test():
     x0, y0, x1, y1 = rng.uniform(-60, 60, (4, 500))
     x1[:20], y1[:20] = x0[:20], y0[:20]  # no relative motion
     vector = swept_gaps(x0, y0, x1, y1, 20.0)
-    scalar = [_swept_gap(a, b, c, d, 20.0) for a, b, c, d in zip(x0, y0, x1, y1)]
-    np.testing.assert_allclose(vector, scalar, rtol=0, atol=1e-9)
+    scalar = [swept_gap(a, b, c, d, 20.0) for a, b, c, d in zip(x0, y0, x1, y1)]
+    np.testing.assert_array_equal(vector, scalar)  # to the bit: the single and the batched env share it
 
 
 def test_snapshot_is_the_world_state_and_changing_nothing():

@@ -53,7 +53,9 @@ BUSY = TASKS["B"].replace(name="Busy", n_targets=7, n_obstacles=8, obstacle_radi
 COLREG_5 = TASKS["D"].replace(target_behavior="colreg", n_targets=5)
 
 #: (name, env kwargs, reset options) -> fingerprint, computed before the scale work (the two with learning
-#: targets re-pinned when a learning target's own state moved into its goal frame: `observations.base`)
+#: targets re-pinned when a learning target's own state moved into its goal frame: `observations.base`; the
+#: two Imazu ones when CPA distances became sqrt(dx^2 + dy^2) rather than hypot, shared with the batched env:
+#: their COLREG encounter infos moved by at most 1e-15 relative, observations, rewards and events not at all)
 PINNED = {
     "D-kinematics": ({"task": "D"}, None, "bfb23270847796ea"),
     "D-lidar": ({"task": "D", "obs_type": "lidar"}, None, "bb729da98702e65f"),
@@ -63,8 +65,8 @@ PINNED = {
     "B-lidar": ({"task": "B", "obs_type": "lidar"}, None, "33eb775f27afbbdf"),
     "C-kinematics": ({"task": "C"}, None, "167574e37e4e7ead"),
     "DLarge-kinematics": ({"task": "DLarge"}, None, "4d402b4a058972d7"),
-    "Imazu-13": ({"task": "Imazu", "imazu_case": 13}, None, "1e0edfbbc1ea6760"),
-    "Imazu-22-lidar": ({"task": "Imazu", "imazu_case": 22, "obs_type": "lidar"}, None, "1a423ec31551ff59"),
+    "Imazu-13": ({"task": "Imazu", "imazu_case": 13}, None, "3ee19c69bb8e206a"),
+    "Imazu-22-lidar": ({"task": "Imazu", "imazu_case": 22, "obs_type": "lidar"}, None, "062f22955d251321"),
     "Coast-kinematics": ({"task": "Coast"}, None, "ef5961e5256faeb0"),
     "Coast-lidar": ({"task": "Coast", "obs_type": "lidar"}, None, "cd639e80a44cfc71"),
     "harbour": ({"task": "D"}, {"scenario": harbour()}, "15541d76e92459b2"),

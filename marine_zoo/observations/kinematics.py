@@ -44,6 +44,7 @@ from marine_zoo.observations.base import (
     own_state,
     register,
 )
+from marine_zoo.rules import FLOATS, closest_point_of_approach, reflected_cpa
 from marine_zoo.validation import check_finite, check_positive_int
 
 _gap = itemgetter(0)
@@ -51,50 +52,6 @@ _gap = itemgetter(0)
 OBJECT_FEATURES = ("present", "dx", "dy", "dvx", "dvy", "radius", "moving", "tcpa", "dcpa")
 #: under the mirror, lateral offset and lateral relative velocity change sign; the rest stay
 OBJECT_MIRROR_SCALE = np.array([1, 1, -1, 1, -1, 1, 1, 1, 1], np.float32)
-
-
-def closest_point_of_approach(dx: float, dy: float, dvx: float, dvy: float, reach: float):
-    """(TCPA in steps, DCPA edge to edge in px) of relative position (dx, dy) and velocity (dvx, dvy)."""
-    vv = dvx * dvx + dvy * dvy
-    t = 0.0 if vv == 0.0 else -(dx * dvx + dy * dvy) / vv
-    ahead = max(t, 0.0)
-    return t, math.hypot(dx + dvx * ahead, dy + dvy * ahead) - reach
-
-
-def _wall_time(x: float, v: float, lo: float, hi: float) -> float:
-    """Steps until a point at x moving at v along one axis reaches lo or hi (inf if it does not move)."""
-    if v > 0.0:
-        return max(hi - x, 0.0) / v
-    if v < 0.0:
-        return min(lo - x, 0.0) / v
-    return math.inf
-
-
-def reflected_cpa(ship, x, y, vx, vy, r, width, height, horizon):
-    """`closest_point_of_approach` of ``ship`` (straight on) and an object at (x, y) moving at (vx, vy)
-    that mirrors off the walls of a width x height area (its centre stays in [r, size - r]): the path is
-    cut at each wall hit within ``horizon`` steps, and the closest approach is the least over the pieces.
-    Equal to the straight-line result when no wall is met in time."""
-    reach = r + ship.radius
-    px, py, t0 = x - ship.x, y - ship.y, 0.0  # relative position at the start of the piece, its time
-    tx, ty = _wall_time(x, vx, r, width - r), _wall_time(y, vy, r, height - r)
-    best = None
-    while True:
-        end = min(tx, ty)  # steps to the next wall hit
-        last = t0 + end >= horizon
-        dvx, dvy = vx - ship.vx, vy - ship.vy
-        t, d = closest_point_of_approach(px, py, dvx, dvy, reach)
-        if not last and t > end:  # the wall comes first: this piece's closest point is its end
-            t, d = end, math.hypot(px + dvx * end, py + dvy * end) - reach
-        if best is None or d < best[1]:
-            best = (t if t0 == 0.0 else t0 + max(t, 0.0), d)
-        if last:
-            return best
-        px, py, t0, tx, ty = px + dvx * end, py + dvy * end, t0 + end, tx - end, ty - end
-        if tx <= 0.0:
-            vx, tx = -vx, (width - 2 * r) / abs(vx)
-        if ty <= 0.0:
-            vy, ty = -vy, (height - 2 * r) / abs(vy)
 
 
 @register("kinematics")
@@ -147,21 +104,22 @@ class KinematicsObservation(ObservationType):
         Only the gaps are worked out for every object (one hypot each); the rows' other features, the
         costly part (TCPA/DCPA on folded paths), for the K chosen alone. So a step costs about the same
         with 50 targets in the water as with 5, past a pass over the gaps."""
-        sx, sy, hypot = ship.x, ship.y, math.hypot
-        objects = []  # (gap, (x, y, vx, vy, r, moving, reflects)), the gap as `_row` works it out
+        sx, sy, sqrt = ship.x, ship.y, math.sqrt
+        objects = []  # (gap, (x, y, vx, vy, r, moving, reflects)); `center_gap` is the gap's rule
         for o in world.live:
             if o is not ship:
                 reflects = o.behavior is not None and o.behavior.reflects
-                gap = hypot(o.x - sx, o.y - sy) - o.radius
+                gap = center_gap(o.x - sx, o.y - sy, o.radius, sqrt)
                 objects.append((gap, (o.x, o.y, o.vx, o.vy, o.radius, 1.0, reflects)))
         for o in world.circles:
-            objects.append((hypot(o.x - sx, o.y - sy) - o.radius, (o.x, o.y, 0.0, 0.0, o.radius, 0.0, False)))
+            gap = center_gap(o.x - sx, o.y - sy, o.radius, sqrt)
+            objects.append((gap, (o.x, o.y, 0.0, 0.0, o.radius, 0.0, False)))
         for o in world.shapes:
             nearest = o.shape.point_query((sx, sy))
             (px, py), (nx, ny) = nearest.point, nearest.gradient  # the gradient: the outward unit normal
             r = min(o.radius, self.radius_scale)
             x, y = px - r * nx, py - r * ny
-            objects.append((hypot(x - sx, y - sy) - r, (x, y, 0.0, 0.0, r, 0.0, False)))
+            objects.append((center_gap(x - sx, y - sy, r, sqrt), (x, y, 0.0, 0.0, r, 0.0, False)))
         # Stable: equal gaps keep the order above. nsmallest is sorted()[:k], in O(n log k).
         if len(objects) > self.k:
             objects = heapq.nsmallest(self.k, objects, key=_gap)
@@ -173,18 +131,31 @@ class KinematicsObservation(ObservationType):
         dx, dy = x - ship.x, y - ship.y
         dvx, dvy = vx - ship.vx, vy - ship.vy
         if reflects:
-            tcpa, dcpa = reflected_cpa(ship, x, y, vx, vy, r, world.width, world.height, self.tcpa_scale)
+            tcpa, dcpa = reflected_cpa(
+                ship.x, ship.y, ship.vx, ship.vy, ship.radius, x, y, vx, vy, r,
+                world.width, world.height, self.tcpa_scale,
+            )  # fmt: skip
         else:
             tcpa, dcpa = closest_point_of_approach(dx, dy, dvx, dvy, r + ship.radius)
-        vs = self.velocity_scale
+        return (1.0, *self.scaled(dx, dy, dvx, dvy, r, moving, tcpa, dcpa, c, s))
+
+    def scaled(self, dx, dy, dvx, dvy, r, moving, tcpa, dcpa, c, s, xp=FLOATS) -> tuple:
+        """A row's features after ``present``, from the object's offset, relative velocity, radius,
+        moving flag, TCPA and DCPA, and the observing ship's heading (cos c, sin s): floats or arrays."""
+        vs, clip = self.velocity_scale, xp.clip
         return (
-            1.0,
             (c * dx + s * dy) / self.diag,  # forward
             (c * dy - s * dx) / self.diag,  # left
-            min(max((c * dvx + s * dvy) / vs, -1.0), 1.0),
-            min(max((c * dvy - s * dvx) / vs, -1.0), 1.0),
-            min(r / self.radius_scale, 1.0),
+            clip((c * dvx + s * dvy) / vs, -1.0, 1.0),
+            clip((c * dvy - s * dvx) / vs, -1.0, 1.0),
+            xp.minimum(r / self.radius_scale, 1.0),
             moving,
-            min(max(tcpa / self.tcpa_scale, -1.0), 1.0),
-            min(max(dcpa / self.dcpa_scale, -1.0), 1.0),
+            clip(tcpa / self.tcpa_scale, -1.0, 1.0),
+            clip(dcpa / self.dcpa_scale, -1.0, 1.0),
         )
+
+
+def center_gap(dx, dy, r, sqrt=math.sqrt):
+    """The edge-to-edge gap the nearest-first order sorts by: the distance from the observing ship's
+    centre to the object's, less the object's radius (the ship's own is the same for all)."""
+    return sqrt(dx * dx + dy * dy) - r
