@@ -22,8 +22,13 @@ floor of the same bodies. Episodes reset as they end, as above, and in dense tra
 within a few steps: each step and each reset (sampling the placement, building the pymunk space) is clocked on
 its own. ``steps/s`` counts both, ``step us`` is a step alone, ``floor us`` a floor step, ``x floor`` their
 ratio. ``us/target``: the growth of ``step us`` from the first row, per added target (``floor us/target``:
-the same for the floor). The batched env of issue 11's item 1 does not exist yet: only the single env is
-measured.
+the same for the floor). ``batched 1024``: `marine_zoo.vector_env` of the same task with 1024 worlds
+(kinematics only), in env steps/s.
+
+``--batched 1,8,64,256,1024``: `marine_zoo.vector_env` of Task D (or ``--tasks``) at each N, in env steps per
+second of CPU time (N per batched step, random actions, autoreset), beside the single own-ship env (``gym``)
+and the pymunk floor measured in the same run: ``x gym`` is the batch's rate over the single env's, and the
+checks are issue 11's (>= 1,000,000 steps/s at N = 1024; >= 10 x the single env at N = 64).
 """
 
 from __future__ import annotations
@@ -228,9 +233,10 @@ def scale(targets, observations, seconds) -> None:
                 f"{(v - v0) / (n - n0):.2f}" if n > n0 else "-"
                 for v, v0 in ((step_us, step0), (floor_us, floor0))
             ]
+            vector = f"{batched_rate(task, 1024, seconds):,.0f}" if obs == "kinematics" else "-"
             rows.append(
                 [n, obs, f"{rate:,.0f}", f"{length:.0f}", f"{reset_us:,.0f}", f"{step_us:.1f}",
-                 f"{floor_us:.1f}", f"{step_us / floor_us:.1f}", *slopes]
+                 f"{floor_us:.1f}", f"{step_us / floor_us:.1f}", *slopes, vector]
             )  # fmt: skip
             print(" | ".join(map(str, rows[-1])), file=sys.stderr, flush=True)  # progress
             measured.append((n, step_us, floor_us, reset_us))
@@ -240,7 +246,7 @@ def scale(targets, observations, seconds) -> None:
             terms = [f"{name} {a:.1f} us + {b:.2f} us/target" for name, (b, a) in lines]
             fits.append(f"{obs}: " + "; ".join(terms))
     headers = ["targets", "obs", "steps/s", "episode steps", "reset us", "step us", "floor us", "x floor",
-               "us/target", "floor us/target"]  # fmt: skip
+               "us/target", "floor us/target", "batched 1024"]  # fmt: skip
     print(markdown_table(headers, rows))
     print()
     print("\n".join(fits))
@@ -279,6 +285,36 @@ def agreement(n_per_task: int) -> None:
     print(markdown_table(headers, rows))
 
 
+def batched_rate(task, n: int, seconds: float, obs_options=None) -> float:
+    """Env steps/s of `marine_zoo.vector_env` with ``n`` worlds (n per batched step)."""
+    envs = marine_zoo.vector_env(task, n, obs_options=obs_options)
+    envs.reset(seed=0)
+    actions = _actions(shape=(n,))
+    return n * per_second(lambda: envs.step(next(actions)), seconds, warmup=5)
+
+
+def batched(tasks, sizes, seconds) -> None:
+    rows, checks = [], []
+    for task in tasks:
+        floor, single = pymunk_rate(task, seconds), gym_rate(task, "kinematics", seconds)
+        rates = {n: batched_rate(task, n, seconds) for n in sizes}
+        for n, rate in rates.items():
+            rows.append([task, n, f"{rate:,.0f}", f"{1e6 * n / rate:,.1f}", f"{rate / single:.1f}",
+                         f"{single:,.0f}", f"{floor:,.0f}"])  # fmt: skip
+            print(" | ".join(map(str, rows[-1])), file=sys.stderr, flush=True)
+        if task == "D":
+            if 1024 in rates:
+                checks.append(f"N = 1024: {rates[1024]:,.0f} steps/s (goal >= 1,000,000): "
+                              f"{'met' if rates[1024] >= 1e6 else 'MISSED'}")  # fmt: skip
+            if 64 in rates:
+                checks.append(f"N = 64: {rates[64] / single:.1f} x the single env (goal >= 10): "
+                              f"{'met' if rates[64] >= 10 * single else 'MISSED'}")  # fmt: skip
+    headers = ["task", "N", "batched steps/s", "us per batched step", "x gym", "gym steps/s", "pymunk floor"]
+    print(markdown_table(headers, rows))
+    print()
+    print("\n".join(checks))
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--tasks", default="A,B,C,D", help="comma-separated task names")
@@ -290,9 +326,15 @@ def main(argv=None) -> None:
         "--targets", help="Scale: comma-separated target counts on Task D (e.g. 1,2,4,8,16,32,64)"
     )
     parser.add_argument("--obs", default="kinematics,lidar", help="observation types for --targets")
+    parser.add_argument(
+        "--batched", help="the batched env at these N, comma-separated (e.g. 1,8,64,256,1024)"
+    )
     args = parser.parse_args(argv)
     single_threaded()
-    if args.agreement:
+    if args.batched:
+        tasks = ["D"] if args.tasks == parser.get_default("tasks") else args.tasks.split(",")
+        batched(tasks, [int(n) for n in args.batched.split(",")], args.seconds)
+    elif args.agreement:
         agreement(args.states)
     elif args.targets:
         scale([int(n) for n in args.targets.split(",")], args.obs.split(","), args.seconds)

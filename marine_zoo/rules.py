@@ -147,36 +147,65 @@ def wall_time(x, v, lo, hi, xp=FLOATS):
     )
 
 
+def wall_first(px, py, dvx, dvy, reach, t, d, end, last, xp=FLOATS):
+    """One straight piece of a folded path: its closest approach (t, d) from `closest_point_of_approach`,
+    or its end when the wall comes first (the piece is not the last and t* lies beyond the wall hit)."""
+    first = xp.logical_not(last) & (t > end)
+    ex, ey = px + dvx * end, py + dvy * end
+    return xp.where(first, end, t), xp.where(first, xp.sqrt(ex * ex + ey * ey) - reach, d), ex, ey
+
+
+def bounce(v, time_left, size, r, xp=FLOATS):
+    """An axis's velocity and steps to its next wall hit once ``time_left`` to this one has run out: the
+    velocity flips, and the next hit is a crossing of the area away."""
+    hit = time_left <= 0.0
+    flipped = xp.where(hit, -v, v)
+    return flipped, xp.where(hit, (size - 2 * r) / xp.where(v == 0.0, 1.0, xp.abs(v)), time_left)
+
+
 def reflected_cpa(sx, sy, svx, svy, sr, x, y, vx, vy, r, width, height, horizon, xp=FLOATS):
     """`closest_point_of_approach` of a ship at (sx, sy) with velocity (svx, svy) and radius sr (straight
     on) and an object at (x, y) moving at (vx, vy) that mirrors off the walls of a width x height area
     (its centre stays in [r, size - r]): the path is cut at each wall hit within ``horizon`` steps, and the
     closest approach is the least over the pieces (the last one runs on unbounded). Equal to the
-    straight-line result when no wall is met in time."""
+    straight-line result when no wall is met in time.
+
+    Floats walk the pieces one by one and stop at the last (a ship's few rows, where every skipped
+    operation counts); arrays walk every lane's pieces together, masking the lanes that are done. Both call
+    the same piece rules (`wall_time`, `closest_point_of_approach`, `wall_first`, `bounce`), and a test
+    holds them to the same bits."""
     reach = r + sr
-    px, py, t0 = x - sx, y - sy, 0.0 * x  # relative position at the start of the piece, its time
+    px, py = x - sx, y - sy  # relative position at the start of the piece
     tx, ty = wall_time(x, vx, r, width - r, xp), wall_time(y, vy, r, height - r, xp)
-    best_t, best_d, active = 0.0 * x, INF + 0.0 * x, True
+    if xp is FLOATS:
+        t0, best = 0.0, None
+        while True:
+            end = min(tx, ty)  # steps to the next wall hit
+            last = t0 + end >= horizon
+            dvx, dvy = vx - svx, vy - svy
+            t, d = closest_point_of_approach(px, py, dvx, dvy, reach)
+            t, d, px, py = wall_first(px, py, dvx, dvy, reach, t, d, end, last)
+            if best is None or d < best[1]:
+                best = (t if t0 == 0.0 else t0 + max(t, 0.0), d)
+            if last:
+                return best
+            t0, tx, ty = t0 + end, tx - end, ty - end
+            (vx, tx), (vy, ty) = bounce(vx, tx, width, r), bounce(vy, ty, height, r)
+    t0, best_t, best_d, active = 0.0 * x, 0.0 * x, INF + 0.0 * x, True
     while True:
-        end = xp.minimum(tx, ty)  # steps to the next wall hit
+        end = xp.minimum(tx, ty)
         last = t0 + end >= horizon
         dvx, dvy = vx - svx, vy - svy
         t, d = closest_point_of_approach(px, py, dvx, dvy, reach, xp)
-        wall_first = xp.logical_not(last) & (t > end)  # the wall comes first: the piece's closest is its end
-        ex, ey = px + dvx * end, py + dvy * end
-        t = xp.where(wall_first, end, t)
-        d = xp.where(wall_first, xp.sqrt(ex * ex + ey * ey) - reach, d)
+        t, d, px, py = wall_first(px, py, dvx, dvy, reach, t, d, end, last, xp)
         better = active & (d < best_d)
         best_t = xp.where(better, xp.where(t0 == 0.0, t, t0 + xp.maximum(t, 0.0)), best_t)
         best_d = xp.where(better, d, best_d)
         active = active & xp.logical_not(last)
         if not xp.any(active):
             return best_t, best_d
-        px, py, t0, tx, ty = ex, ey, t0 + end, tx - end, ty - end
-        hit_x, hit_y = tx <= 0.0, ty <= 0.0
-        vx, vy = xp.where(hit_x, -vx, vx), xp.where(hit_y, -vy, vy)
-        tx = xp.where(hit_x, (width - 2 * r) / xp.where(vx == 0.0, 1.0, xp.abs(vx)), tx)
-        ty = xp.where(hit_y, (height - 2 * r) / xp.where(vy == 0.0, 1.0, xp.abs(vy)), ty)
+        t0, tx, ty = t0 + end, tx - end, ty - end
+        (vx, tx), (vy, ty) = bounce(vx, tx, width, r, xp), bounce(vy, ty, height, r, xp)
 
 
 # ---------------------------------------------------------------------------------------------- events

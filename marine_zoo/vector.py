@@ -251,7 +251,6 @@ class MarineZooVectorEnv(VectorEnv):
         cmd_v, cmd_w = self._command(actions)
         t = self.task
         with np.errstate(all="ignore"):  # masked lanes (dead ships, empty rows) may hold inf
-            waiting = np.flatnonzero(self._done)  # next_step mode: worlds that ended last step start now
             self._move(cmd_v, cmd_w)
             self.steps += 1
             gap, hit = self._closest_approach()
@@ -263,30 +262,25 @@ class MarineZooVectorEnv(VectorEnv):
             rewards = self.reward_fn.batch(events, rem, deviation(x, y, "top", t.width, t.height, ARRAYS))
             terminations = events != NO_EVENT
             truncations = ~terminations & (self.steps >= self.max_cycles)
+            waiting = np.flatnonzero(self._done)  # next_step mode: worlds that ended last step start now,
+            if waiting.size:  # before the observation, which then shows their new start
+                self._sample(waiting)
+                rewards[waiting], terminations[waiting], truncations[waiting] = 0.0, False, False
             self._observe(None)
         ended = terminations | truncations
-        infos = {}
-        if waiting.size:  # their step above moved a finished world: it starts over instead
-            self._restart(waiting)
-            rewards[waiting], terminations[waiting], truncations[waiting], ended[waiting] = (
-                0.0,
-                False,
-                False,
-                False,
-            )
         obs = self._obs.copy()
-        if ended.any():
-            done = np.flatnonzero(ended)
-            infos = self._end_infos(done, events, hit, truncations)
-            if self._same_step:
-                final = np.where(ended[:, None], obs, 0.0).astype(np.float32)
-                infos = {"final_obs": final, "_final_obs": ended, "final_info": infos, "_final_info": ended}
-                self._restart(done)
-                obs[done] = self._obs[done]
-            else:
-                self._done = ended
-        else:
-            self._done[:] = False
+        self._done = ended if not self._same_step else self._done
+        if not ended.any():
+            return obs, rewards, terminations, truncations, {}
+        done = np.flatnonzero(ended)
+        infos = self._end_infos(done, events, hit, truncations)
+        if self._same_step:
+            final = np.where(ended[:, None], obs, 0.0).astype(np.float32)
+            infos = {"final_obs": final, "_final_obs": ended, "final_info": infos, "_final_info": ended}
+            self._sample(done)
+            with np.errstate(all="ignore"):
+                self._observe(done)
+            obs[done] = self._obs[done]
         return obs, rewards, terminations, truncations, infos
 
     def _command(self, actions):
@@ -356,11 +350,6 @@ class MarineZooVectorEnv(VectorEnv):
             return np.full(self.num_envs, math.inf), np.full(self.num_envs, -1)
         what = gaps.argmin(axis=1)
         return gaps[np.arange(self.num_envs), what], what
-
-    def _restart(self, idx: np.ndarray) -> None:
-        self._sample(idx)
-        with np.errstate(all="ignore"):
-            self._observe(idx)
 
     def _end_infos(self, done, events, hit, truncations) -> dict:
         n, nt = self.num_envs, self.task.n_targets

@@ -1,9 +1,11 @@
 """The evaluation protocol, the reference policies, and the train/evaluate commands end to end."""
 
+import dataclasses
 import json
 import math
 
 import gymnasium as gym
+import numpy as np
 import pytest
 import torch
 
@@ -11,6 +13,7 @@ import marine_zoo  # noqa: F401  (registers the envs)
 from agents import (
     DQNAgent,
     DQNConfig,
+    PlannerPolicy,
     RandomPolicy,
     StopWhenMastered,
     StraightPolicy,
@@ -18,7 +21,10 @@ from agents import (
     evaluate_with_references,
     format_table,
 )
+from agents.evaluation import TIE_TOLERANCE, batch_actor, greedy_batch, run_episodes, summarize
+from agents.policies import reference_policies
 from curriculum.cli import main
+from marine_zoo.scenarios import harbour
 from marine_zoo.spec import STRAIGHT_ACTION
 
 
@@ -149,3 +155,100 @@ def test_probing_never_changes_what_is_learned():
         for (k, a), b in zip(plain.q_net.state_dict().items(), learner.q_net.state_dict().values()):
             assert torch.equal(a, b), k
         assert learner.rng.bit_generator.state == plain.rng.bit_generator.state
+
+
+# ------------------------------------------------------------------------------------ batched episodes
+def one_at_a_time(policy, env, episodes, seed):
+    """The evaluation loop before batching: one env, one episode after another, one predict a step."""
+    records = []
+    for i in range(episodes):
+        obs, _ = env.reset(seed=seed + i)
+        total, steps, done = 0.0, 0, False
+        while not done:
+            obs, reward, terminated, truncated, info = env.step(policy.predict(obs, deterministic=True))
+            total += float(reward)
+            steps += 1
+            done = terminated or truncated
+        event = info.get("event") or ("truncated" if truncated else "terminated")
+        records.append((seed + i, event, steps, float(info.get("efficiency", 0.0)), total))
+    return records
+
+
+def untrained_agent(env, seed=2):
+    """A freshly initialised network: greedy, deterministic, and far from a tie-free policy (its Q-values
+    lie close together); on B and D its episodes end in every way, after 12 to 500 steps."""
+    config = DQNConfig.cpu().replace(hidden_sizes=(32, 32), learning_starts=10**6)
+    return DQNAgent(env.observation_space, env.action_space, config, seed=seed, device="cpu")
+
+
+@pytest.mark.parametrize("task", ["B", "D"])
+@pytest.mark.parametrize("name", ["agent", "random", "straight", "planner"])
+def test_batched_episodes_are_the_one_at_a_time_episodes(task, name):
+    env = gym.make(f"marine_zoo/Task{task}-v0")
+
+    def policy():  # a fresh one for each run: the random reference's generator runs on
+        return untrained_agent(env) if name == "agent" else reference_policies(env, seed=3)[name]
+
+    episodes, seed = 9, 40
+    expected = one_at_a_time(policy(), env, episodes, seed)
+    assert len({event for _, event, *_ in expected}) > 1 or name == "planner"  # not all alike
+    for batch_size in (1, 4, 64):  # one at a time, a batch that does not divide 9, all at once
+        records = run_episodes(policy(), env, episodes, seed, batch_size=batch_size)
+        assert [dataclasses.astuple(r) for r in records] == expected, batch_size
+    assert evaluate(policy(), env, episodes, seed, batch_size=4) == summarize(records, seed)
+
+
+def test_only_policies_that_can_act_for_several_episodes_are_batched():
+    env = task_a()
+    assert batch_actor(untrained_agent(env)) is not None
+    assert batch_actor(StraightPolicy()) is not None and batch_actor(PlannerPolicy(env)) is not None
+    assert batch_actor(RandomPolicy(env.action_space)) is None  # one generator across the episodes
+    assert batch_actor(Circling()) is None  # unknown: it may keep state from step to step
+    assert run_episodes(Circling(), env, episodes=2, batch_size=8)[1].event == "truncated"
+
+
+def test_a_batched_forward_pass_gives_every_observation_its_own_greedy_action():
+    env = gym.make("marine_zoo/TaskD-v0")
+    env.observation_space.seed(0)
+    rng = np.random.default_rng(0)
+    observations = [env.observation_space.sample() for _ in range(300)]
+    for double in ("target", "two_networks"):
+        config = DQNConfig.cpu().replace(hidden_sizes=(32, 32), double=double)
+        agent = DQNAgent(env.observation_space, env.action_space, config, seed=2, device="cpu")
+        nets = [agent.q_net] + [agent.target_net] * (double == "two_networks")  # what predict acts on
+        # exact ties and near ties (within TIE_TOLERANCE): a4 and a5 tie, a6 is a hair below
+        with torch.no_grad():
+            for net in nets:
+                net.head.advantage.weight.zero_()
+                net.head.advantage.bias.copy_(torch.tensor([0, 0, 0, 1, 1, 1 - 1e-7, 0]))
+        tied = [agent.predict(o) for o in observations[:5]]
+        assert greedy_batch(agent, observations[:5]) == tied == [3] * 5
+        with torch.no_grad():  # small advantages: Q-values close together, some within the tolerance
+            for net in nets:
+                net.head.advantage.weight.copy_(torch.from_numpy(rng.normal(0, 0.01, (7, 32))))
+        assert greedy_batch(agent, observations) == [agent.predict(o) for o in observations]
+    assert 0 < TIE_TOLERANCE < 0.01
+
+
+def test_the_planner_searches_many_snapshots_at_once_each_as_alone():
+    # mixed tasks in one batch: other ship counts, circles, and the harbour's polygons and segments
+    snapshots = []
+    for task, options in (("B", None), ("D", None), ("D", {"scenario": harbour()}), ("Coast", None)):
+        env = marine_zoo.parallel_env(task=task)
+        env.reset(seed=1, options=options)
+        planner = PlannerPolicy(env)
+        for _ in range(25):
+            snapshots.append(env.snapshot())
+            env.step({"own_ship": planner.act(snapshots[-1])})
+    planner = PlannerPolicy(env)
+    alone = [planner.costs(s, s.ships[0]) for s in snapshots]
+    np.testing.assert_array_equal(planner._costs(snapshots, [s.ships[0] for s in snapshots]), alone)
+    assert planner.act_batch(snapshots) == [planner.act(s) for s in snapshots]
+
+
+def test_bad_batch_sizes_are_refused():
+    for bad in (0, -3, 2.5, True):
+        with pytest.raises(ValueError, match=rf"batch_size must be an int >= 1, got {bad!r}"):
+            evaluate(StraightPolicy(), task_a(), episodes=3, batch_size=bad)
+    with pytest.raises(ValueError, match="batch_size must be an int >= 1, got 0"):
+        evaluate_with_references(StraightPolicy(), task_a(), episodes=3, batch_size=0)
