@@ -170,10 +170,11 @@ def reflected_cpa(sx, sy, svx, svy, sr, x, y, vx, vy, r, width, height, horizon,
     closest approach is the least over the pieces (the last one runs on unbounded). Equal to the
     straight-line result when no wall is met in time.
 
-    Floats walk the pieces one by one and stop at the last (a ship's few rows, where every skipped
-    operation counts); arrays walk every lane's pieces together, masking the lanes that are done. Both call
-    the same piece rules (`wall_time`, `closest_point_of_approach`, `wall_first`, `bounce`), and a test
-    holds them to the same bits."""
+    Floats walk the pieces one by one and stop at the last, with the piece rules (`wall_first`,
+    `bounce`) written out inline: a ship's few rows pay for every call, and this is the single env's
+    costliest feature. Arrays walk every lane's pieces together through those rules, masking the lanes
+    that are done. tests/test_observations.py holds the two walks to the same bits on random cases, and
+    tests/test_vector.py the whole batched env to the single one."""
     reach = r + sr
     px, py = x - sx, y - sy  # relative position at the start of the piece
     tx, ty = wall_time(x, vx, r, width - r, xp), wall_time(y, vy, r, height - r, xp)
@@ -184,13 +185,18 @@ def reflected_cpa(sx, sy, svx, svy, sr, x, y, vx, vy, r, width, height, horizon,
             last = t0 + end >= horizon
             dvx, dvy = vx - svx, vy - svy
             t, d = closest_point_of_approach(px, py, dvx, dvy, reach)
-            t, d, px, py = wall_first(px, py, dvx, dvy, reach, t, d, end, last)
+            px, py = px + dvx * end, py + dvy * end
+            if not last and t > end:  # `wall_first`
+                t, d = end, math.sqrt(px * px + py * py) - reach
             if best is None or d < best[1]:
                 best = (t if t0 == 0.0 else t0 + max(t, 0.0), d)
             if last:
                 return best
             t0, tx, ty = t0 + end, tx - end, ty - end
-            (vx, tx), (vy, ty) = bounce(vx, tx, width, r), bounce(vy, ty, height, r)
+            if tx <= 0.0:  # `bounce`
+                vx, tx = -vx, (width - 2 * r) / abs(vx)
+            if ty <= 0.0:
+                vy, ty = -vy, (height - 2 * r) / abs(vy)
     t0, best_t, best_d, active = 0.0 * x, 0.0 * x, INF + 0.0 * x, True
     while True:
         end = xp.minimum(tx, ty)
