@@ -85,6 +85,8 @@ class Checkpoint:
     rng: dict  # the numpy Generator's bit_generator.state
     episode_in_progress: EpisodeRecord
     replay: dict | None
+    #: pqn: the batched env's worlds and episodes at the last round boundary (`agents.pqn`); None for dqn
+    rollout: dict | None = None
 
 
 #: the fields of Checkpoint that are records themselves
@@ -114,6 +116,7 @@ def load(path: str | Path) -> Checkpoint:
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise ValueError(f"{str(path)!r} is not a marine-zoo DQN checkpoint (format {FORMAT!r})")
     payload = {k: v for k, v in payload.items() if k != "format"}
+    payload.setdefault("rollout", None)  # files written before PQN have no such field
     _check_fields(path, "checkpoint", Checkpoint, payload)
     for name, cls in _RECORDS.items():
         _check_fields(path, name, cls, payload[name])

@@ -19,6 +19,8 @@ from marine_zoo.validation import (
 )
 
 DOUBLE_MODES = ("target", "two_networks")
+#: "dqn": the replay learner on one env; "pqn": Gallici et al. 2024 on a batched env (`agents.pqn`)
+ALGOS = ("dqn", "pqn")
 
 
 @dataclass(frozen=True)
@@ -60,11 +62,26 @@ class DQNConfig:
     #: the learning rate falls linearly over each `learn` budget to this fraction of learning_rate
     #: (1: constant); annealing to 0 lets the policy settle instead of drifting between probes
     lr_final_fraction: float = 1.0
+    #: the learner: "dqn" (replay, target net; the fields above) or "pqn" (no replay, no target net:
+    #: Q(lambda) returns over rollouts of a batched env; the fields below). Both act by the same schedule.
+    algo: str = "dqn"
+    #: pqn: worlds stepped together (`marine_zoo.vector_env(..., num_envs=...)`)
+    num_envs: int = 32
+    #: pqn: steps of each world per rollout; an update round follows every rollout
+    rollout_steps: int = 32
+    #: pqn: lambda of the Q(lambda) returns (0: one-step targets, 1: Monte Carlo)
+    q_lambda: float = 0.65
+    #: pqn: minibatches per epoch over a rollout's num_envs * rollout_steps transitions, and epochs per round
+    num_minibatches: int = 4
+    update_epochs: int = 2
+    #: a LayerNorm after each hidden layer of the MLP (pqn's default; dqn's is off)
+    layer_norm: bool = False
 
     def __post_init__(self) -> None:
         if isinstance(self.hidden_sizes, list):
             object.__setattr__(self, "hidden_sizes", tuple(self.hidden_sizes))
-        for name in ("buffer_size", "batch_size", "train_freq", "target_update_interval", "n_step"):
+        positive = ("buffer_size", "batch_size", "train_freq", "target_update_interval", "n_step")
+        for name in (*positive, "num_envs", "rollout_steps", "num_minibatches", "update_epochs"):
             check_positive_int(f"DQNConfig.{name}", getattr(self, name))
         for name in ("learning_starts", "exploration_steps"):
             check_non_negative_int(f"DQNConfig.{name}", getattr(self, name))
@@ -88,6 +105,17 @@ class DQNConfig:
         for i, size in enumerate(self.hidden_sizes):
             check_positive_int(f"DQNConfig.hidden_sizes[{i}]", size)
         check_choice("DQNConfig.double", self.double, DOUBLE_MODES)
+        check_choice("DQNConfig.algo", self.algo, ALGOS)
+        check_finite("DQNConfig.q_lambda", self.q_lambda, 0.0, 1.0)
+        check_bool("DQNConfig.layer_norm", self.layer_norm)
+        if self.algo == "pqn":
+            if self.double != "target":
+                raise ValueError("DQNConfig.double='two_networks' is a dqn mode; pqn has one network")
+            if self.num_envs * self.rollout_steps < self.num_minibatches:
+                raise ValueError(
+                    f"DQNConfig.num_minibatches ({self.num_minibatches}) exceeds a rollout's "
+                    f"num_envs * rollout_steps = {self.num_envs * self.rollout_steps} transitions"
+                )
 
     @classmethod
     def paper(cls) -> DQNConfig:
@@ -117,9 +145,31 @@ class DQNConfig:
         )
 
     @classmethod
+    def pqn(cls) -> DQNConfig:
+        """PQN on the batched env for kinematics observations (docs/agents.md, "PQN"): 32 worlds,
+        rollouts of 32 steps, 4 minibatches x 2 epochs a round, Q(0.65) returns, LayerNorm."""
+        return cls(
+            algo="pqn",
+            num_envs=32,
+            rollout_steps=32,
+            q_lambda=0.65,
+            num_minibatches=4,
+            update_epochs=2,
+            layer_norm=True,
+            gamma=0.99,
+            learning_rate=5e-4,
+            lr_final_fraction=0.0,
+            exploration_steps=200_000,
+            eps_end=0.02,
+            hidden_sizes=(128, 128),
+            max_grad_norm=10.0,
+            reward_scale=0.01,
+        )
+
+    @classmethod
     def preset(cls, name: str) -> DQNConfig:
-        """``"paper"`` or ``"cpu"``."""
-        presets = {"paper": cls.paper, "cpu": cls.cpu}
+        """``"paper"``, ``"cpu"`` or ``"pqn"``."""
+        presets = {"paper": cls.paper, "cpu": cls.cpu, "pqn": cls.pqn}
         check_choice("preset", name, tuple(presets))
         return presets[name]()
 

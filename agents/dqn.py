@@ -32,6 +32,7 @@ from agents import checkpoint
 from agents.config import DQNConfig
 from agents.metrics_log import MetricsLog, Progress
 from agents.networks import build_q_network, double_dqn_target
+from agents.pqn import learn_pqn
 from agents.replay import make_replay
 from agents.schedule import BeliefSchedule
 from agents.transfer import Expert, PlannerExpert, TransferConfig, expert_from_state_dict, load_expert
@@ -121,7 +122,9 @@ class DQNAgent:
         with torch.random.fork_rng(devices=[]):  # seed the init without touching the caller's torch RNG
             torch.manual_seed(seed)
             self.q_net, self.target_net = (
-                build_q_network(observation_space, self.n_actions, cfg.hidden_sizes).to(self.device)
+                build_q_network(observation_space, self.n_actions, cfg.hidden_sizes, cfg.layer_norm).to(
+                    self.device
+                )
                 for _ in range(2)
             )
         self.two_networks = cfg.double == "two_networks"
@@ -155,6 +158,8 @@ class DQNAgent:
         #: episode in progress is being replayed (no action is chosen then); None before the first
         self.last_source: str | None = None
         self._episode = _Episode()
+        #: pqn: the batched env's worlds and episodes at the last round boundary (`agents.pqn`), for resuming
+        self.rollout: dict | None = None
         self._x = torch.zeros(
             (1, *observation_space.shape), dtype=_torch_dtype(observation_space), device=self.device
         )
@@ -236,6 +241,13 @@ class DQNAgent:
         """
         check_non_negative_int("total_steps", total_steps)
         check_positive_int("checkpoint_every", checkpoint_every)
+        if self.config.algo == "pqn":
+            return learn_pqn(self, env, total_steps, run_dir, callback, progress, checkpoint_every)
+        if hasattr(env, "single_observation_space"):
+            raise ValueError(
+                "algo='dqn' learns from one env (gymnasium.make('marine_zoo/TaskD-v0')); a batched env is "
+                "PQN's: DQNConfig.pqn() or algo='pqn'"
+            )
         self._check_env(env)
         if isinstance(self.expert, PlannerExpert):
             self.expert.bind(env)
@@ -399,23 +411,31 @@ class DQNAgent:
     def _episode_row(self, ep: _Episode, info: dict, truncated: bool, episode: int, step: int) -> dict:
         """The metrics row of finished episode ``ep``; its action-source counts join the totals."""
         event = info.get("event") or ("truncated" if truncated else "terminated")
-        for name, n in zip(COUNTERS, ep.counts, strict=True):
+        loss = float(ep.loss_sum) / ep.loss_n if ep.loss_n else None
+        return self.episode_row(ep.ret, len(ep.actions), ep.counts, event, info.get("efficiency", ""), loss,
+                                episode, step)  # fmt: skip
+
+    def episode_row(self, ret, length, counts, event, efficiency, loss, episode=None, step=None) -> dict:
+        """A metrics row (agents.metrics_log.COLUMNS) of a finished episode (by default the next one, at the
+        current step); its action-source ``counts`` (indexed as COUNTERS) join the totals."""
+        for name, n in zip(COUNTERS, counts, strict=True):
             self.totals[name] += n
+        step = self.step if step is None else step
         return {
-            "episode": episode,
+            "episode": self.episode if episode is None else episode,
             "step": step,
-            "return": round(ep.ret, 6),
-            "length": len(ep.actions),
+            "return": round(float(ret), 6),
+            "length": length,
             "event": event,
             "success": int(event == "goal"),
-            "efficiency": info.get("efficiency", ""),
+            "efficiency": efficiency,
             "epsilon": round(self.schedule.epsilon(self.step), 6),
             "p1": round(self.schedule.transfer_probability(self.step), 6),
-            "n_transfer": ep.counts[TRANSFER],
-            "n_explore": ep.counts[EXPLORE],
-            "n_exploit": ep.counts[EXPLOIT],
-            "n_disagree": ep.counts[DISAGREE],
-            "loss": round(float(ep.loss_sum) / ep.loss_n, 6) if ep.loss_n else "",
+            "n_transfer": counts[TRANSFER],
+            "n_explore": counts[EXPLORE],
+            "n_exploit": counts[EXPLOIT],
+            "n_disagree": counts[DISAGREE],
+            "loss": round(loss, 6) if loss is not None else "",
         }
 
     def _check_env(self, env) -> None:
@@ -464,6 +484,7 @@ class DQNAgent:
                 obs=torch.from_numpy(np.array(ep.obs)) if ep.obs is not None else None,
             ),
             replay=self.replay.state_dict() if include_replay and self.replay is not None else None,
+            rollout=self.rollout if include_replay else None,
         )
 
     @classmethod
@@ -515,6 +536,7 @@ class DQNAgent:
         if saved.replay is not None:
             agent.replay = agent._make_replay()
             agent.replay.load_state_dict(saved.replay)
+        agent.rollout = saved.rollout
         return agent
 
 

@@ -114,6 +114,22 @@ def run_episodes(
     any policy of unknown state) plays one episode at a time, on ``env``, through
     ``predict(obs, deterministic=True)``.
     """
+    return _run_episodes(policy, _Replicas(env), episodes, seed, batch_size)
+
+
+class _Replicas:
+    """An env and deep copies of it, made as they are first needed and kept for the next policy."""
+
+    def __init__(self, env) -> None:
+        self.envs = [env]
+
+    def take(self, n: int) -> list:
+        while len(self.envs) < n:
+            self.envs.append(copy.deepcopy(self.envs[0]))
+        return self.envs[:n]
+
+
+def _run_episodes(policy, replicas: _Replicas, episodes: int, seed: int, batch_size: int) -> list[Episode]:
     check_positive_int("episodes", episodes)
     check_positive_int("batch_size", batch_size)
     act = batch_actor(policy)
@@ -125,7 +141,7 @@ def run_episodes(
 
     else:
         slots = min(batch_size, episodes)
-    envs = [env, *(copy.deepcopy(env) for _ in range(slots - 1))]
+    envs = replicas.take(slots)
     records: list[Episode] = []
     running: dict[int, list] = {}  # slot -> [episode seed, observation, return, steps]
     started = 0
@@ -225,7 +241,11 @@ def evaluate_with_references(
 ) -> dict[str, EvaluationResult]:
     """``policy`` beside `random`, `straight` and `planner` on the same seeds: ``{name: result, ...}``."""
     policies = {name: policy, **reference_policies(env, seed)}
-    return {label: evaluate(p, env, episodes, seed, batch_size) for label, p in policies.items()}
+    replicas = _Replicas(env)  # copied once for all four
+    return {
+        label: summarize(_run_episodes(p, replicas, episodes, seed, batch_size), seed)
+        for label, p in policies.items()
+    }
 
 
 COLUMNS = (

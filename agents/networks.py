@@ -47,11 +47,23 @@ class QNetwork(nn.Module):
         """The parameterised layers in forward order; the dueling head is the last."""
         return [m for m in self.torso if isinstance(m, (nn.Linear, nn.Conv2d))] + [self.head]
 
+    def norms(self) -> list[nn.LayerNorm | None]:
+        """Per entry of `layers`, the LayerNorm right after it (``layer_norm``), else None."""
+        out: list[nn.LayerNorm | None] = []
+        for m in self.torso:
+            if isinstance(m, (nn.Linear, nn.Conv2d)):
+                out.append(None)
+            elif isinstance(m, nn.LayerNorm):
+                out[-1] = m
+        return [*out, None]
+
 
 def build_q_network(
-    observation_space: spaces.Space, n_actions: int, hidden_sizes: tuple[int, ...]
+    observation_space: spaces.Space, n_actions: int, hidden_sizes: tuple[int, ...], layer_norm: bool = False
 ) -> QNetwork:
-    """The Nature CNN for a uint8 (C, H, W) Box, an MLP with ``hidden_sizes`` for a 1-D Box."""
+    """The Nature CNN for a uint8 (C, H, W) Box, an MLP with ``hidden_sizes`` for a 1-D Box. ``layer_norm``
+    puts a LayerNorm after each hidden Linear of the MLP (PQN's: it keeps TD learning stable without a
+    target network); `QNetwork.layers` still lists the Linear layers, so copy expert works across both."""
     if not isinstance(observation_space, spaces.Box):
         raise ValueError(f"observation space must be a gymnasium Box, got {observation_space!r}")
     shape = observation_space.shape
@@ -75,7 +87,7 @@ def build_q_network(
         layers: list[nn.Module] = []
         width = shape[0]
         for h in hidden_sizes:
-            layers += [nn.Linear(width, h), nn.ReLU()]
+            layers += [nn.Linear(width, h), *([nn.LayerNorm(h)] if layer_norm else []), nn.ReLU()]
             width = h
         return QNetwork(nn.Sequential(*layers), width, n_actions, scale=None)
     raise ValueError(
@@ -94,6 +106,10 @@ def copy_layers(source: QNetwork, target: QNetwork, n: int | None = None) -> Non
         raise ValueError(f"copy_layers must be in [1, {len(src)}] for this network, got {n!r}")
     for s, d in zip(src[:n], dst[:n], strict=True):
         d.load_state_dict(s.state_dict())
+    # a layer's LayerNorm goes with it where both networks have one (a dqn expert has none to give)
+    for s, d in zip(source.norms()[:n], target.norms()[:n], strict=True):
+        if s is not None and d is not None:
+            d.load_state_dict(s.state_dict())
 
 
 def double_dqn_target(

@@ -21,10 +21,15 @@ Prediction: a scripted ship follows its behaviour's own model (``ShipState.expec
 ``constant`` ship exactly, a ``random_walk`` one by its mean, straight on); a learning agent is
 assumed to keep its current speed and turn rate. The plan family is closed under shifting (plan (a, k)
 one step later is plan (a, k - 1)), so a plan found safe stays available while the prediction holds.
+
+`PlannerPolicy.act_batch` (``predict_batch`` for envs) searches several snapshots at once, the plans of all
+of them as rows of the same arrays (an evaluation's episodes in flight): each gets, to the bit, the costs
+and the action it gets alone.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -156,10 +161,12 @@ class PlannerPolicy:
             speed, turn, heading = follow(speed, turn, heading, cmd_v, cmd_w, speed_gain, turn_gain)
             x, y = x + speed * np.cos(heading), y + speed * np.sin(heading)
             inside = (radius <= x) & (x <= width - radius) & (radius <= y) & (y <= height - radius)
-            for k in np.flatnonzero(reflects & ~inside):
-                x[k], y[k], turned = reflect(x[k].item(), y[k].item(), heading[k].item(), radius[k].item(),
-                                             width[k].item(), height[k].item())  # fmt: skip
-                heading[k] = heading[k] if turned is None else turned
+            out = np.flatnonzero(reflects & ~inside)
+            crossed = zip(out, *(a[out].tolist() for a in (x, y, heading, radius, width, height)))
+            for k, *ship in crossed:
+                x[k], y[k], turned = reflect(*ship)
+                if turned is not None:
+                    heading[k] = turned
             tx[t, b, j], ty[t, b, j] = x, y
         return tx, ty, reach
 
@@ -343,6 +350,7 @@ class _Edges:
 def _closest(x, y, nx, ny, ox, oy, onx, ony, reach) -> np.ndarray:
     """Each plan's smallest swept gap over one step to objects moving from (ox, oy) to (onx, ony): plans
     (rows,), objects broadcasting against (rows, objects)."""
-    return swept_gaps(x[:, None] - ox, y[:, None] - oy, nx[:, None] - onx, ny[:, None] - ony, reach).min(
-        axis=1
-    )
+    gaps = swept_gaps(x[:, None] - ox, y[:, None] - oy, nx[:, None] - onx, ny[:, None] - ony, reach)
+    if gaps.shape[1] > 8:
+        return gaps.min(axis=1)
+    return functools.reduce(np.minimum, gaps.T)  # the same minimum, column by column: faster for a few

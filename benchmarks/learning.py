@@ -8,6 +8,8 @@ that final probe (the no-collapse check: <= 0.03).
 
     .venv/bin/python benchmarks/learning.py --tasks D --seeds 0 1 2 --steps 300000 --out docs/results/learning
     .venv/bin/python benchmarks/learning.py --set n_step=1 --label no-nstep ...   # an ablation row
+    .venv/bin/python benchmarks/learning.py --preset pqn --label pqn --tasks D --steps 1500000 \
+        --probe-every 250000 --out docs/results/learning-pqn       # PQN on the batched env (agents.pqn)
 
 Writes ``OUT/LABEL-TASK-sSEED.json`` per run (probe curve, final evaluation) and prints a summary; runs
 whose JSON exists are skipped, so an interrupted sweep resumes. ``--report DIR`` prints the Markdown table
@@ -36,14 +38,22 @@ def train_one(job: dict) -> dict:
     torch.set_num_threads(1)
     import gymnasium as gym
 
-    import marine_zoo  # noqa: F401  (registers the ids)
+    import marine_zoo  # (registers the ids)
     from agents import DQNAgent, DQNConfig, evaluate
     from agents.evaluation import StopWhenMastered
 
     env_id = f"marine_zoo/Task{job['task']}-v0"
     config = DQNConfig.preset(job["preset"]).replace(**job["overrides"])
-    env, probe_env, eval_env = (gym.make(env_id, obs_type=job["obs"]) for _ in range(3))
-    agent = DQNAgent(env.observation_space, env.action_space, config, seed=job["seed"], device="cpu")
+    probe_env, eval_env = (gym.make(env_id, obs_type=job["obs"]) for _ in range(2))
+    if config.algo == "pqn":  # PQN learns from the batched env (agents.pqn)
+        env = marine_zoo.vector_env(
+            job["task"], config.num_envs, obs_type=job["obs"], autoreset_mode="same_step"
+        )
+    else:
+        env = gym.make(env_id, obs_type=job["obs"])
+    agent = DQNAgent(
+        probe_env.observation_space, probe_env.action_space, config, seed=job["seed"], device="cpu"
+    )
     probe = StopWhenMastered(
         probe_env, threshold=None, every=job["probe_every"], episodes=job["probe_episodes"]
     )

@@ -246,6 +246,38 @@ class MarineZooVectorEnv(VectorEnv):
         ) * t.height
         self.straight_steps[idx] = np.maximum(1, np.ceil(to_goal / MAX_SPEED))
 
+    # ------------------------------------------------------------------ state
+    _STATE = (
+        *_SHIP_FIELDS,
+        "alive",
+        "ox",
+        "oy",
+        "orad",
+        "steps",
+        "min_distance",
+        "straight_steps",
+        "_obs",
+        "_done",
+    )
+
+    def get_state(self) -> dict:
+        """Every world's state and the generator's, as numpy arrays and plain values: `set_state` puts
+        a batch back exactly where it was (a learner's checkpoint holds it: a resumed run is the same run)."""
+        return {
+            "arrays": {k: getattr(self, k).copy() for k in self._STATE},
+            "rng": self.np_random.bit_generator.state,
+        }
+
+    def set_state(self, state: dict) -> None:
+        arrays = state["arrays"]
+        for k in self._STATE:
+            mine, theirs = getattr(self, k), np.asarray(arrays[k])
+            if theirs.shape != mine.shape:
+                raise ValueError(f"state {k!r} has shape {theirs.shape}; this batched env's is {mine.shape}")
+            setattr(self, k, theirs.astype(mine.dtype, copy=True))
+        self.np_random = np.random.default_rng()
+        self.np_random.bit_generator.state = state["rng"]
+
     # ------------------------------------------------------------------ step
     def step(self, actions):
         cmd_v, cmd_w = self._command(actions)

@@ -1,0 +1,237 @@
+"""PQN (Gallici et al. 2024, "Simplifying deep temporal difference learning"): Q-learning from many worlds
+at once, with no replay buffer and no target network, on `marine_zoo.vector_env`.
+
+A `DQNAgent` whose config has ``algo="pqn"`` learns here (``DQNAgent.learn`` hands over): the same network
+(dueling, with LayerNorm after each hidden layer: ``layer_norm``), the same action selection (Eq. 11's
+belief schedule at the global step: the expert's greedy action with probability p1, a random one with p2,
+else the greedy one; so copy expert, consult expert and learn by self are the paths they are for DQN), the
+same run directory (metrics.csv, checkpoint.pt) and the same evaluation (`predict`). One round:
+
+1. Roll out ``rollout_steps`` steps of all ``num_envs`` worlds with the current network (one forward pass
+   per step for all worlds), keeping each step's observation, action, reward, ending and the greedy value
+   max_a Q(s') of what follows it (for a truncated world, of its last observation, ``final_obs``).
+2. Q(lambda) returns backwards over the rollout: G_t = r_t + gamma (1 - terminated_t) c_t, where c_t is
+   max_a Q(s_{t+1}) at an episode's end and at the rollout's last step, else
+   lambda G_{t+1} + (1 - lambda) max_a Q(s_{t+1}).
+3. ``update_epochs`` epochs over the rollout's transitions in ``num_minibatches`` shuffled minibatches:
+   Adam on 0.5 (Q(s_t, a_t) - G_t)^2, the gradient norm clipped, the learning rate annealed by the global
+   step as DQN's.
+
+The batched env autoresets in its ``"same_step"`` mode, so every step is a real transition. Everything
+random comes from the agent's Generator (actions, shuffles) and the env's, seeded once from the agent's
+seed; a checkpoint (at the first round boundary past each ``checkpoint_every`` steps) holds both, the
+worlds' state and the episodes in progress, so a resumed run is the same run.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from agents import checkpoint
+from agents.metrics_log import MetricsLog, Progress
+
+TRANSFER, EXPLORE, EXPLOIT, DISAGREE = 0, 1, 2, 3  # as agents.dqn's COUNTERS
+
+
+def lambda_returns(rewards, terminated, ended, boot, gamma: float, lam: float) -> torch.Tensor:
+    """Q(lambda) returns of a (T, N) rollout: ``boot[t]`` is max_a Q of the state after step t (its last
+    observation where it ended truncated); a terminated step does not bootstrap, an ended one does not
+    carry the next episode's return."""
+    returns = torch.empty_like(rewards)
+    carry = boot[-1]
+    for t in range(rewards.shape[0] - 1, -1, -1):
+        mixed = (
+            boot[t]
+            if t == rewards.shape[0] - 1
+            else torch.where(ended[t], boot[t], lam * carry + (1 - lam) * boot[t])
+        )
+        carry = rewards[t] + gamma * (~terminated[t]) * mixed
+        returns[t] = carry
+    return returns
+
+
+class _Rollout:
+    """The worlds' episodes in progress (per world: return, length, per-source counts) and the rollout
+    buffers, reused round after round."""
+
+    def __init__(self, n: int, t: int, obs_shape, device) -> None:
+        self.ret = np.zeros(n)
+        self.length = np.zeros(n, dtype=np.int64)
+        self.counts = np.zeros((n, 4), dtype=np.int64)
+        self.obs = torch.zeros((t, n, *obs_shape), device=device)
+        self.actions = torch.zeros((t, n), dtype=torch.int64, device=device)
+        self.rewards = torch.zeros((t, n), device=device)
+        self.terminated = torch.zeros((t, n), dtype=torch.bool, device=device)
+        self.ended = torch.zeros((t, n), dtype=torch.bool, device=device)
+        self.boot = torch.zeros((t, n), device=device)
+
+    def state(self, envs, obs: np.ndarray, loss: float | None) -> dict:
+        """What a checkpoint keeps of a round boundary: the worlds, their observations, the episodes, the
+        last round's loss (the metrics rows of the next round report it)."""
+        env_state = envs.get_state()
+        return {
+            "loss": loss,
+            "env": {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in env_state["arrays"].items()},
+            "env_rng": env_state["rng"],
+            "obs": torch.from_numpy(obs.copy()),
+            "ret": torch.from_numpy(self.ret.copy()),
+            "length": torch.from_numpy(self.length.copy()),
+            "counts": torch.from_numpy(self.counts.copy()),
+        }
+
+    def restore(self, envs, saved: dict) -> tuple[np.ndarray, float | None]:
+        """Put the worlds and episodes back; (their observations, the last round's loss)."""
+        envs.set_state({"arrays": {k: v.numpy() for k, v in saved["env"].items()}, "rng": saved["env_rng"]})
+        self.ret[:], self.length[:] = saved["ret"].numpy(), saved["length"].numpy()
+        self.counts[:] = saved["counts"].numpy()
+        return saved["obs"].numpy().copy(), saved["loss"]
+
+
+def check_vector_env(agent, envs) -> None:
+    """The batched env a PQN agent learns from: its worlds' spaces and count, and same-step autoreset."""
+    single = getattr(envs, "single_observation_space", None)
+    if single is None:
+        raise ValueError(
+            "algo='pqn' learns from a batched env: marine_zoo.vector_env(task, "
+            f"num_envs={agent.config.num_envs}, autoreset_mode='same_step'), got {type(envs).__name__}"
+        )
+    for what, mine, theirs in (
+        ("observation space", agent.observation_space, single),
+        ("action space", agent.action_space, envs.single_action_space),
+    ):
+        problem = checkpoint.space_mismatch(what, checkpoint.describe_space(mine), theirs)
+        if problem:
+            raise ValueError(f"this agent does not fit the env: {problem}")
+    if envs.num_envs != agent.config.num_envs:
+        raise ValueError(f"the env has {envs.num_envs} worlds; DQNConfig.num_envs is {agent.config.num_envs}")
+    mode = envs.metadata.get("autoreset_mode")
+    if getattr(mode, "value", mode) != "SameStep":
+        raise ValueError(f"PQN needs autoreset_mode='same_step' (every step a real transition), got {mode}")
+
+
+def learn_pqn(
+    agent, envs, total_steps: int, run_dir=None, callback=None, progress=True, checkpoint_every=10_000
+):
+    """`DQNAgent.learn` for ``algo="pqn"``: rounds of rollout, returns and updates until the global step
+    (env steps of all worlds) reaches ``total_steps``. Returns the agent."""
+    check_vector_env(agent, envs)
+    if agent.expert is not None and getattr(agent.expert, "costly", False):
+        raise ValueError("the planner expert asks one env at a time; consult it with algo='dqn'")
+    cfg, net, rng, device = agent.config, agent.q_net, agent.rng, agent.device
+    n, t_len = envs.num_envs, cfg.rollout_steps
+    roll = _Rollout(n, t_len, agent.observation_space.shape, device)
+    if agent.rollout is not None:
+        obs, loss = roll.restore(envs, agent.rollout)
+    else:
+        (obs, _), loss = envs.reset(seed=agent.seed), None
+    run_dir = Path(run_dir) if run_dir is not None else None
+    log = MetricsLog(run_dir, agent.step) if run_dir is not None else None
+    bar = Progress(agent.step, total_steps, progress)
+    recent, stop = deque(maxlen=100), False
+    worlds = np.arange(n)
+    next_checkpoint = (agent.step // checkpoint_every + 1) * checkpoint_every
+    try:
+        while agent.step < total_steps and not stop:
+            x = torch.from_numpy(obs).to(device)
+            with torch.inference_mode():
+                q = net(x)
+            for t in range(t_len):
+                p1, p2, _ = agent.schedule.probabilities(agent.step)
+                u = rng.random(n)
+                random_actions = rng.integers(agent.n_actions, size=n)
+                source = np.where(u < p1, TRANSFER, np.where(u < p1 + p2, EXPLORE, EXPLOIT))
+                greedy = q.argmax(dim=1).cpu().numpy()
+                actions = np.where(source == EXPLORE, random_actions, greedy)
+                roll.counts[worlds, source] += 1
+                if agent.expert is not None:
+                    expert = agent.expert.greedy(x).cpu().numpy()
+                    actions = np.where(source == TRANSFER, expert, actions)
+                    roll.counts[:, DISAGREE] += expert != greedy
+                obs, rewards, terminated, truncated, infos = envs.step(actions)
+                ended = terminated | truncated
+                roll.obs[t] = x
+                roll.actions[t] = torch.from_numpy(actions)
+                roll.rewards[t] = torch.from_numpy(rewards * cfg.reward_scale)
+                roll.terminated[t] = torch.from_numpy(terminated)
+                roll.ended[t] = torch.from_numpy(ended)
+                x = torch.from_numpy(obs).to(device)
+                with torch.inference_mode():
+                    q = net(x)
+                    boot = q.max(dim=1).values
+                    if truncated.any():  # a truncated world bootstraps from its last observation
+                        last = torch.from_numpy(infos["final_obs"][truncated]).to(device)
+                        boot[torch.from_numpy(truncated)] = net(last).max(dim=1).values
+                roll.boot[t] = boot
+                roll.ret += rewards
+                roll.length += 1
+                agent.step += n
+                if ended.any():
+                    done = np.flatnonzero(ended)
+                    stop = (
+                        _finish_episodes(agent, roll, done, infos["final_info"], loss, log, recent, callback)
+                        or stop
+                    )
+                bar.update(agent.step, agent.episode, recent)
+            loss = _update(agent, roll, total_steps)
+            if run_dir is not None and agent.step >= next_checkpoint:
+                agent.rollout = roll.state(envs, obs, loss)
+                agent.save(run_dir / checkpoint.RESUME_NAME)
+                next_checkpoint = (agent.step // checkpoint_every + 1) * checkpoint_every
+    finally:
+        agent.rollout = roll.state(envs, obs, loss)
+        bar.update(agent.step, agent.episode, recent, force=True)
+        bar.close()
+        if log is not None:
+            log.close()
+    if run_dir is not None:
+        agent.save(run_dir / checkpoint.RESUME_NAME)
+    return agent
+
+
+def _finish_episodes(agent, roll: _Rollout, done, info, loss, log, recent, callback) -> bool:
+    """Rows of the worlds whose episodes ended this step; True if the callback asks to stop."""
+    stop = False
+    for i in done:
+        event = info["event"][i]
+        row = agent.episode_row(
+            ret=roll.ret[i], length=int(roll.length[i]), counts=roll.counts[i].tolist(), event=event,
+            efficiency=float(info["efficiency"][i]) if event == "goal" else 0.0, loss=loss,
+        )  # fmt: skip
+        agent.episode += 1
+        recent.append(row["success"])
+        if log is not None:
+            log.write(row)
+        stop = (callback is not None and callback(agent, row) is False) or stop
+    roll.ret[done], roll.length[done], roll.counts[done] = 0.0, 0, 0
+    return stop
+
+
+def _update(agent, roll: _Rollout, total_steps: int) -> float:
+    """The round's update: Q(lambda) returns, then epochs of shuffled minibatches; the mean loss."""
+    cfg = agent.config
+    returns = lambda_returns(roll.rewards, roll.terminated, roll.ended, roll.boot, cfg.gamma, cfg.q_lambda)
+    obs, actions, returns = roll.obs.flatten(0, 1), roll.actions.flatten(), returns.flatten()
+    size = len(actions) // cfg.num_minibatches
+    if cfg.lr_final_fraction != 1.0:
+        done = min(agent.step / max(total_steps, 1), 1.0)
+        for group in agent.optimizer.param_groups:
+            group["lr"] = cfg.learning_rate * (1.0 - (1.0 - cfg.lr_final_fraction) * done)
+    losses = []
+    for _ in range(cfg.update_epochs):
+        order = torch.from_numpy(agent.rng.permutation(len(actions)))
+        for k in range(cfg.num_minibatches):
+            mb = order[k * size : (k + 1) * size]
+            q = agent.q_net(obs[mb]).gather(1, actions[mb].unsqueeze(1)).squeeze(1)
+            loss = 0.5 * ((q - returns[mb]) ** 2).mean()
+            agent.optimizer.zero_grad(set_to_none=False)
+            loss.backward()
+            if cfg.max_grad_norm > 0:
+                torch.nn.utils.clip_grad_norm_(agent.params, cfg.max_grad_norm)
+            agent.optimizer.step()
+            agent.updates += 1
+            losses.append(loss.detach())
+    return float(torch.stack(losses).mean())
