@@ -497,11 +497,12 @@ class DQNAgent:
         cls, saved: checkpoint.Checkpoint, source: str, env=None, device: str | torch.device = "auto"
     ) -> DQNAgent:
         """The agent a checkpoint record holds (``source`` names where it came from, for messages)."""
-        if env is not None:
+        if env is not None:  # a batched env's worlds have the agent's spaces
             for what, stored, actual in (
-                ("observation space", saved.observation_space, env.observation_space),
-                ("action space", saved.action_space, env.action_space),
-            ):
+                ("observation space", saved.observation_space,
+                 getattr(env, "single_observation_space", env.observation_space)),
+                ("action space", saved.action_space, getattr(env, "single_action_space", env.action_space)),
+            ):  # fmt: skip
                 problem = checkpoint.space_mismatch(what, stored, actual)
                 if problem:
                     raise ValueError(f"checkpoint {source!r} does not fit the env: {problem}")

@@ -105,6 +105,11 @@ class ParallelLearner:
         self.groups = _groups(self.learners)  # group name -> its agents, in agent order
         self.networks = {name: self.learners[agents[0]] for name, agents in self.groups.items()}
         for name, learner in self.networks.items():
+            if learner.config.algo != "dqn":
+                raise ValueError(
+                    f"learner {name!r} has algo={learner.config.algo!r}; ships that learn together use "
+                    "algo='dqn' (PQN's batched env runs the own ship among scripted traffic)"
+                )
             if isinstance(learner.expert, PlannerExpert):
                 raise ValueError(
                     f"learner {name!r} consults the planner, which plays the own-ship env alone; a "

@@ -121,9 +121,12 @@ class RunRecorder:
         self.episode_every = episode_every
         self._agent = None  # the stage's learner, once training_env has seen it
 
-    def training_env(self, env, agent) -> RecordEpisodes:
-        """``env`` wrapped so that every ``episode_every``-th of ``agent``'s episodes is recorded."""
+    def training_env(self, env, agent):
+        """``env`` wrapped so that every ``episode_every``-th of ``agent``'s episodes is recorded. A batched
+        env (PQN's) is returned as it is: its training episodes are not recorded, only the curves."""
         self._agent = agent
+        if hasattr(env, "single_observation_space"):
+            return env
         return RecordEpisodes(
             env,
             self.recording,

@@ -91,6 +91,13 @@ def make_env(task: str, **env_kwargs):
     return gym.make(f"marine_zoo/Task{task}-v0", **env_kwargs)
 
 
+def make_vector_env(task: str, num_envs: int, **env_kwargs):
+    """`marine_zoo.vector_env` of ``num_envs`` worlds in same-step autoreset: the env a PQN run trains in."""
+    import marine_zoo
+
+    return marine_zoo.vector_env(task, num_envs, autoreset_mode="same_step", **env_kwargs)
+
+
 @dataclass(frozen=True)
 class RunSpec:
     """One training run (table above)."""
@@ -112,6 +119,13 @@ class RunSpec:
         """The own-ship Gymnasium env of this run (or of another ``task`` with the same settings)."""
         return make_env(task or self.task, **self.env_kwargs())
 
+    def make_training_env(self):
+        """The env the learner trains in: the own-ship env, or for ``algo="pqn"`` the batched env of
+        ``dqn.num_envs`` worlds (probes and evaluations use `make_env` for both)."""
+        if self.dqn.algo == "pqn":
+            return make_vector_env(self.task, self.dqn.num_envs, **self.env_kwargs())
+        return self.make_env()
+
     def to_dict(self) -> dict:
         """What config.json holds (JSON types only)."""
         return {
@@ -128,7 +142,9 @@ class RunSpec:
         """The run's learner: resumed from ``out``'s checkpoint when there is one, else a new one."""
         if (Path(out) / RESUME_NAME).is_file():
             return DQNAgent.load(Path(out) / RESUME_NAME, env=env, device=device)
-        return DQNAgent(env.observation_space, env.action_space, self.dqn, self.seed, device, self.transfer)
+        spaces = (getattr(env, "single_observation_space", env.observation_space),
+                  getattr(env, "single_action_space", env.action_space))  # fmt: skip
+        return DQNAgent(*spaces, self.dqn, self.seed, device, self.transfer)
 
     def differences(self, previous: Mapping) -> list[str]:
         """The settings in which a run directory's config.json (``previous``) differs from this spec; the

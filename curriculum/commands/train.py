@@ -63,7 +63,10 @@ def register(subparsers) -> None:
     p.add_argument("--obs", default="kinematics", help="observation type (default: kinematics)")
     p.add_argument("--reward", default="typical", help="reward design (default: typical)")
     p.add_argument(
-        "--preset", default="cpu", choices=("cpu", "paper"), help="DQNConfig preset (default: cpu)"
+        "--preset",
+        default="cpu",
+        choices=("cpu", "paper", "pqn"),
+        help="DQNConfig preset (default: cpu; pqn learns from the batched env)",
     )
     p.add_argument(
         "--set",
@@ -175,7 +178,7 @@ def ships(args: argparse.Namespace) -> dict:
 def run(args: argparse.Namespace) -> int:
     spec = run_spec(args)
     multi = ships(args)  # a bad --learning-targets or --share fails here, before --out is touched
-    env = spec.make_env()  # and so do a bad --obs or --reward
+    env = spec.make_training_env()  # and so do a bad --obs or --reward
     resolve_device(args.device)  # and a --device this machine does not have
     with claim(args.out, "train") as out:
         if args.threads is not None:
@@ -206,7 +209,7 @@ def _train(args: argparse.Namespace, out: Path, env, spec: RunSpec) -> int:
     if args.rerun:
         from agents.recording import RunRecorder
 
-        recorder = RunRecorder(out, env)
+        recorder = RunRecorder(out, spec.make_env())
         env = recorder.training_env(env, agent)
     if probe is None or probe.mastered_at is None:  # else a probe stopped the run just before a kill
         agent.learn(env, args.steps, run_dir=out,
