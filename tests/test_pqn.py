@@ -130,3 +130,20 @@ def test_pqn_learns_task_d_past_straight_in_a_minute_or_two(seed):
     agent.learn(marine_zoo.vector_env("D", 32, autoreset_mode="same_step"), 1_500_000, progress=False)
     assert evaluate(agent, gym.make("marine_zoo/TaskD-v0"), episodes=200, seed=0).success_rate.value >= 0.90
     assert np.isfinite(agent.updates)
+
+
+def test_a_pqn_curriculum_runs_its_stages_with_transfer_and_resumes(tmp_path):
+    from curriculum.config import CurriculumConfig
+    from curriculum.runner import run
+
+    config = CurriculumConfig.from_dict({
+        "tasks": ["A", "C"], "preset": "pqn", "steps": 2_048, "eval_episodes": 4, "checkpoint_every": 1_024,
+        "probe_every": 1_024, "probe_episodes": 4, "threshold": 0.01, "stop_at": 0.0,
+        "dqn": {"num_envs": 8, "rollout_steps": 16, "hidden_sizes": [32, 32], "exploration_steps": 1_000},
+    })  # fmt: skip
+    summary = run(config, tmp_path, progress=False)
+    stages = {row["task"]: row for row in summary["stages"]}
+    assert set(stages) == {"A", "C"} and stages["C"]["expert"] == "A" and stages["C"]["path"] == 3
+    student = DQNAgent.load(tmp_path / "stages" / "C" / "checkpoint.pt", device="cpu")
+    assert student.config.algo == "pqn" and student.step == 2_048 and student.totals["transfer"] > 0
+    assert run(config, tmp_path, progress=False)["stages"] == summary["stages"]  # done stages stay done
