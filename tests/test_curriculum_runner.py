@@ -195,7 +195,10 @@ def test_cli_reports_a_bad_config_clearly(tmp_path, capsys):
 
 def test_default_config_is_the_paper_curriculum():
     config = CurriculumConfig.load()
-    assert config.tasks == ("A", "B", "C", "D") and config.obs_type == "kinematics" and config.preset == "cpu"
+    assert config.tasks == ("A", "B", "C", "D") and config.obs_type == "kinematics" and config.preset == "pqn"
+    dqn = CurriculumConfig.load(Path(cli.__file__).parent / "configs" / "dqn.toml")
+    assert dqn.tasks == config.tasks and dqn.preset == "cpu" and dqn.dqn_config().algo == "dqn"
+    assert dict(dqn.stage_steps) == {"A": 60_000, "B": 80_000, "C": 150_000, "D": 300_000}
 
 
 def test_rerun_recording_of_a_tiny_curriculum(tmp_path, monkeypatch):
