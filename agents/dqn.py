@@ -30,6 +30,7 @@ from gymnasium import spaces
 
 from agents import checkpoint
 from agents.config import DQNConfig
+from agents.dqn_batched import learn_dqn_batched
 from agents.metrics_log import MetricsLog, Progress
 from agents.networks import build_q_network, double_dqn_target
 from agents.pqn import learn_pqn
@@ -243,11 +244,8 @@ class DQNAgent:
         check_positive_int("checkpoint_every", checkpoint_every)
         if self.config.algo == "pqn":
             return learn_pqn(self, env, total_steps, run_dir, callback, progress, checkpoint_every)
-        if hasattr(env, "single_observation_space"):
-            raise ValueError(
-                "algo='dqn' learns from one env (gymnasium.make('marine_zoo/TaskD-v0')); a batched env is "
-                "PQN's: DQNConfig.pqn() or algo='pqn'"
-            )
+        if hasattr(env, "single_observation_space"):  # a batched env: N worlds, one shared replay
+            return learn_dqn_batched(self, env, total_steps, run_dir, callback, progress, checkpoint_every)
         self._check_env(env)
         if isinstance(self.expert, PlannerExpert):
             self.expert.bind(env)

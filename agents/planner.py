@@ -232,22 +232,46 @@ class PlannerPolicy:
             rows(me.speed for me in mes),
             rows(me.turn for me in mes),
         )
-        ships, ox, oy = t_reach[snap], tx[0][snap], ty[0][snap]
-        cx, cy, c_reach = obs_x[snap], obs_y[snap], obs_reach[snap]
+        steps = self.plans[plan]  # each row's action at each step (-1: steer towards the goal edge)
+        per_row = len(snaps) > 1  # else the one snapshot's ships and obstacles broadcast against every row
+
+        def objects(a: np.ndarray) -> np.ndarray:  # (B, k): each row's (rows, k), or the snapshot's (k,)
+            return a[snap] if per_row else a[0]
+
+        ships, ox, oy = objects(t_reach), objects(tx[0]), objects(ty[0])
+        cx, cy, c_reach = objects(obs_x), objects(obs_y), objects(obs_reach)
         cost = np.zeros(len(snap))
         min_gap = np.full(len(snap), np.inf)
         done = np.zeros(len(snap), np.bool_)
         costs, gaps = np.zeros(len(snap)), np.full(len(snap), np.inf)  # by `out`: every row's, at its end
+        # each row's coordinate along its goal axis, and the sign of its way there: one Python branch when
+        # every snapshot's goal lies the same way (as on one task), else a where per step
+        one_axis = None if on_x.any() != on_x.all() else bool(on_x[0])
+        one_sign = None if positive.any() != positive.all() else bool(positive[0])
+
+        def along(x, y):
+            return np.where(on_x, x, y) if one_axis is None else (x if one_axis else y)
+
+        def towards(plus, minus):
+            return np.where(positive, plus, minus) if one_sign is None else (plus if one_sign else minus)
+
         for t in range(self.horizon):
-            action = self.plans[plan, t]
-            action = np.where(action < 0, self._steer(heading, desired), action)
+            action = steps[:, t]
+            steer = action < 0
+            if steer.all():
+                action = self._steer(heading, desired)
+            elif len(steer) < _COMPACT_ROWS:
+                action = np.where(steer, self._steer(heading, desired), action)
+            elif steer.any():  # only the rows that steer (the others hold their action)
+                action = action.copy()
+                action[steer] = self._steer(heading[steer], desired[steer])
             speed, turn, heading = follow(
                 speed, turn, heading, ACTIONS[action, 0], ACTIONS[action, 1], speed_gain, turn_gain
             )
             nx, ny = x + speed * np.cos(heading), y + speed * np.sin(heading)
             gap = np.full(len(x), np.inf)
-            if ships.shape[1]:
-                onx, ony = tx[t + 1][snap], ty[t + 1][snap]
+            if ships.shape[-1]:
+                onx, ony = objects(tx[t + 1]), objects(ty[t + 1])
                 gap = _closest(x, y, nx, ny, ox, oy, onx, ony, ships)
                 ox, oy = onx, ony
             if n_circles:
@@ -257,32 +281,33 @@ class PlannerPolicy:
             x, y = nx, ny
             live = ~done
             min_gap = np.where(live, np.minimum(min_gap, gap), min_gap)
-            pos = np.where(on_x, x, y)
-            remaining = np.where(positive, (size - pos) / size, pos / size)
+            pos = along(x, y)
+            remaining = towards((size - pos) / size, pos / size)
             hit = live & (gap <= 0.0)
             reached = live & ~hit & (remaining <= goal_fraction)
             failed = hit | (live & ~reached & ((x < 0) | (x > width) | (y < 0) | (y > height)))
             cost[failed] = FAIL_COST - t
             cost[reached] = t + 1
             done |= failed | reached
-            if done.all():
-                break
             ended = np.count_nonzero(done)
+            if ended == len(done):
+                break
             if len(done) >= _COMPACT_ROWS and ended >= _COMPACT_FRACTION * len(done):  # the ended rows leave
                 costs[out[done]], gaps[out[done]] = cost[done], min_gap[done]
                 keep = ~done
-                (snap, plan, out, on_x, positive, size, goal_fraction, goal_band, width, height, desired,
-                 speed_gain, turn_gain, x, y, heading, speed, turn, ships, ox, oy, cx, cy, c_reach, cost,
-                 min_gap, done) = (
+                (snap, steps, out, on_x, positive, size, goal_fraction, goal_band, width, height, desired,
+                 speed_gain, turn_gain, x, y, heading, speed, turn, cost, min_gap, done) = (
                     a[keep]
-                    for a in (snap, plan, out, on_x, positive, size, goal_fraction, goal_band, width,
-                              height, desired, speed_gain, turn_gain, x, y, heading, speed, turn, ships,
-                              ox, oy, cx, cy, c_reach, cost, min_gap, done)
+                    for a in (snap, steps, out, on_x, positive, size, goal_fraction, goal_band, width,
+                              height, desired, speed_gain, turn_gain, x, y, heading, speed, turn, cost,
+                              min_gap, done)
                 )  # fmt: skip
+                if per_row:
+                    ships, ox, oy, cx, cy, c_reach = (a[keep] for a in (ships, ox, oy, cx, cy, c_reach))
         open_ = ~done
         if open_.any():
-            pos = np.where(on_x, x, y)
-            left = np.where(positive, size - pos, pos) - goal_band
+            pos = along(x, y)
+            left = towards(size - pos, pos) - goal_band
             cost[open_] = self.horizon + np.maximum(left[open_], 0.0) / MAX_SPEED
         costs[out], gaps[out] = cost, min_gap
         safe = costs < FAIL_COST / 2
@@ -349,7 +374,7 @@ class _Edges:
 
 def _closest(x, y, nx, ny, ox, oy, onx, ony, reach) -> np.ndarray:
     """Each plan's smallest swept gap over one step to objects moving from (ox, oy) to (onx, ony): plans
-    (rows,), objects broadcasting against (rows, objects)."""
+    (rows,), objects (rows, objects) or (objects,), the same for every row."""
     gaps = swept_gaps(x[:, None] - ox, y[:, None] - oy, nx[:, None] - onx, ny[:, None] - ony, reach)
     if gaps.shape[1] > 8:
         return gaps.min(axis=1)

@@ -32,9 +32,8 @@ import numpy as np
 import torch
 
 from agents import checkpoint
+from agents.batched import Episodes, check_batched_env, choose
 from agents.metrics_log import MetricsLog, Progress
-
-TRANSFER, EXPLORE, EXPLOIT, DISAGREE = 0, 1, 2, 3  # as agents.dqn's COUNTERS
 
 
 def lambda_returns(rewards, terminated, ended, boot, gamma: float, lam: float) -> torch.Tensor:
@@ -55,13 +54,9 @@ def lambda_returns(rewards, terminated, ended, boot, gamma: float, lam: float) -
 
 
 class _Rollout:
-    """The worlds' episodes in progress (per world: return, length, per-source counts) and the rollout
-    buffers, reused round after round."""
+    """The rollout buffers, reused round after round."""
 
     def __init__(self, n: int, t: int, obs_shape, device) -> None:
-        self.ret = np.zeros(n)
-        self.length = np.zeros(n, dtype=np.int64)
-        self.counts = np.zeros((n, 4), dtype=np.int64)
         self.obs = torch.zeros((t, n, *obs_shape), device=device)
         self.actions = torch.zeros((t, n), dtype=torch.int64, device=device)
         self.rewards = torch.zeros((t, n), device=device)
@@ -69,70 +64,25 @@ class _Rollout:
         self.ended = torch.zeros((t, n), dtype=torch.bool, device=device)
         self.boot = torch.zeros((t, n), device=device)
 
-    def state(self, envs, obs: np.ndarray, loss: float | None) -> dict:
-        """What a checkpoint keeps of a round boundary: the worlds, their observations, the episodes, the
-        last round's loss (the metrics rows of the next round report it)."""
-        env_state = envs.get_state()
-        return {
-            "loss": loss,
-            "env": {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in env_state["arrays"].items()},
-            "env_rng": env_state["rng"],
-            "obs": torch.from_numpy(obs.copy()),
-            "ret": torch.from_numpy(self.ret.copy()),
-            "length": torch.from_numpy(self.length.copy()),
-            "counts": torch.from_numpy(self.counts.copy()),
-        }
-
-    def restore(self, envs, saved: dict) -> tuple[np.ndarray, float | None]:
-        """Put the worlds and episodes back; (their observations, the last round's loss)."""
-        envs.set_state({"arrays": {k: v.numpy() for k, v in saved["env"].items()}, "rng": saved["env_rng"]})
-        self.ret[:], self.length[:] = saved["ret"].numpy(), saved["length"].numpy()
-        self.counts[:] = saved["counts"].numpy()
-        return saved["obs"].numpy().copy(), saved["loss"]
-
-
-def check_vector_env(agent, envs) -> None:
-    """The batched env a PQN agent learns from: its worlds' spaces and count, and same-step autoreset."""
-    single = getattr(envs, "single_observation_space", None)
-    if single is None:
-        raise ValueError(
-            "algo='pqn' learns from a batched env: marine_zoo.vector_env(task, "
-            f"num_envs={agent.config.num_envs}, autoreset_mode='same_step'), got {type(envs).__name__}"
-        )
-    for what, mine, theirs in (
-        ("observation space", agent.observation_space, single),
-        ("action space", agent.action_space, envs.single_action_space),
-    ):
-        problem = checkpoint.space_mismatch(what, checkpoint.describe_space(mine), theirs)
-        if problem:
-            raise ValueError(f"this agent does not fit the env: {problem}")
-    if envs.num_envs != agent.config.num_envs:
-        raise ValueError(f"the env has {envs.num_envs} worlds; DQNConfig.num_envs is {agent.config.num_envs}")
-    mode = envs.metadata.get("autoreset_mode")
-    if getattr(mode, "value", mode) != "SameStep":
-        raise ValueError(f"PQN needs autoreset_mode='same_step' (every step a real transition), got {mode}")
-
 
 def learn_pqn(
     agent, envs, total_steps: int, run_dir=None, callback=None, progress=True, checkpoint_every=10_000
 ):
     """`DQNAgent.learn` for ``algo="pqn"``: rounds of rollout, returns and updates until the global step
     (env steps of all worlds) reaches ``total_steps``. Returns the agent."""
-    check_vector_env(agent, envs)
-    if agent.expert is not None and getattr(agent.expert, "costly", False):
-        raise ValueError("the planner expert asks one env at a time; consult it with algo='dqn'")
-    cfg, net, rng, device = agent.config, agent.q_net, agent.rng, agent.device
+    cfg, net, device = agent.config, agent.q_net, agent.device
+    check_batched_env(agent, envs, "algo='pqn'")
+    if envs.num_envs != cfg.num_envs:
+        raise ValueError(f"the env has {envs.num_envs} worlds; DQNConfig.num_envs is {cfg.num_envs}")
     n, t_len = envs.num_envs, cfg.rollout_steps
-    roll = _Rollout(n, t_len, agent.observation_space.shape, device)
-    if agent.rollout is not None:
-        obs, loss = roll.restore(envs, agent.rollout)
-    else:
-        (obs, _), loss = envs.reset(seed=agent.seed), None
+    roll, episodes = _Rollout(n, t_len, agent.observation_space.shape, device), Episodes(n)
+    obs = (
+        episodes.restore(envs, agent.rollout) if agent.rollout is not None else envs.reset(seed=agent.seed)[0]
+    )
     run_dir = Path(run_dir) if run_dir is not None else None
     log = MetricsLog(run_dir, agent.step) if run_dir is not None else None
     bar = Progress(agent.step, total_steps, progress)
     recent, stop = deque(maxlen=100), False
-    worlds = np.arange(n)
     next_checkpoint = (agent.step // checkpoint_every + 1) * checkpoint_every
     try:
         while agent.step < total_steps and not stop:
@@ -140,17 +90,7 @@ def learn_pqn(
             with torch.inference_mode():
                 q = net(x)
             for t in range(t_len):
-                p1, p2, _ = agent.schedule.probabilities(agent.step)
-                u = rng.random(n)
-                random_actions = rng.integers(agent.n_actions, size=n)
-                source = np.where(u < p1, TRANSFER, np.where(u < p1 + p2, EXPLORE, EXPLOIT))
-                greedy = q.argmax(dim=1).cpu().numpy()
-                actions = np.where(source == EXPLORE, random_actions, greedy)
-                roll.counts[worlds, source] += 1
-                if agent.expert is not None:
-                    expert = agent.expert.greedy(x).cpu().numpy()
-                    actions = np.where(source == TRANSFER, expert, actions)
-                    roll.counts[:, DISAGREE] += expert != greedy
+                actions = choose(agent, q, x, episodes)
                 obs, rewards, terminated, truncated, infos = envs.step(actions)
                 ended = terminated | truncated
                 roll.obs[t] = x
@@ -166,23 +106,19 @@ def learn_pqn(
                         last = torch.from_numpy(infos["final_obs"][truncated]).to(device)
                         boot[torch.from_numpy(truncated)] = net(last).max(dim=1).values
                 roll.boot[t] = boot
-                roll.ret += rewards
-                roll.length += 1
+                episodes.step(rewards)
                 agent.step += n
                 if ended.any():
                     done = np.flatnonzero(ended)
-                    stop = (
-                        _finish_episodes(agent, roll, done, infos["final_info"], loss, log, recent, callback)
-                        or stop
-                    )
+                    stop = episodes.finish(agent, done, infos["final_info"], log, recent, callback) or stop
                 bar.update(agent.step, agent.episode, recent)
-            loss = _update(agent, roll, total_steps)
+            episodes.add_loss(_update(agent, roll, total_steps))
             if run_dir is not None and agent.step >= next_checkpoint:
-                agent.rollout = roll.state(envs, obs, loss)
+                agent.rollout = episodes.state(envs, obs)
                 agent.save(run_dir / checkpoint.RESUME_NAME)
                 next_checkpoint = (agent.step // checkpoint_every + 1) * checkpoint_every
     finally:
-        agent.rollout = roll.state(envs, obs, loss)
+        agent.rollout = episodes.state(envs, obs)
         bar.update(agent.step, agent.episode, recent, force=True)
         bar.close()
         if log is not None:
@@ -190,24 +126,6 @@ def learn_pqn(
     if run_dir is not None:
         agent.save(run_dir / checkpoint.RESUME_NAME)
     return agent
-
-
-def _finish_episodes(agent, roll: _Rollout, done, info, loss, log, recent, callback) -> bool:
-    """Rows of the worlds whose episodes ended this step; True if the callback asks to stop."""
-    stop = False
-    for i in done:
-        event = info["event"][i]
-        row = agent.episode_row(
-            ret=roll.ret[i], length=int(roll.length[i]), counts=roll.counts[i].tolist(), event=event,
-            efficiency=float(info["efficiency"][i]) if event == "goal" else 0.0, loss=loss,
-        )  # fmt: skip
-        agent.episode += 1
-        recent.append(row["success"])
-        if log is not None:
-            log.write(row)
-        stop = (callback is not None and callback(agent, row) is False) or stop
-    roll.ret[done], roll.length[done], roll.counts[done] = 0.0, 0, 0
-    return stop
 
 
 def _update(agent, roll: _Rollout, total_steps: int) -> float:

@@ -45,6 +45,7 @@ from marine_zoo.actions import make_actions
 from marine_zoo.observations import make_observation
 from marine_zoo.observations.base import own_features
 from marine_zoo.observations.kinematics import OBJECT_FEATURES, center_gap
+from marine_zoo.own_ship import Symmetry
 from marine_zoo.rewards import make_reward
 from marine_zoo.rules import (
     ARRAYS,
@@ -127,6 +128,8 @@ class MarineZooVectorEnv(VectorEnv):
         self._done = np.zeros(n, dtype=bool)  # next_step mode: these reset at the next step
         self.np_random = np.random.default_rng()
         self._commands = ACTIONS.astype(np.float64)
+        #: the mirror x -> W - x of every world (as `OwnShipEnv.symmetry`), for ``DQNConfig.mirror_augment``
+        self.symmetry = Symmetry(self.obs_type.mirror, self.actions_type.mirror) if self._discrete else None
 
     # ------------------------------------------------------------------ reset
     def reset(self, *, seed: int | None = None, options: dict | None = None):

@@ -111,8 +111,8 @@ def test_what_pqn_and_dqn_refuse_is_named():
     with pytest.raises(ValueError, match="autoreset_mode='same_step'"):
         agent.learn(marine_zoo.vector_env("C", 8), 100, progress=False)
     dqn = DQNAgent(agent.observation_space, agent.action_space, DQNConfig.cpu(), device="cpu")
-    with pytest.raises(ValueError, match="a batched env is PQN's"):
-        dqn.learn(vector(), 100, progress=False)
+    with pytest.raises(ValueError, match="algo='dqn' on a batched env needs autoreset_mode='same_step'"):
+        dqn.learn(marine_zoo.vector_env("C", 8), 100, progress=False)
     with pytest.raises(ValueError, match="num_minibatches \\(64\\) exceeds"):
         TINY.replace(num_envs=2, rollout_steps=2, num_minibatches=64)
     with pytest.raises(ValueError, match="DQNConfig.algo"):
@@ -125,8 +125,9 @@ def test_pqn_learns_task_d_past_straight_in_a_minute_or_two(seed):
     """The pqn preset, 1.5M env steps of Task D (about 1.5 minutes on a free core): >= 0.90 on seeds 0..199,
     where sailing straight gets 0.68 (docs/agents.md, "PQN")."""
     torch.set_num_threads(1)
-    agent = DQNAgent(vector(DQNConfig.pqn()).single_observation_space, gym.spaces.Discrete(7), DQNConfig.pqn(),
-                     seed=seed, device="cpu")  # fmt: skip
+    config = DQNConfig.pqn()
+    space = vector(config).single_observation_space
+    agent = DQNAgent(space, gym.spaces.Discrete(7), config, seed=seed, device="cpu")
     agent.learn(marine_zoo.vector_env("D", 32, autoreset_mode="same_step"), 1_500_000, progress=False)
     assert evaluate(agent, gym.make("marine_zoo/TaskD-v0"), episodes=200, seed=0).success_rate.value >= 0.90
     assert np.isfinite(agent.updates)
