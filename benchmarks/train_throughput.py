@@ -5,6 +5,7 @@ Each cost is printed next to its floor measured in the same run: `learn` beside 
 net on tensors already in memory.
 
     .venv/bin/python benchmarks/train_throughput.py [--quick]
+    .venv/bin/python benchmarks/train_throughput.py --batched    # DQN on the batched env, and PQN, on Task D
 
 Learning itself (success over seeds) is measured by ``benchmarks/learning.py``.
 """
@@ -19,7 +20,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-import marine_zoo  # noqa: F401  (registers the envs)
+import marine_zoo  # (registers the envs)
 from agents import DQNAgent, DQNConfig
 from agents.replay import make_replay
 
@@ -51,6 +52,27 @@ def learn_steps_per_s(steps: int) -> float:
     t0 = time.perf_counter()
     agent.learn(env, 1_000 + steps, progress=False)
     return steps / (time.perf_counter() - t0)
+
+
+def batched_steps_per_s(config: DQNConfig, n: int, steps: int) -> float:
+    """`learn` steps/s (CPU time) on `marine_zoo.vector_env` of Task D with ``n`` worlds, after a warm-up."""
+    envs = marine_zoo.vector_env("D", n, autoreset_mode="same_step")
+    agent = DQNAgent(envs.single_observation_space, envs.single_action_space, config, device="cpu")
+    agent.learn(envs, 3_000, progress=False)
+    t0 = time.process_time()
+    agent.learn(envs, agent.step + steps, progress=False)
+    return steps / (time.process_time() - t0)
+
+
+def batched(steps: int) -> None:
+    cpu, pqn = DQNConfig.cpu(), DQNConfig.pqn()
+    for label, config, n in (
+        ("DQN cpu, 1 world (train_freq 2)", cpu, 1),
+        ("DQN cpu, 16 worlds (train_freq 2)", cpu, 16),
+        ("DQN cpu, 16 worlds, train_freq 16", cpu.replace(train_freq=16), 16),
+        (f"PQN, {pqn.num_envs} worlds", pqn, pqn.num_envs),
+    ):
+        print(f"learn, Task D, {label}: {batched_steps_per_s(config, n, steps):,.0f} steps/s", flush=True)
 
 
 def bare_update(agent: DQNAgent):
@@ -95,10 +117,14 @@ def filled_agent(space, config: DQNConfig) -> DQNAgent:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
+    parser.add_argument("--batched", action="store_true", help="learn steps/s on the batched env instead")
     args = parser.parse_args()
     torch.set_num_threads(1)
     n = 1 if args.quick else 5
     print(f"torch {torch.__version__}, {torch.get_num_threads()} thread, CPU")
+    if args.batched:
+        batched(4_000 * n)
+        return
 
     env = gym.make("marine_zoo/TaskA-v0", obs_type="kinematics")
     bare = env_steps_per_s(env, 2_000 * n)
