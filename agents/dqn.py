@@ -43,6 +43,9 @@ TRANSFER, EXPLORE, EXPLOIT, DISAGREE = 0, 1, 2, 3  # indices into the per-episod
 SOURCES = ("transfer", "explore", "exploit")  # action sources, by index
 #: the per-episode counts, by index: one per action source, then the expert-student disagreements
 COUNTERS = (*SOURCES, "disagree")
+#: `DQNAgent.predict_batch` leaves an observation to `predict` when its two best Q-values are this close
+#: (relative to its largest |Q|): far above the last-bit differences of a batched forward pass
+TIE_TOLERANCE = 1e-3
 
 
 def episode_seed(seed: int, episode: int) -> int:
@@ -182,6 +185,28 @@ class DQNAgent:
         if not deterministic and self._predict_rng.random() < self.config.eps_end:
             return int(self._predict_rng.integers(self.n_actions))
         return int(self._greedy(self._input(obs))[0])
+
+    def predict_batch(self, observations, envs=None) -> list[int]:
+        """``predict(obs)`` for each observation, from one forward pass over all of them (batched
+        evaluation; ``envs`` is unused).
+
+        A batched pass sums in another order than a one-observation pass, so its Q-values may differ in
+        the last bits (measured: up to about 2e-6 of the largest |Q|): where an observation's two best
+        Q-values lie within `TIE_TOLERANCE` of its largest |Q|, far more than that, its action is `predict`
+        itself, so every action is the one-observation pass's.
+        """
+        x = torch.from_numpy(np.stack([np.asarray(o) for o in observations])).to(self.device, self._x.dtype)
+        with torch.inference_mode():
+            q = self.q_net(x)
+            if self.two_networks:  # two learners: act on their sum, as predict does
+                q = q + self.target_net(x)
+            actions = q.argmax(dim=1).tolist()
+            if q.shape[1] > 1:
+                best = q.topk(2, dim=1).values
+                close = best[:, 0] - best[:, 1] <= TIE_TOLERANCE * q.abs().amax(dim=1)
+                for i in torch.nonzero(close).flatten().tolist():
+                    actions[i] = self.predict(observations[i])
+        return actions
 
     def _select(self, obs: np.ndarray, p1: float, p2: float, counts: list[int]) -> int:
         return self._select_many(lambda: self._input(obs), 1, p1, p2, [counts])[0]

@@ -17,11 +17,7 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-import numpy as np
-import torch
-
 from agents.checkpoint import atomic_write
-from agents.dqn import DQNAgent
 from agents.metrics_log import read_csv_rows
 from agents.policies import StraightPolicy, reference_policies
 from agents.stats import mean_interval, wilson_interval
@@ -33,9 +29,6 @@ OWN = "own_ship"  # the own ship's agent name (marine_zoo.env.OWN)
 PROBES_NAME = "probes.csv"
 #: how many episodes `evaluate` plays at once by default, each in its own env, stepped in lockstep
 BATCH_SIZE = 64
-#: `greedy_batch` recomputes alone an observation whose two best Q-values lie within this fraction of its
-#: largest |Q| (a batched forward pass may differ from a one-observation pass in the last bits)
-TIE_TOLERANCE = 1e-3
 
 
 @dataclass(frozen=True)
@@ -175,38 +168,10 @@ def _run_episodes(policy, replicas: _Replicas, episodes: int, seed: int, batch_s
 
 def batch_actor(policy):
     """``policy``'s greedy actions for several episodes at once, ``act(observations, envs) -> actions``
-    (``observations[i]`` is ``envs[i]``'s), or None if it can only act for one episode at a time.
-
-    A `DQNAgent`: one forward pass for all (`greedy_batch`); any other policy with a
-    ``predict_batch(observations, envs)`` method (`StraightPolicy`, `PlannerPolicy`): that method.
-    """
-    if isinstance(policy, DQNAgent):
-        return lambda observations, envs: greedy_batch(policy, observations)
+    (``observations[i]`` is ``envs[i]``'s): its ``predict_batch(observations, envs)`` (`DQNAgent`: one forward
+    pass for all; `StraightPolicy`, `PlannerPolicy`), or None if it can only act for one episode at a time."""
     predict_batch = getattr(policy, "predict_batch", None)
     return predict_batch if callable(predict_batch) else None
-
-
-def greedy_batch(agent: DQNAgent, observations) -> list[int]:
-    """``agent.predict(obs)`` for each observation, from one forward pass over all of them.
-
-    A batched forward pass sums in another order than a one-observation pass, so its Q-values may differ
-    in the last bits (measured: up to about 2e-6 of the largest |Q|): where the two best Q-values of an
-    observation lie within `TIE_TOLERANCE` of its largest |Q|, far more than that, its action is
-    ``agent.predict`` itself, so every action is the one-observation pass's.
-    """
-    x = torch.from_numpy(np.stack([np.asarray(o) for o in observations]))
-    x = x.to(device=agent.device, dtype=agent._x.dtype)
-    with torch.inference_mode():
-        q = agent.q_net(x)
-        if agent.two_networks:  # two learners: act on their sum, as predict does
-            q = q + agent.target_net(x)
-        actions = q.argmax(dim=1).tolist()
-        if q.shape[1] > 1:
-            best = q.topk(2, dim=1).values
-            close = best[:, 0] - best[:, 1] <= TIE_TOLERANCE * q.abs().amax(dim=1)
-            for i in torch.nonzero(close).flatten().tolist():
-                actions[i] = agent.predict(observations[i], deterministic=True)
-    return actions
 
 
 def evaluate(

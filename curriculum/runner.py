@@ -86,6 +86,9 @@ class OwnShip:
     def predict(self, obs, deterministic: bool = True) -> int:
         return self.learner.learners[OWN].predict(obs, deterministic)
 
+    def predict_batch(self, observations, envs=None) -> list[int]:  # batched probes and evaluations
+        return self.learner.learners[OWN].predict_batch(observations, envs)
+
 
 def train(config: CurriculumConfig, stage: Stage, out: Path, expert_dir: Path | None, progress: bool, hooks):
     """Train (or resume) a learner into ``out`` for its stage budget; return it and the steps trained here."""

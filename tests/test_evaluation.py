@@ -21,7 +21,8 @@ from agents import (
     evaluate_with_references,
     format_table,
 )
-from agents.evaluation import TIE_TOLERANCE, batch_actor, greedy_batch, run_episodes, summarize
+from agents.dqn import TIE_TOLERANCE
+from agents.evaluation import batch_actor, run_episodes, summarize
 from agents.policies import reference_policies
 from curriculum.cli import main
 from marine_zoo.scenarios import harbour
@@ -222,11 +223,11 @@ def test_a_batched_forward_pass_gives_every_observation_its_own_greedy_action():
                 net.head.advantage.weight.zero_()
                 net.head.advantage.bias.copy_(torch.tensor([0, 0, 0, 1, 1, 1 - 1e-7, 0]))
         tied = [agent.predict(o) for o in observations[:5]]
-        assert greedy_batch(agent, observations[:5]) == tied == [3] * 5
+        assert agent.predict_batch(observations[:5]) == tied == [3] * 5
         with torch.no_grad():  # small advantages: Q-values close together, some within the tolerance
             for net in nets:
                 net.head.advantage.weight.copy_(torch.from_numpy(rng.normal(0, 0.01, (7, 32))))
-        assert greedy_batch(agent, observations) == [agent.predict(o) for o in observations]
+        assert agent.predict_batch(observations) == [agent.predict(o) for o in observations]
     assert 0 < TIE_TOLERANCE < 0.01
 
 
