@@ -5,6 +5,12 @@
 >>> agent.learn(env, total_steps=100_000)
 >>> evaluate(agent, env, episodes=500).success_rate
 
+PQN on the batched env (docs/agents.md, "PQN"; the same agent class, evaluated the same way):
+
+>>> envs = marine_zoo.vector_env("D", num_envs=32, autoreset_mode="same_step")
+>>> agent = DQNAgent(envs.single_observation_space, envs.single_action_space, DQNConfig.pqn())
+>>> agent.learn(envs, total_steps=1_500_000)
+
 Several ships learning together through the ParallelEnv (docs/multi-agent.md):
 
 >>> from agents import learn_parallel, evaluate_multi
