@@ -1,13 +1,17 @@
 """What the learners of a batched env share (PQN, `agents.pqn`; DQN on a batched env, `agents.dqn_batched`):
-checking the env, choosing every world's action by the belief schedule, and the worlds' episodes in progress
-(their tallies, their metrics rows, their place in a checkpoint)."""
+checking the env, choosing every world's action by the belief schedule, the worlds' episodes in progress
+(their tallies and metrics rows), and a run's bookkeeping (`BatchedRun`: log, progress line, checkpoints)."""
 
 from __future__ import annotations
+
+from collections import deque
+from pathlib import Path
 
 import numpy as np
 import torch
 
 from agents import checkpoint
+from agents.metrics_log import MetricsLog, Progress
 
 TRANSFER, EXPLORE, EXPLOIT, DISAGREE = 0, 1, 2, 3  # as agents.dqn's COUNTERS
 
@@ -114,3 +118,67 @@ class Episodes:
         for k in self._FIELDS:
             getattr(self, k)[:] = saved[k].numpy()
         return saved["obs"].numpy().copy()
+
+
+class BatchedRun:
+    """One `learn` on a batched env, its bookkeeping in one place::
+
+        with BatchedRun(agent, envs, total_steps, run_dir, callback, progress, checkpoint_every) as run:
+            while run.going():
+                ...                  # choose with run.episodes, step, keep run.obs up to date
+                run.report(ended, infos)
+                run.checkpoint()     # at the learner's boundary between steps
+
+    It starts the worlds (from the agent's checkpointed ``rollout``, else ``envs.reset(seed=agent.seed)``),
+    writes a metrics row per finished episode, shows the progress line, and saves a resumable checkpoint at
+    the first boundary past each ``checkpoint_every`` steps and at a clean end. ``extra()`` gives the
+    learner's own part of a checkpoint (tensors, numbers, lists and dicts of them)."""
+
+    def __init__(self, agent, envs, total_steps, run_dir, callback, progress, checkpoint_every, extra=dict):
+        self.agent, self.envs, self.total_steps, self.callback, self.extra = (
+            agent, envs, total_steps, callback, extra,
+        )  # fmt: skip
+        self.episodes = Episodes(envs.num_envs)
+        restored = agent.rollout is not None
+        self.obs = self.episodes.restore(envs, agent.rollout) if restored else envs.reset(seed=agent.seed)[0]
+        self.run_dir = Path(run_dir) if run_dir is not None else None
+        self.log = MetricsLog(self.run_dir, agent.step) if self.run_dir is not None else None
+        self.bar = Progress(agent.step, total_steps, progress)
+        self.recent: deque = deque(maxlen=100)
+        self.stop = False
+        self.every = checkpoint_every
+        self.next_checkpoint = (agent.step // checkpoint_every + 1) * checkpoint_every
+
+    def going(self) -> bool:
+        return self.agent.step < self.total_steps and not self.stop
+
+    def report(self, ended: np.ndarray, infos: dict) -> None:
+        """The rows of the episodes that ended this step (and the callback's word), then the progress line."""
+        if ended.any():
+            done = np.flatnonzero(ended)
+            stop = self.episodes.finish(
+                self.agent, done, infos["final_info"], self.log, self.recent, self.callback
+            )
+            self.stop = stop or self.stop
+        self.bar.update(self.agent.step, self.agent.episode, self.recent)
+
+    def checkpoint(self) -> None:
+        if self.run_dir is not None and self.agent.step >= self.next_checkpoint:
+            self._save()
+            self.next_checkpoint = (self.agent.step // self.every + 1) * self.every
+
+    def _save(self) -> None:
+        self.agent.rollout = self.episodes.state(self.envs, self.obs, **self.extra())
+        self.agent.save(self.run_dir / checkpoint.RESUME_NAME)
+
+    def __enter__(self) -> BatchedRun:
+        return self
+
+    def __exit__(self, error, *_) -> None:
+        self.agent.rollout = self.episodes.state(self.envs, self.obs, **self.extra())
+        self.bar.update(self.agent.step, self.agent.episode, self.recent, force=True)
+        self.bar.close()
+        if self.log is not None:
+            self.log.close()
+        if error is None and self.run_dir is not None:
+            self._save()

@@ -13,15 +13,10 @@ progress, so a resumed run is the same run.
 
 from __future__ import annotations
 
-from collections import deque
-from pathlib import Path
-
 import numpy as np
 import torch
 
-from agents import checkpoint
-from agents.batched import Episodes, check_batched_env, choose
-from agents.metrics_log import MetricsLog, Progress
+from agents.batched import BatchedRun, check_batched_env, choose
 
 _COLUMNS = ("obs", "actions", "rewards", "next_obs", "terminated", "truncated")
 
@@ -36,58 +31,36 @@ def learn_dqn_batched(
     agent._symmetry = getattr(envs, "symmetry", None) if cfg.mirror_augment else None
     if agent.replay is None:
         agent.replay = agent._make_replay()
-    episodes = Episodes(n)
     waiting: list[list[tuple]] = [[] for _ in range(n)]  # each world's transitions of its episode so far
     if agent.rollout is not None:
-        obs = episodes.restore(envs, agent.rollout)
         waiting = [_unpack(w) for w in agent.rollout["waiting"]]
-    else:
-        obs = envs.reset(seed=agent.seed)[0]
-    run_dir = Path(run_dir) if run_dir is not None else None
-    log = MetricsLog(run_dir, agent.step) if run_dir is not None else None
-    bar = Progress(agent.step, total_steps, progress)
-    recent, stop = deque(maxlen=100), False
-    next_checkpoint = (agent.step // checkpoint_every + 1) * checkpoint_every
-    try:
-        while agent.step < total_steps and not stop:
+    extra = lambda: {"waiting": [_pack(w) for w in waiting]}  # noqa: E731
+    with BatchedRun(agent, envs, total_steps, run_dir, callback, progress, checkpoint_every, extra) as run:
+        while run.going():
+            obs = run.obs
             x = torch.from_numpy(obs).to(agent.device)
             with torch.inference_mode():
                 q = agent.q_net(x)
                 if agent.two_networks:
                     q = q + agent.target_net(x)
-            actions = choose(agent, q, x, episodes)
-            next_obs, rewards, terminated, truncated, infos = envs.step(actions)
+            actions = choose(agent, q, x, run.episodes)
+            run.obs, rewards, terminated, truncated, infos = envs.step(actions)
             ended = terminated | truncated
-            arrived = np.where(ended[:, None], infos["final_obs"], next_obs) if ended.any() else next_obs
+            arrived = np.where(ended[:, None], infos["final_obs"], run.obs) if ended.any() else run.obs
             scaled = rewards * cfg.reward_scale
             for i in range(n):
                 waiting[i].append((obs[i], int(actions[i]), float(scaled[i]), arrived[i], bool(terminated[i]),
                                    bool(truncated[i])))  # fmt: skip
-            episodes.step(rewards)
-            done = np.flatnonzero(ended)
-            for i in done:
+            run.episodes.step(rewards)
+            for i in np.flatnonzero(ended):
                 for transition in waiting[i]:
                     agent.replay.add(*transition)
                 waiting[i] = []
             losses = [loss for loss in (agent._learn_step(total_steps) for _ in range(n)) if loss is not None]
             if losses:
-                episodes.add_loss(float(torch.stack(losses).mean()))
-            if done.size:
-                stop = episodes.finish(agent, done, infos["final_info"], log, recent, callback)
-            obs = next_obs
-            if run_dir is not None and agent.step >= next_checkpoint:
-                agent.rollout = episodes.state(envs, obs, waiting=[_pack(w) for w in waiting])
-                agent.save(run_dir / checkpoint.RESUME_NAME)
-                next_checkpoint = (agent.step // checkpoint_every + 1) * checkpoint_every
-            bar.update(agent.step, agent.episode, recent)
-    finally:
-        agent.rollout = episodes.state(envs, obs, waiting=[_pack(w) for w in waiting])
-        bar.update(agent.step, agent.episode, recent, force=True)
-        bar.close()
-        if log is not None:
-            log.close()
-    if run_dir is not None:
-        agent.save(run_dir / checkpoint.RESUME_NAME)
+                run.episodes.add_loss(float(torch.stack(losses).mean()))
+            run.report(ended, infos)
+            run.checkpoint()
     return agent
 
 

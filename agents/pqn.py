@@ -25,15 +25,9 @@ worlds' state and the episodes in progress, so a resumed run is the same run.
 
 from __future__ import annotations
 
-from collections import deque
-from pathlib import Path
-
-import numpy as np
 import torch
 
-from agents import checkpoint
-from agents.batched import Episodes, check_batched_env, choose
-from agents.metrics_log import MetricsLog, Progress
+from agents.batched import BatchedRun, check_batched_env, choose
 
 
 def lambda_returns(rewards, terminated, ended, boot, gamma: float, lam: float) -> torch.Tensor:
@@ -75,30 +69,22 @@ def learn_pqn(
     if envs.num_envs != cfg.num_envs:
         raise ValueError(f"the env has {envs.num_envs} worlds; DQNConfig.num_envs is {cfg.num_envs}")
     n, t_len = envs.num_envs, cfg.rollout_steps
-    roll, episodes = _Rollout(n, t_len, agent.observation_space.shape, device), Episodes(n)
-    obs = (
-        episodes.restore(envs, agent.rollout) if agent.rollout is not None else envs.reset(seed=agent.seed)[0]
-    )
-    run_dir = Path(run_dir) if run_dir is not None else None
-    log = MetricsLog(run_dir, agent.step) if run_dir is not None else None
-    bar = Progress(agent.step, total_steps, progress)
-    recent, stop = deque(maxlen=100), False
-    next_checkpoint = (agent.step // checkpoint_every + 1) * checkpoint_every
-    try:
-        while agent.step < total_steps and not stop:
-            x = torch.from_numpy(obs).to(device)
+    roll = _Rollout(n, t_len, agent.observation_space.shape, device)
+    with BatchedRun(agent, envs, total_steps, run_dir, callback, progress, checkpoint_every) as run:
+        while run.going():
+            x = torch.from_numpy(run.obs).to(device)
             with torch.inference_mode():
                 q = net(x)
             for t in range(t_len):
-                actions = choose(agent, q, x, episodes)
-                obs, rewards, terminated, truncated, infos = envs.step(actions)
+                actions = choose(agent, q, x, run.episodes)
+                run.obs, rewards, terminated, truncated, infos = envs.step(actions)
                 ended = terminated | truncated
                 roll.obs[t] = x
                 roll.actions[t] = torch.from_numpy(actions)
                 roll.rewards[t] = torch.from_numpy(rewards * cfg.reward_scale)
                 roll.terminated[t] = torch.from_numpy(terminated)
                 roll.ended[t] = torch.from_numpy(ended)
-                x = torch.from_numpy(obs).to(device)
+                x = torch.from_numpy(run.obs).to(device)
                 with torch.inference_mode():
                     q = net(x)
                     boot = q.max(dim=1).values
@@ -106,25 +92,11 @@ def learn_pqn(
                         last = torch.from_numpy(infos["final_obs"][truncated]).to(device)
                         boot[torch.from_numpy(truncated)] = net(last).max(dim=1).values
                 roll.boot[t] = boot
-                episodes.step(rewards)
+                run.episodes.step(rewards)
                 agent.step += n
-                if ended.any():
-                    done = np.flatnonzero(ended)
-                    stop = episodes.finish(agent, done, infos["final_info"], log, recent, callback) or stop
-                bar.update(agent.step, agent.episode, recent)
-            episodes.add_loss(_update(agent, roll, total_steps))
-            if run_dir is not None and agent.step >= next_checkpoint:
-                agent.rollout = episodes.state(envs, obs)
-                agent.save(run_dir / checkpoint.RESUME_NAME)
-                next_checkpoint = (agent.step // checkpoint_every + 1) * checkpoint_every
-    finally:
-        agent.rollout = episodes.state(envs, obs)
-        bar.update(agent.step, agent.episode, recent, force=True)
-        bar.close()
-        if log is not None:
-            log.close()
-    if run_dir is not None:
-        agent.save(run_dir / checkpoint.RESUME_NAME)
+                run.report(ended, infos)
+            run.episodes.add_loss(_update(agent, roll, total_steps))
+            run.checkpoint()
     return agent
 
 

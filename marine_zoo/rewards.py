@@ -9,6 +9,7 @@ give-way situation.
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from functools import cached_property
 
 import numpy as np
 
@@ -59,10 +60,13 @@ class TypicalReward:
     def batch(self, events: np.ndarray, remaining: np.ndarray, deviation: np.ndarray) -> np.ndarray:
         """The rewards of many steps at once (the batched env): ``events`` as `marine_zoo.rules.EVENTS`
         indices, with the same `terminal` and `interim` as one step at a time. No COLREG term."""
-        terminal = np.array([0.0 if e is None else self.terminal(e) for e in EVENTS])
-        return np.where(
-            events == NO_EVENT, self.interim(remaining, deviation, xp=ARRAYS)[0], terminal[events]
-        )
+        interim = self.interim(remaining, deviation, xp=ARRAYS)[0]
+        return np.where(events == NO_EVENT, interim, self._terminal_table[events])
+
+    @cached_property
+    def _terminal_table(self) -> np.ndarray:
+        """`terminal` by event index (`batch` looks rewards up in it; index 0, no event, is unused)."""
+        return np.array([0.0 if e is None else self.terminal(e) for e in EVENTS])
 
 
 @dataclass(frozen=True)

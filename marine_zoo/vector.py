@@ -130,6 +130,10 @@ class MarineZooVectorEnv(VectorEnv):
         self._commands = ACTIONS.astype(np.float64)
         #: the mirror x -> W - x of every world (as `OwnShipEnv.symmetry`), for ``DQNConfig.mirror_augment``
         self.symmetry = Symmetry(self.obs_type.mirror, self.actions_type.mirror) if self._discrete else None
+        #: what a collision hit, by `_closest_approach`'s index (the single env's names)
+        self._hit_names = np.array(
+            [f"target_{k}" for k in range(t.n_targets)] + [f"obstacle_{k}" for k in range(o)]
+        )
 
     # ------------------------------------------------------------------ reset
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -387,16 +391,13 @@ class MarineZooVectorEnv(VectorEnv):
         return gaps[np.arange(self.num_envs), what], what
 
     def _end_infos(self, done, events, hit, truncations) -> dict:
-        n, nt = self.num_envs, self.task.n_targets
-        names = np.array(
-            [f"target_{k}" for k in range(nt)] + [f"obstacle_{k}" for k in range(self.ox.shape[1])] or [""]
-        )
+        n = self.num_envs
         event = np.full(n, None, dtype=object)
         event[done] = [EVENTS[e] for e in events[done]]
         event[truncations] = "truncated"
         what = np.full(n, None, dtype=object)
         collided = events == COLLISION
-        what[collided] = names[hit[collided]]
+        what[collided] = self._hit_names[hit[collided]]
         efficiency = np.where(events == GOAL, self.straight_steps / np.maximum(self.steps, 1), 0.0)
         mask = np.zeros(n, dtype=bool)
         mask[done] = True

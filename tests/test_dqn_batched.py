@@ -38,11 +38,13 @@ def test_every_episode_reaches_the_replay_whole_and_in_order():
 
 @pytest.mark.parametrize("train_freq", [1, 4])
 def test_the_replay_ratio_is_one_update_per_train_freq_transitions(train_freq):
-    agent = new_agent(TINY.replace(train_freq=train_freq))
-    agent.learn(vector(), 1_200, progress=False)
+    agent, ends = new_agent(TINY.replace(train_freq=train_freq)), []
+    agent.learn(vector(), 1_200, callback=lambda a, row: ends.append(a.step), progress=False)
     assert agent.step == 1_200
-    # updates once past learning_starts and once the replay holds a finished episode
-    assert 0 < agent.updates <= (1_200 - TINY.learning_starts) // train_freq
+    # every step s past learning_starts with s % train_freq == 0 updates, once the replay holds an episode:
+    # from the batched step (4 transitions) in which the first episode ended
+    first = max(ends[0] - 4 + 1, TINY.learning_starts + 1)
+    assert agent.updates == sum(1 for s in range(first, 1_201) if s % train_freq == 0) > 0
 
 
 def test_n_steps_save_load_m_steps_equals_n_plus_m_straight(tmp_path):

@@ -1,7 +1,6 @@
 """PQN on the batched env: its returns, an exact resume, the transfer paths, and what it refuses."""
 
 import gymnasium as gym
-import numpy as np
 import pytest
 import torch
 
@@ -97,9 +96,11 @@ def test_the_learned_agent_is_an_ordinary_agent_for_evaluation_and_as_an_expert(
     student = new_agent(transfer=consult)
     rows = []
     student.learn(vector(), 3_000, callback=lambda a, row: rows.append(row), progress=False)
-    early = [r for r in rows if r["step"] <= 1_000]
-    assert student.totals["transfer"] > 0 and all(r["p1"] > 0 for r in early)
-    assert rows[-1]["p1"] == 0.0 and rows[-1]["n_transfer"] == 0 or rows[-1]["step"] < 2_200
+    assert student.totals["transfer"] > 0 and all(r["p1"] > 0 for r in rows if r["step"] <= 1_000)
+    # past T_trans no action is the expert's: an episode that began after it (8 worlds: 8 global steps a
+    # step of its own) has no transfer actions
+    late = [r for r in rows if r["step"] - 8 * r["length"] >= 2_000]
+    assert late and all(r["p1"] == 0.0 and r["n_transfer"] == 0 for r in late)
 
 
 def test_what_pqn_and_dqn_refuse_is_named():
@@ -130,7 +131,6 @@ def test_pqn_learns_task_d_past_straight_in_a_minute_or_two(seed):
     agent = DQNAgent(space, gym.spaces.Discrete(7), config, seed=seed, device="cpu")
     agent.learn(marine_zoo.vector_env("D", 32, autoreset_mode="same_step"), 1_500_000, progress=False)
     assert evaluate(agent, gym.make("marine_zoo/TaskD-v0"), episodes=200, seed=0).success_rate.value >= 0.90
-    assert np.isfinite(agent.updates)
 
 
 def test_a_pqn_curriculum_runs_its_stages_with_transfer_and_resumes(tmp_path):
