@@ -35,9 +35,10 @@ import math
 import numpy as np
 from gymnasium import spaces
 
+from marine_zoo.kernels import swept_gaps
 from marine_zoo.spec import ACTIONS, MAX_SPEED, STRAIGHT_ACTION
 from marine_zoo.validation import check_finite, check_positive_int
-from marine_zoo.world import GOAL_AXES, TAU, capsule_gaps, follow, reflect, swept_gaps
+from marine_zoo.world import GOAL_AXES, TAU, capsule_gaps, follow, reflect
 
 #: the cost of a plan that fails (a collision or leaving the area), less its time
 FAIL_COST = 1e6

@@ -13,7 +13,7 @@ from functools import cached_property
 
 import numpy as np
 
-from marine_zoo.rules import ARRAYS, EVENTS, FLOATS, NO_EVENT
+from marine_zoo.rules import EVENTS, NO_EVENT, clip, rule
 from marine_zoo.validation import check_choice, check_finite
 
 TERMINAL_EVENTS = ("goal", "collision", "out_of_bounds")
@@ -53,15 +53,18 @@ class TypicalReward:
             return t, {"terminal": t}
         return self.interim(remaining, deviation, port_turn)
 
-    def interim(self, remaining, deviation, port_turn=0.0, xp=FLOATS) -> tuple:
-        """(reward, components) of a step with no terminal event: floats, or arrays with ``xp=ARRAYS``."""
+    def interim(self, remaining: float, deviation: float, port_turn: float = 0.0) -> tuple:
+        """(reward, components) of a step with no terminal event."""
         return self.step_reward, {"step": self.step_reward}
 
     def batch(self, events: np.ndarray, remaining: np.ndarray, deviation: np.ndarray) -> np.ndarray:
         """The rewards of many steps at once (the batched env): ``events`` as `marine_zoo.rules.EVENTS`
         indices, with the same `terminal` and `interim` as one step at a time. No COLREG term."""
-        interim = self.interim(remaining, deviation, xp=ARRAYS)[0]
-        return np.where(events == NO_EVENT, interim, self._terminal_table[events])
+        interims = self._interims(remaining, deviation)
+        return np.where(events == NO_EVENT, interims, self._terminal_table[events])
+
+    def _interims(self, remaining: np.ndarray, deviation: np.ndarray):
+        return self.step_reward
 
     @cached_property
     def _terminal_table(self) -> np.ndarray:
@@ -92,14 +95,30 @@ class EnhancedReward(TypicalReward):
     def uses_colreg(self) -> bool:
         return self.w_colreg != 0.0
 
-    def interim(self, remaining, deviation, port_turn=0.0, xp=FLOATS) -> tuple:
-        r_g = xp.clip(self.k_g * remaining + self.b_g, -1.0, 1.0)
-        r_dev = xp.clip(self.k_dev * deviation + self.b_dev, 0.0, 0.5)
-        g, dev = -self.w_g * r_g, -self.w_dev * r_dev
+    @cached_property
+    def shape(self) -> tuple:
+        """`shaped_terms`'s weights: (w_g, w_dev, k_g, b_g, k_dev, b_dev)."""
+        return self.w_g, self.w_dev, self.k_g, self.b_g, self.k_dev, self.b_dev
+
+    def interim(self, remaining: float, deviation: float, port_turn: float = 0.0) -> tuple:
+        g, dev = shaped_terms(remaining, deviation, *self.shape)
         if not self.uses_colreg:  # the paper's reward, bit for bit
             return g + dev, {"goal": g, "deviation": dev}
         colreg = -self.w_colreg * port_turn
         return g + dev + colreg, {"goal": g, "deviation": dev, "colreg": colreg}
+
+    def _interims(self, remaining: np.ndarray, deviation: np.ndarray) -> np.ndarray:
+        from marine_zoo.kernels import shaped_rewards  # compiled: numba loads with the batched env only
+
+        return shaped_rewards(remaining, deviation, *self.shape)
+
+
+@rule
+def shaped_terms(remaining, deviation, w_g, w_dev, k_g, b_g, k_dev, b_dev) -> tuple:
+    """Eq. 10's two interim terms (goal, deviation): -w_g r_g and -w_dev r_dev (`EnhancedReward`)."""
+    r_g = clip(k_g * remaining + b_g, -1.0, 1.0)
+    r_dev = clip(k_dev * deviation + b_dev, 0.0, 0.5)
+    return -w_g * r_g, -w_dev * r_dev
 
 
 REWARDS = {"typical": TypicalReward, "enhanced": EnhancedReward}

@@ -41,29 +41,13 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from marine_zoo import kernels
 from marine_zoo.actions import make_actions
+from marine_zoo.kernels import COUNTER_FIELDS, OBSTACLE_FIELDS, SHIP_FIELDS
 from marine_zoo.observations import make_observation
-from marine_zoo.observations.base import own_features
-from marine_zoo.observations.kinematics import OBJECT_FEATURES, center_gap
 from marine_zoo.own_ship import Symmetry
 from marine_zoo.rewards import make_reward
-from marine_zoo.rules import (
-    ARRAYS,
-    COLLISION,
-    EVENTS,
-    GOAL,
-    NO_EVENT,
-    closest_point_of_approach,
-    deviation,
-    event_code,
-    follow,
-    inside,
-    mirror_back,
-    out_of_bounds,
-    reflected_cpa,
-    remaining,
-    swept_gap,
-)
+from marine_zoo.rules import COLLISION, EVENTS, GOAL, NO_EVENT
 from marine_zoo.scenario import parse_scenario
 from marine_zoo.spec import ACTIONS, DYNAMICS, MAX_SPEED, Placement, TaskSpec, get_task
 from marine_zoo.validation import check_choice, check_positive_int
@@ -71,7 +55,6 @@ from marine_zoo.validation import check_choice, check_positive_int
 OBS_TYPES = ("kinematics",)
 AUTORESET_MODES = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP}
 _MAX_TRIES = 10_000
-_SHIP_FIELDS = ("x", "y", "px", "py", "heading", "speed", "turn", "vx", "vy", "cruise", "radius")
 
 
 class MarineZooVectorEnv(VectorEnv):
@@ -112,27 +95,47 @@ class MarineZooVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
 
         n, s, o = self.num_envs, 1 + t.n_targets, t.n_obstacles
-        for name in _SHIP_FIELDS:
+        for name in SHIP_FIELDS:
             setattr(self, name, np.zeros((n, s)))
         self.alive = np.zeros((n, s), dtype=bool)
-        self.ox, self.oy, self.orad = np.zeros((3, n, o))
-        own_gains, target_gains = DYNAMICS[t.dynamics].gains(), DYNAMICS["small"].gains()
-        self.speed_gain = np.array([own_gains[0]] + [target_gains[0]] * t.n_targets)
-        self.turn_gain = np.array([own_gains[1]] + [target_gains[1]] * t.n_targets)
-        self.reflects = t.target_boundary == "reflect"
-        self.goal_fraction = t.goal_band / t.height
-        self.steps = np.zeros(n, dtype=np.int64)
+        for name in OBSTACLE_FIELDS:
+            setattr(self, name, np.zeros((n, o)))
+        self.steps, self.straight_steps = np.zeros((2, n), dtype=np.int64)
         self.min_distance = np.full(n, math.inf)
-        self.straight_steps = np.ones(n, dtype=np.int64)
+        own_gains, target_gains = DYNAMICS[t.dynamics].gains(), DYNAMICS["small"].gains()
+        self._gains = (
+            np.array([own_gains[0]] + [target_gains[0]] * t.n_targets),
+            np.array([own_gains[1]] + [target_gains[1]] * t.n_targets),
+        )
         self._obs = np.zeros((n, *self.single_observation_space.shape), dtype=np.float32)
         self._done = np.zeros(n, dtype=bool)  # next_step mode: these reset at the next step
+        # what a step's loop writes for every world: event, what was hit, the least gap, and the reward's
+        # remaining distance and deviation
+        self._events, self._hits = np.zeros((2, n), dtype=np.int64)
+        self._gaps, self._remaining, self._deviation = np.zeros((3, n))
         self.np_random = np.random.default_rng()
         self._commands = ACTIONS.astype(np.float64)
+        ob = self.obs_type
+        self.constants = kernels.Constants(
+            t.width, t.height, t.goal_band / t.height, t.target_boundary == "reflect", MAX_SPEED,
+            ob.k, ob.scales, (*t.own_start, t.own_heading, t.own_speed, t.own_radius),
+            t.target_radius, t.target_speed, t.target_min_start_distance, t.obstacle_radius,
+            tuple(t.obstacle_region), t.height - t.goal_band, t.spawn_clearance, _MAX_TRIES,
+        )  # fmt: skip
         #: the mirror x -> W - x of every world (as `OwnShipEnv.symmetry`), for ``DQNConfig.mirror_augment``
         self.symmetry = Symmetry(self.obs_type.mirror, self.actions_type.mirror) if self._discrete else None
-        #: what a collision hit, by `_closest_approach`'s index (the single env's names)
+        #: what a collision hit, by the loop's index (the single env's names)
         self._hit_names = np.array(
             [f"target_{k}" for k in range(t.n_targets)] + [f"obstacle_{k}" for k in range(o)]
+        )
+
+    def _arrays(self) -> tuple:
+        """The state as the compiled loops take it (`marine_zoo.kernels`)."""
+        return (
+            tuple(getattr(self, k) for k in SHIP_FIELDS),
+            self.alive,
+            tuple(getattr(self, k) for k in OBSTACLE_FIELDS),
+            tuple(getattr(self, k) for k in COUNTER_FIELDS),
         )
 
     # ------------------------------------------------------------------ reset
@@ -154,11 +157,8 @@ class MarineZooVectorEnv(VectorEnv):
                 self._place(
                     i, scenario if isinstance(scenario, Placement) else parse_scenario(scenario, self.task, 0)
                 )
-            self._started(every)
-        else:
-            self._sample(every)
+        self._start(every, sample="scenarios" not in options)
         self._done[:] = False
-        self._observe(every)
         return self._obs.copy(), {}
 
     def _place(self, i: int, placement) -> None:
@@ -189,83 +189,24 @@ class MarineZooVectorEnv(VectorEnv):
                 )
             self.ox[i, k], self.oy[i, k], self.orad[i, k] = ob.bounds()
 
-    def _sample(self, idx: np.ndarray) -> None:
-        """Random starts for worlds ``idx``: every object rejection-sampled, in the single env's order
-        (`marine_zoo.scenario.sample_placement`), for all of them at once."""
-        t, rng, n = self.task, self.np_random, len(idx)
-        placed = [(np.full(n, t.own_start[0]), np.full(n, t.own_start[1]), t.own_radius)]
+    def _start(self, idx: np.ndarray, sample: bool = True) -> None:
+        """Start worlds ``idx`` anew and observe them: from random starts (``sample``), each object
+        rejection-sampled as the single env does (`marine_zoo.kernels`), or from what `_place` put there."""
+        ships, alive, obstacles, counters = self._arrays()
+        failed = kernels.reset_worlds(
+            idx, sample, ships, alive, obstacles, counters, self.constants, self.np_random, self._obs
+        )
+        self._check_placed(failed)
 
-        def draw(lo_x, hi_x, lo_y, hi_y, r, clearance, ok):
-            x, y = np.empty(n), np.empty(n)
-            pending = np.arange(n)
-            for _ in range(_MAX_TRIES):
-                cx = rng.uniform(lo_x, hi_x, len(pending))
-                cy = rng.uniform(lo_y, hi_y, len(pending))
-                good = ok(cx, cy)
-                for px, py, pr in placed:
-                    dx, dy = cx - px[pending], cy - py[pending]
-                    good &= np.sqrt(dx * dx + dy * dy) > r + pr + clearance
-                x[pending[good]], y[pending[good]] = cx[good], cy[good]
-                pending = pending[~good]
-                if not len(pending):
-                    placed.append((x, y, r))
-                    return x, y
+    def _check_placed(self, failed: int) -> None:
+        if failed >= 0:
             raise ValueError(
-                f"could not place an object in task {t.name!r} without overlap; enlarge its region"
+                f"could not place an object in task {self.task.name!r} without overlap (world {failed}); "
+                "enlarge its region"
             )
-
-        x0, x1, y0, y1 = t.obstacle_region
-        ro, top = t.obstacle_radius, t.height - t.goal_band
-        for k in range(t.n_obstacles):
-            self.ox[idx, k], self.oy[idx, k] = draw(
-                x0, x1, y0, y1, ro, t.spawn_clearance, lambda cx, cy: cy + ro + t.spawn_clearance <= top
-            )
-        self.orad[idx] = ro
-        rt, (sx, sy) = t.target_radius, t.own_start
-
-        def far(cx, cy):
-            dx, dy = cx - sx, cy - sy
-            return np.sqrt(dx * dx + dy * dy) >= t.target_min_start_distance
-
-        for k in range(1, 1 + t.n_targets):
-            self.x[idx, k], self.y[idx, k] = draw(rt, t.width - rt, rt, t.height - rt, rt, 0.0, far)
-            self.heading[idx, k] = rng.uniform(0.0, 2 * math.pi, n)
-        self.x[idx, 0], self.y[idx, 0] = sx, sy
-        self.heading[idx, 0] = t.own_heading
-        self.speed[idx, 0], self.speed[idx, 1:] = t.own_speed, t.target_speed
-        self.radius[idx, 0], self.radius[idx, 1:] = t.own_radius, rt
-        self._started(idx)
-
-    def _started(self, idx: np.ndarray) -> None:
-        """The rest of worlds ``idx``'s start from positions, headings, speeds and radii (`World.load`)."""
-        self.heading[idx] %= 2 * math.pi
-        h, v = self.heading[idx], self.speed[idx]
-        self.vx[idx], self.vy[idx] = v * np.cos(h), v * np.sin(h)
-        self.px[idx], self.py[idx] = self.x[idx], self.y[idx]
-        self.turn[idx] = 0.0
-        self.cruise[idx] = self.speed[idx]  # a constant target's command (`behaviors.Behavior.reset`)
-        self.alive[idx] = True
-        self.steps[idx] = 0
-        self.min_distance[idx] = math.inf
-        t = self.task
-        to_goal = (
-            remaining(self.x[idx, 0], self.y[idx, 0], "top", t.width, t.height) - self.goal_fraction
-        ) * t.height
-        self.straight_steps[idx] = np.maximum(1, np.ceil(to_goal / MAX_SPEED))
 
     # ------------------------------------------------------------------ state
-    _STATE = (
-        *_SHIP_FIELDS,
-        "alive",
-        "ox",
-        "oy",
-        "orad",
-        "steps",
-        "min_distance",
-        "straight_steps",
-        "_obs",
-        "_done",
-    )
+    _STATE = (*SHIP_FIELDS, "alive", *OBSTACLE_FIELDS, *COUNTER_FIELDS, "_obs", "_done")
 
     def get_state(self) -> dict:
         """Every world's state and the generator's, as numpy arrays and plain values: `set_state` puts
@@ -288,37 +229,30 @@ class MarineZooVectorEnv(VectorEnv):
     # ------------------------------------------------------------------ step
     def step(self, actions):
         cmd_v, cmd_w = self._command(actions)
-        t = self.task
-        with np.errstate(all="ignore"):  # masked lanes (dead ships, empty rows) may hold inf
-            self._move(cmd_v, cmd_w)
-            self.steps += 1
-            gap, hit = self._closest_approach()
-            np.minimum(self.min_distance, gap, out=self.min_distance)
-            x, y = self.x[:, 0], self.y[:, 0]
-            rem = remaining(x, y, "top", t.width, t.height)
-            out = out_of_bounds(x, y, t.width, t.height)
-            events = event_code(gap, rem, self.goal_fraction, out, ARRAYS)
-            rewards = self.reward_fn.batch(events, rem, deviation(x, y, "top", t.width, t.height, ARRAYS))
-            terminations = events != NO_EVENT
-            truncations = ~terminations & (self.steps >= self.max_cycles)
-            waiting = np.flatnonzero(self._done)  # next_step mode: worlds that ended last step start now,
-            if waiting.size:  # before the observation, which then shows their new start
-                self._sample(waiting)
-                rewards[waiting], terminations[waiting], truncations[waiting] = 0.0, False, False
-            self._observe(None)
+        ships, alive, obstacles, counters = self._arrays()
+        waiting = self._done  # next_step mode: worlds that ended last step start now, reward 0
+        events = self._events
+        failed = kernels.step_worlds(
+            waiting, cmd_v, cmd_w, ships, alive, obstacles, self._gains, counters, self.constants,
+            self.np_random, self._obs, events, self._hits, self._gaps, self._remaining, self._deviation,
+        )  # fmt: skip
+        self._check_placed(failed)
+        rewards = self.reward_fn.batch(events, self._remaining, self._deviation)
+        rewards[waiting] = 0.0
+        terminations = events != NO_EVENT
+        truncations = ~terminations & (self.steps >= self.max_cycles)
         ended = terminations | truncations
         obs = self._obs.copy()
-        self._done = ended if not self._same_step else self._done
+        if not self._same_step:
+            self._done = ended
         if not ended.any():
             return obs, rewards, terminations, truncations, {}
         done = np.flatnonzero(ended)
-        infos = self._end_infos(done, events, hit, truncations)
+        infos = self._end_infos(done, events, truncations)
         if self._same_step:
             final = np.where(ended[:, None], obs, 0.0).astype(np.float32)
             infos = {"final_obs": final, "_final_obs": ended, "final_info": infos, "_final_info": ended}
-            self._sample(done)
-            with np.errstate(all="ignore"):
-                self._observe(done)
+            self._start(done)
             obs[done] = self._obs[done]
         return obs, rewards, terminations, truncations, infos
 
@@ -342,118 +276,20 @@ class MarineZooVectorEnv(VectorEnv):
             )
         return a[:, 0], a[:, 1]
 
-    def _move(self, cmd_v, cmd_w) -> None:
-        """Dynamics, motion and the boundary: `World.step` over every world at once."""
-        t = self.task
-        cv, cw = self.cruise.copy(), np.zeros_like(self.turn)
-        cv[:, 0], cw[:, 0] = cmd_v, cmd_w
-        self.speed, self.turn, self.heading = follow(
-            self.speed, self.turn, self.heading, cv, cw, self.speed_gain, self.turn_gain
-        )
-        self.speed[~self.alive] = 0.0  # a ship that left stays still (as `World.remove`)
-        self.vx, self.vy = self.speed * np.cos(self.heading), self.speed * np.sin(self.heading)
-        self.px, self.py = self.x, self.y
-        self.x, self.y = self.x + self.vx, self.y + self.vy  # pymunk's step: p + v dt, dt = 1
-        x, y, r = self.x[:, 1:], self.y[:, 1:], self.radius[:, 1:]
-        if self.reflects:
-            crossed = np.nonzero(~inside(x, y, r, t.width, t.height) & self.alive[:, 1:])
-            if crossed[0].size:
-                i, k = crossed[0], crossed[1] + 1
-                nx, ny, nh = mirror_back(self.x[i, k], self.y[i, k], self.heading[i, k], self.radius[i, k],
-                                         t.width, t.height, ARRAYS)  # fmt: skip
-                self.x[i, k], self.y[i, k], self.heading[i, k] = nx, ny, nh
-                self.vx[i, k], self.vy[i, k] = self.speed[i, k] * np.cos(nh), self.speed[i, k] * np.sin(nh)
-        else:
-            leaving = out_of_bounds(x, y, t.width, t.height) & self.alive[:, 1:]
-            if leaving.any():
-                self.alive[:, 1:] &= ~leaving
-                for a in (self.speed, self.vx, self.vy):
-                    a[:, 1:][leaving] = 0.0
-
-    def _closest_approach(self):
-        """The own ship's least edge-to-edge gap during the step to any live target or obstacle, and what
-        (ship index 1.., then obstacles from 1 + n_targets; as `World.closest_approach`, first of equals)."""
-        x0, y0, px0, py0, r0 = (
-            self.x[:, :1],
-            self.y[:, :1],
-            self.px[:, :1],
-            self.py[:, :1],
-            self.radius[:, :1],
-        )
-        ships = swept_gap(px0 - self.px[:, 1:], py0 - self.py[:, 1:], x0 - self.x[:, 1:], y0 - self.y[:, 1:],
-                          r0 + self.radius[:, 1:], ARRAYS)  # fmt: skip
-        ships[~self.alive[:, 1:]] = math.inf
-        rocks = swept_gap(px0 - self.ox, py0 - self.oy, x0 - self.ox, y0 - self.oy, r0 + self.orad, ARRAYS)
-        gaps = np.concatenate([ships, rocks], axis=1)
-        if not gaps.shape[1]:
-            return np.full(self.num_envs, math.inf), np.full(self.num_envs, -1)
-        what = gaps.argmin(axis=1)
-        return gaps[np.arange(self.num_envs), what], what
-
-    def _end_infos(self, done, events, hit, truncations) -> dict:
+    def _end_infos(self, done, events, truncations) -> dict:
         n = self.num_envs
         event = np.full(n, None, dtype=object)
         event[done] = [EVENTS[e] for e in events[done]]
         event[truncations] = "truncated"
         what = np.full(n, None, dtype=object)
         collided = events == COLLISION
-        what[collided] = self._hit_names[hit[collided]]
+        what[collided] = self._hit_names[self._hits[collided]]
         efficiency = np.where(events == GOAL, self.straight_steps / np.maximum(self.steps, 1), 0.0)
         mask = np.zeros(n, dtype=bool)
         mask[done] = True
         infos = {"event": event, "hit": what, "steps": self.steps.copy(),
                  "min_distance": self.min_distance.copy(), "efficiency": efficiency}  # fmt: skip
         return {**infos, **{f"_{k}": mask for k in infos}}
-
-    # ------------------------------------------------------------------ observe
-    def _observe(self, idx) -> None:
-        """Kinematics observations of the own ships of worlds ``idx`` (None: all) into ``self._obs``, as
-        `KinematicsObservation.observe` builds one."""
-        sel = slice(None) if idx is None else idx
-        t, ob = self.task, self.obs_type
-        x, y, h = self.x[sel, 0], self.y[sel, 0], self.heading[sel, 0]
-        c, s = np.cos(h), np.sin(h)
-        own = own_features(
-            x, y, c, s, self.speed[sel, 0], self.turn[sel, 0], "top", t.width, t.height, ARRAYS
-        )
-        out = self._obs[sel] if idx is None else np.zeros((len(idx), self._obs.shape[1]), np.float32)
-        out[:, : len(own)] = np.stack(own, axis=1)
-        # every other object as (x, y, vx, vy, r, moving, reflects), targets first as `nearest` lists them
-        n = len(x)
-        ax = np.concatenate([self.x[sel, 1:], self.ox[sel]], axis=1)
-        ay = np.concatenate([self.y[sel, 1:], self.oy[sel]], axis=1)
-        m = ax.shape[1]
-        if m:
-            nt = self.task.n_targets
-            ar = np.concatenate([self.radius[sel, 1:], self.orad[sel]], axis=1)
-            avx = np.concatenate([self.vx[sel, 1:], np.zeros((n, m - nt))], axis=1)
-            avy = np.concatenate([self.vy[sel, 1:], np.zeros((n, m - nt))], axis=1)
-            gaps = center_gap(ax - x[:, None], ay - y[:, None], ar, np.sqrt)
-            gaps[:, :nt][~self.alive[sel, 1:]] = math.inf
-            k = min(ob.k, m)
-            order = np.argsort(gaps, axis=1, kind="stable")[:, :k]
-            rows = np.arange(n)[:, None]
-            present = np.isfinite(gaps[rows, order])
-            moving = (order < nt).astype(np.float64)
-            ox, oy, ovx, ovy, orr = (a[rows, order] for a in (ax, ay, avx, avy, ar))
-            sx, sy = x[:, None], y[:, None]
-            svx, svy, sr = self.vx[sel, :1], self.vy[sel, :1], self.radius[sel, :1]
-            dx, dy, dvx, dvy = ox - sx, oy - sy, ovx - svx, ovy - svy
-            tcpa, dcpa = closest_point_of_approach(dx, dy, dvx, dvy, orr + sr, ARRAYS)
-            folded = np.nonzero(present & (order < nt)) if self.reflects else ((), ())
-            if len(folded[0]):
-                i, j = folded
-                tcpa[i, j], dcpa[i, j] = reflected_cpa(
-                    x[i], y[i], svx[i, 0], svy[i, 0], sr[i, 0], ox[i, j], oy[i, j], ovx[i, j], ovy[i, j],
-                    orr[i, j], t.width, t.height, ob.tcpa_scale, ARRAYS,
-                )  # fmt: skip
-            feats = ob.scaled(dx, dy, dvx, dvy, orr, moving, tcpa, dcpa, c[:, None], s[:, None], ARRAYS)
-            block = np.stack([np.ones_like(dx), *feats], axis=2) * present[:, :, None]
-            start = len(own)
-            out[:, start : start + k * len(OBJECT_FEATURES)] = block.reshape(n, -1)
-            out[:, start + k * len(OBJECT_FEATURES) :] = 0.0
-        if idx is not None:
-            self._obs[idx] = out
 
 
 def _check_supported(t: TaskSpec) -> None:

@@ -25,7 +25,6 @@ import pymunk
 
 from marine_zoo.behaviors import make_behavior
 from marine_zoo.rules import (
-    ARRAYS,
     GOAL_AXES,
     TAU,
     deviation,
@@ -405,8 +404,3 @@ def capsule_gaps(x0, y0, x1, y1, ax, ay, bx, by, reach):
         ),
     )
     return np.where(crossing, 0.0, np.sqrt(squared)) - reach
-
-
-def swept_gaps(x0, y0, x1, y1, reach):
-    """`swept_gap` over numpy arrays (the planner tests many motions at once)."""
-    return swept_gap(x0, y0, x1, y1, reach, ARRAYS)

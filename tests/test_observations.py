@@ -10,12 +10,13 @@ from conftest import NORTH, own, target
 from pettingzoo.test import parallel_api_test
 
 import marine_zoo
+from marine_zoo.kernels import compiled
 from marine_zoo.observations import make_observation
 from marine_zoo.observations.base import OWN_FEATURES
 from marine_zoo.observations.kinematics import OBJECT_FEATURES
 from marine_zoo.observations.pixels import AGREEMENT
 from marine_zoo.rendering import GRAY_PALETTE
-from marine_zoo.rules import ARRAYS, reflected_cpa
+from marine_zoo.rules import reflected_cpa
 
 K = 84 / 400  # pixels per world px at the default size
 EGO, OTHER = GRAY_PALETTE["ego"], GRAY_PALETTE["other"]
@@ -322,11 +323,9 @@ def test_reflected_cpa_is_the_closest_approach_on_the_folded_path():
         args = (ship, x, y, vx, vy, r, size, horizon)
         assert dcpa == pytest.approx(_folded_gap(t, *args).min(), abs=0.02)
         assert _folded_gap(np.array([max(tcpa, 0.0)]), *args)[0] == pytest.approx(dcpa, abs=1e-3)
-    # the batched env's call, all 200 at once as arrays, gives the same bits
-    columns = [np.array(c) for c in zip(*(case for case, _, _ in cases), strict=True)]
-    tcpas, dcpas = reflected_cpa(*columns, xp=ARRAYS)
-    np.testing.assert_array_equal(tcpas, [t for _, t, _ in cases])
-    np.testing.assert_array_equal(dcpas, [d for _, _, d in cases])
+    # the rule as numba compiles it for the batched env gives the same bits
+    batched = compiled(reflected_cpa)
+    assert [batched(*case) for case, _, _ in cases] == [(t, d) for _, t, d in cases]
 
 
 def test_kinematics_scales_are_checked():

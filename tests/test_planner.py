@@ -8,7 +8,8 @@ from conftest import NORTH, own, target
 import marine_zoo
 from agents import PlannerPolicy, evaluate
 from agents.policies import StraightPolicy
-from marine_zoo.world import swept_gap, swept_gaps
+from marine_zoo.kernels import swept_gaps
+from marine_zoo.rules import swept_gap
 
 
 def test_swept_gaps_is_the_same_rule_as_the_world_contact_test():

@@ -138,7 +138,7 @@ def test_a_pqn_curriculum_runs_its_stages_with_transfer_and_resumes(tmp_path):
     from curriculum.runner import run
 
     config = CurriculumConfig.from_dict({
-        "tasks": ["A", "C"], "preset": "pqn", "steps": 2_048, "eval_episodes": 4, "checkpoint_every": 1_024,
+        "tasks": ["A", "C"], "preset": "pqn", "steps": 4_096, "eval_episodes": 8, "checkpoint_every": 2_048,
         "probe_every": 1_024, "probe_episodes": 4, "threshold": 0.01, "stop_at": 0.0,
         "dqn": {"num_envs": 8, "rollout_steps": 16, "hidden_sizes": [32, 32], "exploration_steps": 1_000},
     })  # fmt: skip
@@ -146,5 +146,5 @@ def test_a_pqn_curriculum_runs_its_stages_with_transfer_and_resumes(tmp_path):
     stages = {row["task"]: row for row in summary["stages"]}
     assert set(stages) == {"A", "C"} and stages["C"]["expert"] == "A" and stages["C"]["path"] == 3
     student = DQNAgent.load(tmp_path / "stages" / "C" / "checkpoint.pt", device="cpu")
-    assert student.config.algo == "pqn" and student.step == 2_048 and student.totals["transfer"] > 0
+    assert student.config.algo == "pqn" and student.step == 4_096 and student.totals["transfer"] > 0
     assert run(config, tmp_path, progress=False)["stages"] == summary["stages"]  # done stages stay done

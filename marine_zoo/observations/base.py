@@ -13,7 +13,7 @@ import math
 import numpy as np
 from gymnasium import spaces
 
-from marine_zoo.rules import FLOATS, deviation, remaining
+from marine_zoo.rules import clip, deviation, remaining, rule
 from marine_zoo.spec import MAX_SPEED, MAX_TURN, check_choice
 
 #: own-state features shared by the vector observations
@@ -51,27 +51,28 @@ def mirror_own_state(obs: np.ndarray) -> None:
     obs += OWN_MIRROR_OFFSET
 
 
-def pose(world, ship, speed_scale: float = MAX_SPEED) -> list[float]:
+def pose(world, ship, speed_scale: float = MAX_SPEED) -> tuple:
     """Position over the area, heading as cos/sin, speed over ``speed_scale``, turn rate: each in [-1, 1]."""
     h = ship.heading
     return pose_features(ship.x, ship.y, math.cos(h), math.sin(h), ship.speed, ship.turn,
                          world.width, world.height, speed_scale)  # fmt: skip
 
 
-def pose_features(x, y, c, s, speed, turn, width, height, speed_scale=MAX_SPEED, xp=FLOATS) -> list:
-    """`pose` from a ship's fields, floats or arrays (heading as its cos c and sin s)."""
-    clip = xp.clip
-    return [
+@rule
+def pose_features(x, y, c, s, speed, turn, width, height, speed_scale=MAX_SPEED) -> tuple:
+    """`pose` from a ship's fields (heading as its cos c and sin s)."""
+    return (
         clip(x / width, 0.0, 1.0),
         clip(y / height, 0.0, 1.0),
         c,
         s,
-        xp.minimum(speed / speed_scale, 1.0),
+        min(speed / speed_scale, 1.0),
         clip(turn / MAX_TURN, -1.0, 1.0),
-    ]
+    )
 
 
-def goal_frame(goal: str, x, y, c, s) -> tuple:
+@rule
+def goal_frame(goal, x, y, c, s) -> tuple:
     """Position (over the area, in [0, 1]) and heading (cos, sin) turned so that ``goal``'s edge is the top.
 
     A rotation, never a reflection: turn rate, port and starboard keep their sign. For the own ship
@@ -87,21 +88,21 @@ def goal_frame(goal: str, x, y, c, s) -> tuple:
     return y, 1.0 - x, s, -c  # "left": a quarter turn clockwise
 
 
-def own_features(x, y, c, s, speed, turn, goal: str, width, height, xp=FLOATS) -> list:
+@rule
+def own_features(x, y, c, s, speed, turn, goal, width, height) -> tuple:
     """The own-state features (OWN_FEATURES) of a ship with goal edge ``goal``, each in [-1, 1], in its
-    goal frame (`goal_frame`): floats or arrays."""
-    values = pose_features(x, y, c, s, speed, turn, width, height, xp=xp)
-    values[:4] = goal_frame(goal, *values[:4])
-    values.append(xp.clip(remaining(x, y, goal, width, height), -1.0, 1.0))
-    values.append(xp.minimum(deviation(x, y, goal, width, height, xp), 1.0))
-    return values
+    goal frame (`goal_frame`)."""
+    px, py, pc, ps, v, w = pose_features(x, y, c, s, speed, turn, width, height)
+    fx, fy, fc, fs = goal_frame(goal, px, py, pc, ps)
+    g = clip(remaining(x, y, goal, width, height), -1.0, 1.0)
+    return fx, fy, fc, fs, v, w, g, min(deviation(x, y, goal, width, height), 1.0)
 
 
 def own_state(world, ship) -> list[float]:
     """The ship's own-state features (OWN_FEATURES), each in [-1, 1], in its goal frame."""
     h = ship.heading
-    return own_features(ship.x, ship.y, math.cos(h), math.sin(h), ship.speed, ship.turn, ship.goal,
-                        world.width, world.height)  # fmt: skip
+    return list(own_features(ship.x, ship.y, math.cos(h), math.sin(h), ship.speed, ship.turn, ship.goal,
+                             world.width, world.height))  # fmt: skip
 
 
 OBSERVATIONS: dict[str, type[ObservationType]] = {}

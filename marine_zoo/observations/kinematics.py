@@ -44,7 +44,7 @@ from marine_zoo.observations.base import (
     own_state,
     register,
 )
-from marine_zoo.rules import FLOATS, closest_point_of_approach, reflected_cpa
+from marine_zoo.rules import clip, closest_point_of_approach, reflected_cpa, rule
 from marine_zoo.validation import check_finite, check_positive_int
 
 _gap = itemgetter(0)
@@ -77,6 +77,8 @@ class KinematicsObservation(ObservationType):
         self.diag = float(np.hypot(width, height))
         self.velocity_scale, self.radius_scale = float(velocity_scale), float(radius_scale)
         self.tcpa_scale, self.dcpa_scale = float(tcpa_scale), float(dcpa_scale)
+        #: `object_row`'s scales
+        self.scales = (self.diag, self.velocity_scale, self.radius_scale, self.tcpa_scale, self.dcpa_scale)
         n = len(OWN_FEATURES) + self.k * len(OBJECT_FEATURES)
         self.space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
         self._mirror_scale = np.concatenate([OWN_MIRROR_SCALE, np.tile(OBJECT_MIRROR_SCALE, self.k)])
@@ -104,22 +106,22 @@ class KinematicsObservation(ObservationType):
         Only the gaps are worked out for every object (one hypot each); the rows' other features, the
         costly part (TCPA/DCPA on folded paths), for the K chosen alone. So a step costs about the same
         with 50 targets in the water as with 5, past a pass over the gaps."""
-        sx, sy, sqrt = ship.x, ship.y, math.sqrt
+        sx, sy = ship.x, ship.y
         objects = []  # (gap, (x, y, vx, vy, r, moving, reflects)); `center_gap` is the gap's rule
         for o in world.live:
             if o is not ship:
                 reflects = o.behavior is not None and o.behavior.reflects
-                gap = center_gap(o.x - sx, o.y - sy, o.radius, sqrt)
+                gap = center_gap(o.x - sx, o.y - sy, o.radius)
                 objects.append((gap, (o.x, o.y, o.vx, o.vy, o.radius, 1.0, reflects)))
         for o in world.circles:
-            gap = center_gap(o.x - sx, o.y - sy, o.radius, sqrt)
+            gap = center_gap(o.x - sx, o.y - sy, o.radius)
             objects.append((gap, (o.x, o.y, 0.0, 0.0, o.radius, 0.0, False)))
         for o in world.shapes:
             nearest = o.shape.point_query((sx, sy))
             (px, py), (nx, ny) = nearest.point, nearest.gradient  # the gradient: the outward unit normal
             r = min(o.radius, self.radius_scale)
             x, y = px - r * nx, py - r * ny
-            objects.append((center_gap(x - sx, y - sy, r, sqrt), (x, y, 0.0, 0.0, r, 0.0, False)))
+            objects.append((center_gap(x - sx, y - sy, r), (x, y, 0.0, 0.0, r, 0.0, False)))
         # Stable: equal gaps keep the order above. nsmallest is sorted()[:k], in O(n log k).
         if len(objects) > self.k:
             objects = heapq.nsmallest(self.k, objects, key=_gap)
@@ -137,25 +139,28 @@ class KinematicsObservation(ObservationType):
             )  # fmt: skip
         else:
             tcpa, dcpa = closest_point_of_approach(dx, dy, dvx, dvy, r + ship.radius)
-        return (1.0, *self.scaled(dx, dy, dvx, dvy, r, moving, tcpa, dcpa, c, s))
-
-    def scaled(self, dx, dy, dvx, dvy, r, moving, tcpa, dcpa, c, s, xp=FLOATS) -> tuple:
-        """A row's features after ``present``, from the object's offset, relative velocity, radius,
-        moving flag, TCPA and DCPA, and the observing ship's heading (cos c, sin s): floats or arrays."""
-        vs, clip = self.velocity_scale, xp.clip
-        return (
-            (c * dx + s * dy) / self.diag,  # forward
-            (c * dy - s * dx) / self.diag,  # left
-            clip((c * dvx + s * dvy) / vs, -1.0, 1.0),
-            clip((c * dvy - s * dvx) / vs, -1.0, 1.0),
-            xp.minimum(r / self.radius_scale, 1.0),
-            moving,
-            clip(tcpa / self.tcpa_scale, -1.0, 1.0),
-            clip(dcpa / self.dcpa_scale, -1.0, 1.0),
-        )
+        return (1.0, *object_row(dx, dy, dvx, dvy, r, moving, tcpa, dcpa, c, s, *self.scales))
 
 
-def center_gap(dx, dy, r, sqrt=math.sqrt):
+@rule
+def object_row(dx, dy, dvx, dvy, r, moving, tcpa, dcpa, c, s, diag, vs, rs, ts, ds) -> tuple:
+    """A row's features after ``present``, from the object's offset, relative velocity, radius, moving
+    flag, TCPA and DCPA, the observing ship's heading (cos c, sin s) and the scales
+    (`KinematicsObservation.scales`)."""
+    return (
+        (c * dx + s * dy) / diag,  # forward
+        (c * dy - s * dx) / diag,  # left
+        clip((c * dvx + s * dvy) / vs, -1.0, 1.0),
+        clip((c * dvy - s * dvx) / vs, -1.0, 1.0),
+        min(r / rs, 1.0),
+        moving,
+        clip(tcpa / ts, -1.0, 1.0),
+        clip(dcpa / ds, -1.0, 1.0),
+    )
+
+
+@rule
+def center_gap(dx, dy, r):
     """The edge-to-edge gap the nearest-first order sorts by: the distance from the observing ship's
     centre to the object's, less the object's radius (the ship's own is the same for all)."""
-    return sqrt(dx * dx + dy * dy) - r
+    return math.sqrt(dx * dx + dy * dy) - r
