@@ -10,6 +10,8 @@ that final probe (the no-collapse check: <= 0.03).
     .venv/bin/python benchmarks/learning.py --set n_step=1 --label no-nstep ...   # an ablation row
     .venv/bin/python benchmarks/learning.py --preset pqn --label pqn --tasks D --steps 1500000 \
         --probe-every 250000 --out docs/results/learning-pqn       # PQN on the batched env (agents.pqn)
+    .venv/bin/python benchmarks/learning.py --batched --set num_envs=16 train_freq=16 --label dqn16-tf16 ...
+                                                    # the replay DQN on 16 batched worlds, 1/8 of the updates
 
 Writes ``OUT/LABEL-TASK-sSEED.json`` per run (probe curve, final evaluation) and prints a summary; runs
 whose JSON exists are skipped, so an interrupted sweep resumes. ``--report DIR`` prints the Markdown table
@@ -45,7 +47,7 @@ def train_one(job: dict) -> dict:
     env_id = f"marine_zoo/Task{job['task']}-v0"
     config = DQNConfig.preset(job["preset"]).replace(**job["overrides"])
     probe_env, eval_env = (gym.make(env_id, obs_type=job["obs"]) for _ in range(2))
-    if config.algo == "pqn":  # PQN learns from the batched env (agents.pqn)
+    if config.algo == "pqn" or job["batched"]:  # PQN learns from the batched env (agents.pqn), DQN may
         env = marine_zoo.vector_env(
             job["task"], config.num_envs, obs_type=job["obs"], autoreset_mode="same_step"
         )
@@ -70,7 +72,7 @@ def train_one(job: dict) -> dict:
         agent.save(Path(job["save"]) / f"{name}.pt", include_replay=False)
     rates = [r for _, r in probe.history]
     result = {
-        **{k: job[k] for k in ("label", "task", "seed", "steps", "preset", "overrides", "obs")},
+        **{k: job[k] for k in ("label", "task", "seed", "steps", "preset", "overrides", "obs", "batched")},
         "train_seconds": round(seconds, 1),
         "probes": probe.history,
         "best_probe": max(rates) if rates else None,
@@ -122,6 +124,9 @@ def main() -> None:
     p.add_argument("--set", nargs="*", default=[], help="DQNConfig overrides, key=value (Python literals)")
     p.add_argument("--label", default="cpu")
     p.add_argument("--obs", default="kinematics")
+    p.add_argument(
+        "--batched", action="store_true", help="DQN on the batched env too, with the config's num_envs worlds"
+    )
     p.add_argument("--probe-every", type=int, default=25_000)
     p.add_argument("--probe-episodes", type=int, default=200)
     p.add_argument("--episodes", type=int, default=500, help="final evaluation episodes (seeds 0..)")
@@ -139,7 +144,7 @@ def main() -> None:
         {"label": args.label, "task": t, "seed": s, "steps": args.steps, "preset": args.preset,
          "overrides": overrides, "obs": args.obs, "probe_every": args.probe_every,
          "probe_episodes": args.probe_episodes, "episodes": args.episodes, "out": str(args.out),
-         "save": args.save}
+         "save": args.save, "batched": args.batched}
         for t in args.tasks for s in args.seeds
         if not (args.out / f"{args.label}-{t}-s{s}.json").exists()
     ]  # fmt: skip

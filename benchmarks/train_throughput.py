@@ -6,6 +6,7 @@ net on tensors already in memory.
 
     .venv/bin/python benchmarks/train_throughput.py [--quick]
     .venv/bin/python benchmarks/train_throughput.py --batched    # DQN on the batched env, and PQN, on Task D
+    .venv/bin/python benchmarks/train_throughput.py --compile    # PQN's update: eager, fused, torch.compile
 
 Learning itself (success over seeds) is measured by ``benchmarks/learning.py``.
 """
@@ -75,6 +76,70 @@ def batched(steps: int) -> None:
         print(f"learn, Task D, {label}: {batched_steps_per_s(config, n, steps):,.0f} steps/s", flush=True)
 
 
+def pqn_update_costs(reps: int) -> None:
+    """One PQN minibatch update (`agents.pqn._update`'s inner step: forward, gather, loss, backward, clip,
+    Adam) and one rollout forward pass, eager (the foreach Adam the agent uses), with fused Adam, and with
+    the network under ``torch.compile`` (its compile time apart)."""
+    cfg = DQNConfig.pqn()
+    envs = marine_zoo.vector_env("D", cfg.num_envs)
+    space = envs.single_observation_space
+    size = cfg.num_envs * cfg.rollout_steps // cfg.num_minibatches
+    gen = torch.Generator().manual_seed(0)
+    obs, rollout_obs = (
+        torch.rand((size, *space.shape), generator=gen),
+        torch.rand((cfg.num_envs, *space.shape)),
+    )
+    actions, returns = torch.randint(0, 7, (size, 1), generator=gen), torch.randn(size, generator=gen)
+
+    def agent_with(fused: bool) -> DQNAgent:
+        agent = DQNAgent(space, envs.single_action_space, cfg, device="cpu", seed=0)
+        if fused:
+            agent.optimizer = torch.optim.Adam(agent.params, lr=cfg.learning_rate, fused=True)
+        return agent
+
+    def update(agent, net):
+        def step():
+            q = net(obs).gather(1, actions).squeeze(1)
+            loss = 0.5 * ((q - returns) ** 2).mean()
+            agent.optimizer.zero_grad(set_to_none=False)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(agent.params, cfg.max_grad_norm)
+            agent.optimizer.step()
+
+        return step
+
+    def forward(net):
+        def step():
+            with torch.inference_mode():
+                net(rollout_obs)
+
+        return step
+
+    rows = []
+    for label, fused, compiled in (("eager", False, False), ("fused Adam", True, False),
+                                   ("torch.compile", False, True)):  # fmt: skip
+        agent = agent_with(fused)
+        net, compile_s = agent.q_net, 0.0
+        if compiled:
+            net = torch.compile(agent.q_net)
+            t0 = time.perf_counter()
+            update(agent, net)()
+            forward(net)()
+            compile_s = time.perf_counter() - t0
+        u, f = per_call(update(agent, net), 50 * reps), per_call(forward(net), 200 * reps)
+        rows.append((label, u, f, compile_s))
+        extra = f", compile {compile_s:.1f} s" if compiled else ""
+        print(f"PQN, {label}: update (batch {size}) {1e3 * u:.3f} ms, rollout forward (batch "
+              f"{cfg.num_envs}) {1e3 * f:.3f} ms{extra}", flush=True)  # fmt: skip
+    base = rows[0]
+    per_round = cfg.update_epochs * cfg.num_minibatches, cfg.rollout_steps + 1
+    for label, u, f, _ in rows[1:]:
+        saved = per_round[0] * (base[1] - u) + per_round[1] * (base[2] - f)
+        steps = cfg.num_envs * cfg.rollout_steps
+        print(f"{label}: {1e3 * saved:.2f} ms saved per PQN round of {steps} env steps "
+              f"({1e6 * saved / steps:.2f} us per env step)")  # fmt: skip
+
+
 def bare_update(agent: DQNAgent):
     """The same net and optimiser maths with no replay, no bookkeeping: the floor of ``_update``."""
     b = agent.replay.sample(agent.config.batch_size, np.random.default_rng(0))
@@ -118,12 +183,18 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repetitions (a smoke run)")
     parser.add_argument("--batched", action="store_true", help="learn steps/s on the batched env instead")
+    parser.add_argument(
+        "--compile", action="store_true", help="PQN's update: eager, fused Adam, torch.compile"
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
     n = 1 if args.quick else 5
     print(f"torch {torch.__version__}, {torch.get_num_threads()} thread, CPU")
     if args.batched:
         batched(4_000 * n)
+        return
+    if args.compile:
+        pqn_update_costs(n)
         return
 
     env = gym.make("marine_zoo/TaskA-v0", obs_type="kinematics")

@@ -42,8 +42,12 @@ from marine_zoo.rules import (
     swept_gap,
 )
 
+#: numba's options for the loops and the rules: IEEE division (the rules' denominators are never 0, so this
+#: only drops the zero check that Python semantics put on every division)
+OPTIONS = {"error_model": "numpy"}
+_jit = numba.njit(**OPTIONS)
 for _rule in rules.RULES:  # every module that marks rules is imported above
-    register_jitable(error_model="numpy")(_rule)
+    register_jitable(**OPTIONS)(_rule)
 
 SHIP_FIELDS = ("x", "y", "px", "py", "heading", "speed", "turn", "vx", "vy", "cruise", "radius")
 OBSTACLE_FIELDS = ("ox", "oy", "orad")
@@ -76,7 +80,7 @@ class Constants(NamedTuple):
 
 
 # --------------------------------------------------------------------------------------- one world
-@numba.njit(error_model="numpy")
+@_jit
 def _start(i, ships, alive, counters, c):
     """The rest of world i's start from its positions, headings, speeds and radii (`World.load`)."""
     x, y, px, py, heading, speed, turn, vx, vy, cruise, _ = ships
@@ -94,7 +98,7 @@ def _start(i, ships, alive, counters, c):
     straight_steps[i] = max(1, math.ceil(to_goal / c.max_speed))
 
 
-@numba.njit(error_model="numpy")
+@_jit
 def _free(cx, cy, r, clearance, xs, ys, rs, n):
     """Whether a circle of radius r at (cx, cy) keeps ``clearance`` from the first n circles placed."""
     for j in range(n):
@@ -104,7 +108,7 @@ def _free(cx, cy, r, clearance, xs, ys, rs, n):
     return True
 
 
-@numba.njit(error_model="numpy")
+@_jit
 def _sample(i, rng, ships, obstacles, placed, c):
     """A random start for world i, each object rejection-sampled in the single env's order and by its
     rules (`marine_zoo.scenario.sample_placement`): obstacles in their region, clear of the goal band, then
@@ -150,7 +154,7 @@ def _sample(i, rng, ships, obstacles, placed, c):
     return True
 
 
-@numba.njit(error_model="numpy")
+@_jit
 def _move(i, cmd_v, cmd_w, ships, alive, gains, c):
     """Dynamics, motion and the boundary of world i (`World.step`): position plus velocity is pymunk's
     step (p + v dt, dt = 1, no forces), to the bit."""
@@ -174,7 +178,7 @@ def _move(i, cmd_v, cmd_w, ships, alive, gains, c):
         vx[i, k], vy[i, k] = svx, svy
 
 
-@numba.njit(error_model="numpy")
+@_jit
 def _contact(i, ships, alive, obstacles):
     """The own ship's least edge-to-edge gap during world i's step to any live target or obstacle, and
     what (targets 0.., then obstacles from n_targets; first of equals: `World.closest_approach`)."""
@@ -194,7 +198,7 @@ def _contact(i, ships, alive, obstacles):
     return best, what
 
 
-@numba.njit(error_model="numpy")
+@_jit
 def _observe(i, obs, ships, alive, obstacles, c, near_gap, near):
     """World i's own-ship kinematics observation into ``obs[i]`` (`KinematicsObservation.observe`): own
     state, then the K nearest live objects (targets, then obstacles; among equal gaps in that order), each
@@ -255,7 +259,7 @@ def _observe(i, obs, ships, alive, obstacles, c, near_gap, near):
 
 
 # ------------------------------------------------------------------------------------------ batches
-@numba.njit(error_model="numpy")
+@_jit
 def step_worlds(waiting, cmd_v, cmd_w, ships, alive, obstacles, gains, counters, c, rng, obs, events,
                 hits, gaps, remain, dev):  # fmt: skip
     """One step of every world: those ``waiting`` (their episode ended at the last step) start anew
@@ -288,7 +292,7 @@ def step_worlds(waiting, cmd_v, cmd_w, ships, alive, obstacles, gains, counters,
     return failed
 
 
-@numba.njit(error_model="numpy")
+@_jit
 def reset_worlds(idx, sample, ships, alive, obstacles, counters, c, rng, obs):
     """Start worlds ``idx`` anew, from a random start (``sample``) or from the positions, headings, speeds
     and radii already in ``ships`` / ``obstacles`` (a scenario), and observe them. Returns the first
@@ -307,7 +311,7 @@ def reset_worlds(idx, sample, ships, alive, obstacles, counters, c, rng, obs):
 
 def compiled(rule):
     """``rule`` compiled as the loops here compile it (for tests that hold it to the Python bits)."""
-    return numba.njit(error_model="numpy")(rule)
+    return numba.njit(**OPTIONS)(rule)
 
 
 # ----------------------------------------------------------------------------- rules over arrays

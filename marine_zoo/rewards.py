@@ -108,7 +108,7 @@ class EnhancedReward(TypicalReward):
         return g + dev + colreg, {"goal": g, "deviation": dev, "colreg": colreg}
 
     def _interims(self, remaining: np.ndarray, deviation: np.ndarray) -> np.ndarray:
-        from marine_zoo.kernels import shaped_rewards  # compiled: numba loads with the batched env only
+        from marine_zoo.kernels import shaped_rewards  # here, not at the top: kernels imports this module
 
         return shaped_rewards(remaining, deviation, *self.shape)
 

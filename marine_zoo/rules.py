@@ -3,11 +3,11 @@
 The single env (`marine_zoo.env`) calls these functions as they are: a handful of ships a step, where
 plain floats beat numpy's per-call overhead. The batched env (`marine_zoo.vector`) steps thousands of
 worlds through compiled loops (`marine_zoo.kernels`) that call the same functions, compiled by numba
-from this source: the functions marked `rule` are registered with numba there, so the two envs cannot
-drift apart, and importing the single env never imports numba. A rule uses only arithmetic, comparisons,
-``min`` / ``max`` / ``abs``, `math` and the other rules, which numba compiles to the same bits as Python
-(``sqrt``, ``cos``, ``sin`` and ``atan2`` are the same libm calls; tests/test_vector.py holds the two envs
-to the same bits step for step). Distances are ``sqrt(dx * dx + dy * dy)``, not ``hypot``.
+from this source (the functions marked `rule` are registered with numba there), so the two envs cannot
+drift apart. A rule uses only arithmetic, comparisons, ``min`` / ``max`` / ``abs``, `math` and other
+rules, which numba compiles to the same bits as Python (``sqrt``, ``cos``, ``sin`` and ``atan2`` are the
+same libm calls, and no fast-math; tests/test_vector.py holds the two envs to the same bits step for
+step). Distances are ``sqrt(dx * dx + dy * dy)``, not ``hypot``.
 """
 
 from __future__ import annotations

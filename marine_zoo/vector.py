@@ -1,5 +1,5 @@
-"""``MarineZooVectorEnv``: N worlds of one task stepped together as numpy arrays, a Gymnasium ``VectorEnv``
-of the own ship.
+"""``MarineZooVectorEnv``: N worlds of one task in numpy arrays, stepped together by compiled loops: a
+Gymnasium ``VectorEnv`` of the own ship.
 
     envs = marine_zoo.vector_env(task="D", num_envs=1024)
     # or: gymnasium.make_vec("marine_zoo/TaskD-v0", num_envs=1024)
@@ -9,22 +9,22 @@ of the own ship.
 Each sub-env is the own-ship env (`marine_zoo.OwnShipEnv`) of the task: the same observation and action
 spaces, rewards, events and step limit. Every rule (dynamics, reflection, contacts, events, rewards,
 observations) is the one function of `marine_zoo.rules`, `marine_zoo.rewards` and the observation type
-that the single env calls, here over arrays; so from the same placements (``reset(options={"scenarios":
-[...]})``) the batch equals N single envs step for step (tests/test_vector.py, every task).
+that the single env calls, here compiled by numba inside the loops of `marine_zoo.kernels`; so from the
+same placements (``reset(options={"scenarios": [...]})``) the batch equals N single envs step for step
+(tests/test_vector.py, every task).
 
 What differs is where motion is integrated: the single env's ships are pymunk bodies; here position plus
-velocity is one array addition, the same bits as pymunk's step (p + v dt with dt = 1 and no forces). pymunk
-steps one space at a time and its Python calls cost about 2 us a body, so it cannot serve N worlds at
-numpy's cost per element (docs/benchmarks.md, "Batched env").
+velocity is one addition, the same bits as pymunk's step (p + v dt with dt = 1 and no forces). pymunk
+steps one space at a time and its Python calls cost about 2 us a body, so it cannot serve N worlds at a
+compiled loop's cost (docs/benchmarks.md, "Batched env").
 
 - **Tasks**: ships and circle obstacles with ``constant`` traffic: A-D and their Large twins, or a
   `TaskSpec` like them. Not ``Coast`` (polygons), ``Imazu`` (scenarios) or other behaviours.
 - **Observation**: ``kinematics`` (``obs_options`` as the single env's), batched: ``(num_envs, 8 + 9 K)``.
 - **Action**: ``discrete`` (a ``(num_envs,)`` int array) or ``continuous`` (``(num_envs, 2)``).
 - **Reward**: ``typical`` or ``enhanced`` (without its COLREG term).
-- **Random starts**: sampled for all resetting worlds at once, each object rejection-sampled as the single
-  env does: the same distribution, not the same numbers (one generator for the batch, seeded by
-  ``reset(seed=...)``).
+- **Random starts**: each resetting world's objects rejection-sampled as the single env does: the same
+  distribution, not the same numbers (one generator for the batch, seeded by ``reset(seed=...)``).
 - **Autoreset**: Gymnasium's modes. ``"next_step"`` (default): the step after an end returns the new
   start, reward 0, not terminated. ``"same_step"``: the new start at once, the last observation in
   ``infos["final_obs"]`` and its info in ``infos["final_info"]``.

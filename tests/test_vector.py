@@ -9,10 +9,14 @@ import pytest
 
 import marine_zoo
 from marine_zoo.scenario import sample_placement, to_scenario
-from marine_zoo.spec import TASKS, get_task
+from marine_zoo.spec import TASKS, TaskSpec, get_task
 from marine_zoo.vector import MarineZooVectorEnv, vector_env
 
 OWN = "own_ship"
+#: dense traffic: 50 target ships and 20 obstacles (the scale the batched env must also run)
+DENSE = TaskSpec(
+    "Dense", n_targets=50, n_obstacles=20, obstacle_radius=10.0, obstacle_region=(20.0, 380.0, 60.0, 340.0)
+)
 
 
 def placements(task, n, seed=100):
@@ -26,6 +30,7 @@ def placements(task, n, seed=100):
         ("B", {"reward": "enhanced"}),
         ("D", {"action_type": "continuous"}),
         ("C", {"obs_options": {"k_nearest": 1}}),
+        (DENSE, {"obs_options": {"k_nearest": 8}}),
     ],
 )
 def test_the_batch_equals_single_envs_started_from_the_same_placements(task, kwargs):
@@ -55,12 +60,22 @@ def test_the_batch_equals_single_envs_started_from_the_same_placements(task, kwa
                 assert infos["_event"][i] and infos["event"][i] == info["event"], where
                 got = (infos["hit"][i], infos["steps"][i], infos["min_distance"][i], infos["efficiency"][i])
                 assert got == (info["hit"], info["steps"], info["min_distance"], info["efficiency"]), where
-                events.append(info["event"])
+                events.append((info["event"], info["hit"]))
                 live[i] = False
         if not live.any():
             break
     assert not live.any(), "every episode should end within 300 steps"
-    assert len(set(events)) >= 2, f"the worlds should end in more than one way, got {events}"
+    if task is DENSE:  # every world collides, with targets and with obstacles
+        assert {hit.split("_")[0] for _, hit in events} == {"target", "obstacle"}, events
+    else:
+        assert len({e for e, _ in events}) >= 2, f"the worlds should end in more than one way, got {events}"
+
+
+def test_a_task_whose_objects_cannot_be_placed_is_refused_at_reset():
+    crowded = TASKS["B"].replace(name="Crowded", n_obstacles=40, obstacle_region=(150.0, 250.0, 150.0, 250.0))
+    envs = vector_env(crowded, 4)
+    with pytest.raises(ValueError, match="could not place an object in task 'Crowded' without overlap"):
+        envs.reset(seed=0)
 
 
 def run_until_one_ends(envs, twin=None):
