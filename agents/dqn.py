@@ -103,6 +103,10 @@ class DQNAgent:
     ``transfer`` picks the learning path (default: L-Path1, from scratch); see `agents.transfer`.
     """
 
+    #: its greedy actions need only observations: evaluation may play it on the batched env
+    #: (`agents.evaluation.run_episodes`)
+    observes_only = True
+
     def __init__(
         self,
         observation_space: spaces.Space,

@@ -4,9 +4,11 @@ Episode i is ``env.reset(seed=seed + i)``, so every policy evaluated with the sa
 same scenarios. Success is the final ``info["event"] == "goal"``; efficiency is the final
 ``info["efficiency"]`` (0 for a failed run). Rates carry Wilson intervals, means Student-t intervals.
 
-Episodes run in batches (`run_episodes`): up to ``batch_size`` of them at once, each in its own env, one
-policy call per step for all (one forward pass for a `DQNAgent`, one vectorised plan search for the
-planner). Every episode's record is the one it gets alone, so results do not depend on the batch size.
+Episodes run in batches (`run_episodes`): up to ``batch_size`` of them at once, one policy call per step
+for all (one forward pass for a `DQNAgent`, one vectorised plan search for the planner), each in its own
+env, or, for a policy that acts on observations alone on an env the batched env can run, as worlds of
+`marine_zoo.vector.batched_twin` started from the env's own placements. Every episode's record is the one
+it gets alone, so results do not depend on the batch size.
 """
 
 from __future__ import annotations
@@ -17,11 +19,15 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import numpy as np
+
 from agents.checkpoint import atomic_write
 from agents.metrics_log import read_csv_rows
 from agents.policies import StraightPolicy, reference_policies
 from agents.stats import mean_interval, wilson_interval
+from marine_zoo.spec import STRAIGHT_ACTION
 from marine_zoo.validation import check_finite, check_non_negative_int, check_positive_int
+from marine_zoo.vector import batched_twin
 
 EVENTS = ("goal", "collision", "out_of_bounds", "truncated")
 OWN = "own_ship"  # the own ship's agent name (marine_zoo.env.OWN)
@@ -105,21 +111,43 @@ def run_episodes(
     one-env, one-episode-at-a-time loop. A policy that cannot act for several episodes at once (no
     ``predict_batch``: `RandomPolicy`, whose one generator runs on from each episode into the next, or
     any policy of unknown state) plays one episode at a time, on ``env``, through
-    ``predict(obs, deterministic=True)``.
+    ``predict(obs, deterministic=True)``. A policy whose ``observes_only`` is true (`DQNAgent`,
+    `StraightPolicy`: its actions need no env) plays on ``batched_twin(env, batch_size)`` where that can run
+    ``env``: the same episodes from the same placements (the batched env equals the single one step for
+    step), at a compiled loop's cost per step.
     """
     return _run_episodes(policy, _Replicas(env), episodes, seed, batch_size)
 
 
 class _Replicas:
-    """An env and deep copies of it, made as they are first needed and kept for the next policy."""
+    """An env and what evaluations on it share: deep copies of it, made as they are first needed, its
+    batched twin and the placements of its episodes (kept for the next policy)."""
 
     def __init__(self, env) -> None:
         self.envs = [env]
+        self._twins, self._placements = {}, {}
 
     def take(self, n: int) -> list:
         while len(self.envs) < n:
             self.envs.append(copy.deepcopy(self.envs[0]))
         return self.envs[:n]
+
+    def twin(self, n: int):
+        """``batched_twin(env, n)``, or None where the batched env cannot run ``env``."""
+        if n not in self._twins:
+            try:
+                self._twins[n] = batched_twin(self.envs[0], n)
+            except ValueError:
+                self._twins[n] = None
+        return self._twins[n]
+
+    def placement(self, seed: int):
+        """Where ``env.reset(seed=seed)`` starts the own ship's world."""
+        if seed not in self._placements:
+            env = self.envs[0]
+            env.reset(seed=seed)
+            self._placements[seed] = env.unwrapped.par.placement
+        return self._placements[seed]
 
 
 def _run_episodes(policy, replicas: _Replicas, episodes: int, seed: int, batch_size: int) -> list[Episode]:
@@ -134,6 +162,10 @@ def _run_episodes(policy, replicas: _Replicas, episodes: int, seed: int, batch_s
 
     else:
         slots = min(batch_size, episodes)
+    if slots > 1 and getattr(policy, "observes_only", False):
+        twin = replicas.twin(slots)
+        if twin is not None:
+            return _run_on_twin(act, twin, replicas, episodes, seed)
     envs = replicas.take(slots)
     records: list[Episode] = []
     running: dict[int, list] = {}  # slot -> [episode seed, observation, return, steps]
@@ -163,6 +195,31 @@ def _run_episodes(policy, replicas: _Replicas, episodes: int, seed: int, batch_s
                 del running[slot]
                 if started < episodes:
                     start(slot)
+    return sorted(records, key=lambda r: r.seed)
+
+
+def _run_on_twin(act, twin, replicas: _Replicas, episodes: int, seed: int) -> list[Episode]:
+    """`_run_episodes` on the batched twin: waves of ``twin.num_envs`` episodes, each world started from
+    its episode's placement and followed until that episode ends (what it does after is not looked at)."""
+    n, records = twin.num_envs, []
+    for first in range(seed, seed + episodes, n):
+        seeds = list(range(first, min(first + n, seed + episodes)))
+        starts = [replicas.placement(s) for s in seeds]
+        obs, _ = twin.reset(options={"scenarios": starts + starts[-1:] * (n - len(starts))})  # pad the last
+        live = np.zeros(n, dtype=bool)
+        live[: len(seeds)] = True
+        totals, steps = np.zeros(n), np.zeros(n, dtype=np.int64)
+        actions = np.full(n, STRAIGHT_ACTION)  # what the worlds past their episode's end sail
+        while live.any():
+            idx = np.flatnonzero(live)
+            actions[idx] = act([obs[i] for i in idx], None)
+            obs, rewards, terminated, truncated, infos = twin.step(actions)
+            totals[idx] += rewards[idx]  # float64 sums in step order: the one-env loop's
+            steps[idx] += 1
+            for i in np.flatnonzero(live & (terminated | truncated)):
+                records.append(Episode(seeds[i], str(infos["event"][i]), int(steps[i]),
+                                       float(infos["efficiency"][i]), float(totals[i])))  # fmt: skip
+                live[i] = False
     return sorted(records, key=lambda r: r.seed)
 
 

@@ -41,6 +41,8 @@ class StraightPolicy:
     """Always a4, full ahead (action index 3): what a ship does that ignores every obstacle."""
 
     name = "straight"
+    #: its actions need no env: evaluation may play it on the batched env (`agents.evaluation.run_episodes`)
+    observes_only = True
 
     def predict(self, obs, deterministic: bool = True) -> int:
         return STRAIGHT_ACTION

@@ -14,6 +14,7 @@ Learning itself (success over seeds) is measured by ``benchmarks/learning.py``.
 from __future__ import annotations
 
 import argparse
+import math
 import time
 
 import gymnasium as gym
@@ -115,7 +116,7 @@ def pqn_update_costs(reps: int) -> None:
 
         return step
 
-    rows = []
+    variants = []  # (label, update, forward, compile s)
     for label, fused, compiled in (("eager", False, False), ("fused Adam", True, False),
                                    ("torch.compile", False, True)):  # fmt: skip
         agent = agent_with(fused)
@@ -126,9 +127,16 @@ def pqn_update_costs(reps: int) -> None:
             update(agent, net)()
             forward(net)()
             compile_s = time.perf_counter() - t0
-        u, f = per_call(update(agent, net), 50 * reps), per_call(forward(net), 200 * reps)
-        rows.append((label, u, f, compile_s))
-        extra = f", compile {compile_s:.1f} s" if compiled else ""
+        variants.append((label, update(agent, net), forward(net), compile_s))
+    # rounds in rotating order, the fastest of each: the machine's speed drifts from minute to minute
+    best = {label: [math.inf, math.inf] for label, *_ in variants}
+    for r in range(5 * reps):
+        for label, u, f, _ in variants[r % 3 :] + variants[: r % 3]:
+            best[label][0] = min(best[label][0], per_call(u, 20))
+            best[label][1] = min(best[label][1], per_call(f, 50))
+    rows = [(label, *best[label], compile_s) for label, _, _, compile_s in variants]
+    for label, u, f, compile_s in rows:
+        extra = f", compile {compile_s:.1f} s" if compile_s else ""
         print(f"PQN, {label}: update (batch {size}) {1e3 * u:.3f} ms, rollout forward (batch "
               f"{cfg.num_envs}) {1e3 * f:.3f} ms{extra}", flush=True)  # fmt: skip
     base = rows[0]

@@ -167,6 +167,7 @@ class MarineZooEnv(ParallelEnv):
         self.state_space = spaces.Box(-1.0, 1.0, shape=(n_state,), dtype=np.float32)
         self.np_random, _ = seeding.np_random(None)
         self.world: World | None = None
+        self.placement = None
         self._window = None  # the render() window, made at the first render()
         self.agents: list[str] = []
 
@@ -214,6 +215,8 @@ class MarineZooEnv(ParallelEnv):
             placement = parse_scenario(scenario, self.task, self.learning_targets, self.state_slots)
         else:
             placement = sample_placement(self.task, self.learning_targets, self.np_random)
+        #: where this episode started (a `marine_zoo.scenario.Placement`: a scenario the batched env takes)
+        self.placement = placement
 
         t = self.task
         self.world = World(t.width, t.height, t.goal_band)

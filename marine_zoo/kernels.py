@@ -11,13 +11,17 @@ arrays in `SHIP_FIELDS` order (the own ship in column 0); ``alive`` beside it; `
 (num_envs, obstacles) arrays x, y, radius; ``counters``, (num_envs,) arrays steps, straight steps and
 least gap; the task's constants in `Constants`.
 
-numba compiles each loop on its first call in a process (a few seconds); nothing is cached on disk, so
-an edited rule is never run stale.
+numba compiles the loops on their first call (about 10 s) and keeps them in its disk cache (``__pycache__``
+beside this file, or numba's cache directory), keyed by the source of every rule (`_cached_entry_points`):
+later processes load them in a fraction of a second.
 """
 
 from __future__ import annotations
 
+import hashlib
+import inspect
 import math
+import sys
 from typing import NamedTuple
 
 import numba
@@ -260,8 +264,8 @@ def _observe(i, obs, ships, alive, obstacles, c, near_gap, near):
 
 # ------------------------------------------------------------------------------------------ batches
 @_jit
-def step_worlds(waiting, cmd_v, cmd_w, ships, alive, obstacles, gains, counters, c, rng, obs, events,
-                hits, gaps, remain, dev):  # fmt: skip
+def _step_worlds(waiting, cmd_v, cmd_w, ships, alive, obstacles, gains, counters, c, rng, obs, events,
+                 hits, gaps, remain, dev):  # fmt: skip
     """One step of every world: those ``waiting`` (their episode ended at the last step) start anew
     instead (event NO_EVENT); every other moves, meets what it meets (``gaps``, ``hits``, ``events``,
     ``remain`` / ``dev`` for the reward) and counts the step. Then each is observed. Returns the first
@@ -293,7 +297,7 @@ def step_worlds(waiting, cmd_v, cmd_w, ships, alive, obstacles, gains, counters,
 
 
 @_jit
-def reset_worlds(idx, sample, ships, alive, obstacles, counters, c, rng, obs):
+def _reset_worlds(idx, sample, ships, alive, obstacles, counters, c, rng, obs):
     """Start worlds ``idx`` anew, from a random start (``sample``) or from the positions, headings, speeds
     and radii already in ``ships`` / ``obstacles`` (a scenario), and observe them. Returns the first
     world whose random start found no place, or -1."""
@@ -307,6 +311,36 @@ def reset_worlds(idx, sample, ships, alive, obstacles, counters, c, rng, obs):
         _start(i, ships, alive, counters, c)
         _observe(i, obs, ships, alive, obstacles, c, near_gap, near)
     return failed
+
+
+def _rules_digest() -> str:
+    """A digest of every rule's source and of this file's."""
+    sources = [inspect.getsource(f) for f in rules.RULES] + [inspect.getsource(sys.modules[__name__])]
+    return hashlib.sha256("".join(sources).encode()).hexdigest()
+
+
+def _cached_entry_points(digest: str):
+    """`step_worlds` and `reset_worlds`, compiled once and kept in numba's disk cache. numba keys a cached
+    function by its own file and bytecode, not by the rules compiled into it from other modules; these two
+    close over ``digest``, and numba's key holds a function's closure, so an edited rule compiles anew
+    instead of running stale."""
+
+    @numba.njit(cache=True, **OPTIONS)
+    def step_worlds(waiting, cmd_v, cmd_w, ships, alive, obstacles, gains, counters, c, rng, obs, events,
+                    hits, gaps, remain, dev):  # fmt: skip
+        digest  # noqa: B018  (in the cache key: see above)
+        return _step_worlds(waiting, cmd_v, cmd_w, ships, alive, obstacles, gains, counters, c, rng, obs,
+                            events, hits, gaps, remain, dev)  # fmt: skip
+
+    @numba.njit(cache=True, **OPTIONS)
+    def reset_worlds(idx, sample, ships, alive, obstacles, counters, c, rng, obs):
+        digest  # noqa: B018
+        return _reset_worlds(idx, sample, ships, alive, obstacles, counters, c, rng, obs)
+
+    return step_worlds, reset_worlds
+
+
+step_worlds, reset_worlds = _cached_entry_points(_rules_digest())
 
 
 def compiled(rule):

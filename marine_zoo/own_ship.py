@@ -34,6 +34,8 @@ class OwnShipEnv(gym.Env):
 
     def __init__(self, target_policy=None, frame_stack: int | None = None, **env_kwargs) -> None:
         _check_kwargs(env_kwargs)
+        #: the settings it was made with (`marine_zoo.vector.batched_twin` makes worlds like it)
+        self.env_kwargs = dict(env_kwargs)
         self.par = parallel_env(**env_kwargs)
         self.render_mode = self.par.render_mode
         self.targets = self.par.possible_agents[1:]

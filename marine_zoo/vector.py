@@ -45,7 +45,7 @@ from marine_zoo import kernels
 from marine_zoo.actions import make_actions
 from marine_zoo.kernels import COUNTER_FIELDS, OBSTACLE_FIELDS, SHIP_FIELDS
 from marine_zoo.observations import make_observation
-from marine_zoo.own_ship import Symmetry
+from marine_zoo.own_ship import OwnShipEnv, Symmetry
 from marine_zoo.rewards import make_reward
 from marine_zoo.rules import COLLISION, EVENTS, GOAL, NO_EVENT
 from marine_zoo.scenario import parse_scenario
@@ -303,6 +303,31 @@ def _check_supported(t: TaskSpec) -> None:
         )
     if t.name == "Imazu":
         raise ValueError("task 'Imazu' starts from its encounter scenarios; use the single env")
+
+
+#: the own-ship env's settings a batched twin takes over (`batched_twin`), and those it need not: the task
+#: and step limit it reads from the env itself, the rest change nothing in an own-ship episode or are refused
+_TWIN_SETTINGS = ("obs_type", "obs_options", "reward", "reward_options", "action_type")
+_TWIN_IGNORED = ("task", "max_cycles", "render_mode", "colreg", "end_on_own_done", "learning_targets",
+                 "imazu_case")  # fmt: skip
+
+
+def batched_twin(env, num_envs: int) -> MarineZooVectorEnv:
+    """``num_envs`` worlds like the own-ship env ``env`` (``gymnasium.make("marine_zoo/...")``, wrapped or
+    not): its current task, observation, reward, actions and step limit. Started from ``env``'s placements
+    (``env.unwrapped.par.placement`` after each reset) they play its episodes step for step (agents'
+    batched evaluation). Raises ValueError, naming why, where the batched env cannot: learning targets, a
+    frame stack, other settings, or what `MarineZooVectorEnv` refuses."""
+    own = getattr(env, "unwrapped", env)
+    if not isinstance(own, OwnShipEnv):
+        raise ValueError(f"a batched twin needs an own-ship env (OwnShipEnv), got {type(own).__name__}")
+    if own.targets or own.frame_stack != 1:
+        raise ValueError("the batched env has no learning targets and no frame stack")
+    other = sorted(set(own.env_kwargs) - set(_TWIN_SETTINGS) - set(_TWIN_IGNORED))
+    if other:
+        raise ValueError(f"the batched env does not take {other}")
+    settings = {k: own.env_kwargs[k] for k in _TWIN_SETTINGS if k in own.env_kwargs}
+    return MarineZooVectorEnv(num_envs, task=own.par.task, max_cycles=own.par.max_cycles, **settings)
 
 
 def vector_env(task: str | TaskSpec = "D", num_envs: int = 8, **env_kwargs) -> MarineZooVectorEnv:

@@ -182,10 +182,14 @@ def untrained_agent(env, seed=2):
     return DQNAgent(env.observation_space, env.action_space, config, seed=seed, device="cpu")
 
 
-@pytest.mark.parametrize("task", ["B", "D"])
+@pytest.mark.parametrize(
+    ("task", "kwargs"),
+    [("B", {}), ("D", {}), ("D", {"reward": "enhanced"}), ("D", {"obs_type": "lidar"})],
+)
 @pytest.mark.parametrize("name", ["agent", "random", "straight", "planner"])
-def test_batched_episodes_are_the_one_at_a_time_episodes(task, name):
-    env = gym.make(f"marine_zoo/Task{task}-v0")
+def test_batched_episodes_are_the_one_at_a_time_episodes(task, kwargs, name):
+    # agent and straight play on the batched twin (kinematics) or in env copies (lidar), the rest in copies
+    env = gym.make(f"marine_zoo/Task{task}-v0", **kwargs)
 
     def policy():  # a fresh one for each run: the random reference's generator runs on
         return untrained_agent(env) if name == "agent" else reference_policies(env, seed=3)[name]

@@ -10,7 +10,7 @@ import pytest
 import marine_zoo
 from marine_zoo.scenario import sample_placement, to_scenario
 from marine_zoo.spec import TASKS, TaskSpec, get_task
-from marine_zoo.vector import MarineZooVectorEnv, vector_env
+from marine_zoo.vector import MarineZooVectorEnv, batched_twin, vector_env
 
 OWN = "own_ship"
 #: dense traffic: 50 target ships and 20 obstacles (the scale the batched env must also run)
@@ -202,3 +202,34 @@ def test_bad_actions_and_scenarios_are_refused():
         envs.reset(options={"scenario": {}})
     with pytest.raises(ValueError, match="has 2 targets"):
         envs.reset(options={"scenarios": [to_scenario(p) for p in placements("D", 2)]})
+
+
+def test_a_batched_twin_takes_the_single_envs_settings_and_plays_its_episodes():
+    env = gym.make("marine_zoo/TaskD-v0", reward="enhanced", obs_options={"k_nearest": 2}, max_cycles=50)
+    twin = batched_twin(env, 3)
+    settings = (twin.task.name, twin.max_cycles, twin.obs_type.k, type(twin.reward_fn).__name__)
+    assert settings == ("D", 50, 2, "EnhancedReward")
+    starts = []
+    for seed in range(3):
+        env.reset(seed=seed)
+        starts.append(env.unwrapped.par.placement)
+    obs, _ = twin.reset(options={"scenarios": starts})
+    np.testing.assert_array_equal(obs[2], env.reset(seed=2)[0])
+    for _ in range(5):
+        obs, rewards, *_ = twin.step(np.full(3, 3))
+        single, reward, *_ = env.step(3)
+        np.testing.assert_array_equal(obs[2], single)
+        assert rewards[2] == reward
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"obs_type": "lidar"}, "obs_type"),
+        ({"learning_targets": 1, "target_policy": lambda obs: 3}, "learning targets"),
+        ({"reward": "enhanced", "reward_options": {"w_colreg": 1.0}}, "COLREG"),
+    ],
+)
+def test_a_batched_twin_of_what_the_batched_env_cannot_run_is_refused(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        batched_twin(gym.make("marine_zoo/TaskD-v0", **kwargs), 2)
