@@ -152,8 +152,11 @@ class DQNAgent:
         self.params = list(self.q_net.parameters()) + (
             list(self.target_net.parameters()) if self.two_networks else []
         )
-        # a fresh optimiser, also for a student that copied its expert; foreach: one kernel per step
-        self.optimizer = torch.optim.Adam(self.params, lr=cfg.learning_rate, foreach=True)
+        # a fresh optimiser, also for a student that copied its expert. PQN's is fused (one kernel for all
+        # parameters: 13% off its update on this CPU, docs/benchmarks.md); DQN's stays foreach, the one every
+        # DQN result in the docs was learned with (fused sums in another order)
+        fused = {"fused": True} if cfg.algo == "pqn" else {"foreach": True}
+        self.optimizer = torch.optim.Adam(self.params, lr=cfg.learning_rate, **fused)
         self.rng = np.random.default_rng(seed)
         self._predict_rng = np.random.default_rng([seed, 1])  # predict() must not shift learn()'s draws
         self.replay = None  # allocated by the first learn(): predicting needs no 400 MB buffer

@@ -14,8 +14,8 @@ same run directory (metrics.csv, checkpoint.pt) and the same evaluation (`predic
    max_a Q(s_{t+1}) at an episode's end and at the rollout's last step, else
    lambda G_{t+1} + (1 - lambda) max_a Q(s_{t+1}).
 3. ``update_epochs`` epochs over the rollout's transitions in ``num_minibatches`` shuffled minibatches:
-   Adam on 0.5 (Q(s_t, a_t) - G_t)^2, the gradient norm clipped, the learning rate annealed by the global
-   step as DQN's.
+   Adam (fused) on 0.5 (Q(s_t, a_t) - G_t)^2, the gradient norm clipped, the learning rate annealed by the
+   global step as DQN's.
 
 The batched env autoresets in its ``"same_step"`` mode, so every step is a real transition. Everything
 random comes from the agent's Generator (actions, shuffles) and the env's, seeded once from the agent's

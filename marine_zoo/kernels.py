@@ -12,16 +12,15 @@ arrays in `SHIP_FIELDS` order (the own ship in column 0); ``alive`` beside it; `
 least gap; the task's constants in `Constants`.
 
 numba compiles the loops on their first call (about 10 s) and keeps them in its disk cache (``__pycache__``
-beside this file, or numba's cache directory), keyed by the source of every rule (`_cached_entry_points`):
+beside this file, or numba's cache directory), keyed by the package's source (`_cached_entry_points`):
 later processes load them in a fraction of a second.
 """
 
 from __future__ import annotations
 
 import hashlib
-import inspect
 import math
-import sys
+from pathlib import Path
 from typing import NamedTuple
 
 import numba
@@ -313,17 +312,20 @@ def _reset_worlds(idx, sample, ships, alive, obstacles, counters, c, rng, obs):
     return failed
 
 
-def _rules_digest() -> str:
-    """A digest of every rule's source and of this file's."""
-    sources = [inspect.getsource(f) for f in rules.RULES] + [inspect.getsource(sys.modules[__name__])]
-    return hashlib.sha256("".join(sources).encode()).hexdigest()
+def _source_digest() -> str:
+    """A digest of every source file of the package: the rules, the constants they read (`marine_zoo.spec`)
+    and these loops (an edit anywhere recompiles, about 10 s, rather than risk a stale rule)."""
+    digest = hashlib.sha256()
+    for path in sorted(Path(__file__).parent.rglob("*.py")):
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
 
 
 def _cached_entry_points(digest: str):
     """`step_worlds` and `reset_worlds`, compiled once and kept in numba's disk cache. numba keys a cached
-    function by its own file and bytecode, not by the rules compiled into it from other modules; these two
-    close over ``digest``, and numba's key holds a function's closure, so an edited rule compiles anew
-    instead of running stale."""
+    function by its own file and bytecode, not by the rules and constants compiled into it from other
+    modules; these two close over ``digest`` (`_source_digest`), and numba's key holds a function's closure,
+    so an edited rule compiles anew instead of running stale."""
 
     @numba.njit(cache=True, **OPTIONS)
     def step_worlds(waiting, cmd_v, cmd_w, ships, alive, obstacles, gains, counters, c, rng, obs, events,
@@ -340,7 +342,7 @@ def _cached_entry_points(digest: str):
     return step_worlds, reset_worlds
 
 
-step_worlds, reset_worlds = _cached_entry_points(_rules_digest())
+step_worlds, reset_worlds = _cached_entry_points(_source_digest())
 
 
 def compiled(rule):
