@@ -396,10 +396,15 @@ class DQNAgent:
             ).mean()
         else:
             loss = F.smooth_l1_loss(q, y)
+        return self.descend(loss)
+
+    def descend(self, loss: torch.Tensor) -> torch.Tensor:
+        """One optimiser step on ``loss`` (the gradient norm clipped at ``max_grad_norm``), counted in
+        ``updates``: DQN's and PQN's updates both end here. Returns the loss, detached."""
         self.optimizer.zero_grad(set_to_none=False)
         loss.backward()
-        if cfg.max_grad_norm > 0:
-            torch.nn.utils.clip_grad_norm_(self.params, cfg.max_grad_norm)
+        if self.config.max_grad_norm > 0:
+            torch.nn.utils.clip_grad_norm_(self.params, self.config.max_grad_norm)
         self.optimizer.step()
         self.updates += 1
         return loss.detach()

@@ -116,12 +116,5 @@ def _update(agent, roll: _Rollout, total_steps: int) -> float:
         for k in range(cfg.num_minibatches):
             mb = order[k * size : (k + 1) * size]
             q = agent.q_net(obs[mb]).gather(1, actions[mb].unsqueeze(1)).squeeze(1)
-            loss = 0.5 * ((q - returns[mb]) ** 2).mean()
-            agent.optimizer.zero_grad(set_to_none=False)
-            loss.backward()
-            if cfg.max_grad_norm > 0:
-                torch.nn.utils.clip_grad_norm_(agent.params, cfg.max_grad_norm)
-            agent.optimizer.step()
-            agent.updates += 1
-            losses.append(loss.detach())
+            losses.append(agent.descend(0.5 * ((q - returns[mb]) ** 2).mean()))
     return float(torch.stack(losses).mean())

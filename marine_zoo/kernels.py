@@ -112,6 +112,25 @@ def _free(cx, cy, r, clearance, xs, ys, rs, n):
 
 
 @_jit
+def _draw(rng, x0, x1, y0, y1, r, clearance, top, far, placed, n, c):
+    """One object's place by rejection: (found, x, y), uniform in [x0, x1] x [y0, y1] until its edge plus
+    ``clearance`` lies at most at ``top``, its centre at least ``far`` from the own ship's start, and it
+    keeps ``clearance`` from the n circles placed."""
+    sx, sy = c.own_start[0], c.own_start[1]
+    xs, ys, rs = placed
+    for _ in range(c.max_tries):
+        cx, cy = rng.uniform(x0, x1), rng.uniform(y0, y1)
+        dx, dy = cx - sx, cy - sy
+        if (
+            cy + r + clearance <= top
+            and math.sqrt(dx * dx + dy * dy) >= far
+            and _free(cx, cy, r, clearance, xs, ys, rs, n)
+        ):
+            return True, cx, cy
+    return False, 0.0, 0.0
+
+
+@_jit
 def _sample(i, rng, ships, obstacles, placed, c):
     """A random start for world i, each object rejection-sampled in the single env's order and by its
     rules (`marine_zoo.scenario.sample_placement`): obstacles in their region, clear of the goal band, then
@@ -124,30 +143,18 @@ def _sample(i, rng, ships, obstacles, placed, c):
     xs[0], ys[0], rs[0] = sx, sy, sr
     n = 1
     x0, x1, y0, y1 = c.obstacle_region
-    ro, clear = c.obstacle_radius, c.spawn_clearance
-    for k in range(ox.shape[1]):
-        tries, cx, cy = 0, 0.0, 0.0
-        while tries < c.max_tries:
-            cx, cy = rng.uniform(x0, x1), rng.uniform(y0, y1)
-            if cy + ro + clear <= c.obstacle_top and _free(cx, cy, ro, clear, xs, ys, rs, n):
-                break
-            tries += 1
-        if tries == c.max_tries:
+    ro, rt = c.obstacle_radius, c.target_radius
+    for k in range(ox.shape[1]):  # obstacles in their region, clear of the goal band
+        ok, cx, cy = _draw(rng, x0, x1, y0, y1, ro, c.spawn_clearance, c.obstacle_top, 0.0, placed, n, c)
+        if not ok:
             return False
         ox[i, k], oy[i, k], orad[i, k] = cx, cy, ro
         xs[n], ys[n], rs[n] = cx, cy, ro
         n += 1
-    rt = c.target_radius
-    for k in range(1, x.shape[1]):
-        tries, cx, cy = 0, 0.0, 0.0
-        while tries < c.max_tries:
-            cx, cy = rng.uniform(rt, c.width - rt), rng.uniform(rt, c.height - rt)
-            dx, dy = cx - sx, cy - sy
-            far = math.sqrt(dx * dx + dy * dy) >= c.target_min_start_distance
-            if far and _free(cx, cy, rt, 0.0, xs, ys, rs, n):
-                break
-            tries += 1
-        if tries == c.max_tries:
+    for k in range(1, x.shape[1]):  # targets anywhere, far enough from the own ship
+        ok, cx, cy = _draw(rng, rt, c.width - rt, rt, c.height - rt, rt, 0.0, INF,
+                           c.target_min_start_distance, placed, n, c)  # fmt: skip
+        if not ok:
             return False
         x[i, k], y[i, k], heading[i, k] = cx, cy, rng.uniform(0.0, TAU)
         speed[i, k], radius[i, k] = c.target_speed, rt

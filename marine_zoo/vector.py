@@ -128,10 +128,12 @@ class MarineZooVectorEnv(VectorEnv):
         self._hit_names = np.array(
             [f"target_{k}" for k in range(t.n_targets)] + [f"obstacle_{k}" for k in range(o)]
         )
+        self._bind()
 
-    def _arrays(self) -> tuple:
-        """The state as the compiled loops take it (`marine_zoo.kernels`)."""
-        return (
+    def _bind(self) -> None:
+        """Gather the state arrays as the compiled loops take them (`marine_zoo.kernels`), once: they are
+        changed in place, and only `set_state` puts new ones in."""
+        self._arrays = (
             tuple(getattr(self, k) for k in SHIP_FIELDS),
             self.alive,
             tuple(getattr(self, k) for k in OBSTACLE_FIELDS),
@@ -192,7 +194,7 @@ class MarineZooVectorEnv(VectorEnv):
     def _start(self, idx: np.ndarray, sample: bool = True) -> None:
         """Start worlds ``idx`` anew and observe them: from random starts (``sample``), each object
         rejection-sampled as the single env does (`marine_zoo.kernels`), or from what `_place` put there."""
-        ships, alive, obstacles, counters = self._arrays()
+        ships, alive, obstacles, counters = self._arrays
         failed = kernels.reset_worlds(
             idx, sample, ships, alive, obstacles, counters, self.constants, self.np_random, self._obs
         )
@@ -225,11 +227,12 @@ class MarineZooVectorEnv(VectorEnv):
             setattr(self, k, theirs.astype(mine.dtype, copy=True))
         self.np_random = np.random.default_rng()
         self.np_random.bit_generator.state = state["rng"]
+        self._bind()
 
     # ------------------------------------------------------------------ step
     def step(self, actions):
         cmd_v, cmd_w = self._command(actions)
-        ships, alive, obstacles, counters = self._arrays()
+        ships, alive, obstacles, counters = self._arrays
         waiting = self._done  # next_step mode: worlds that ended last step start now, reward 0
         events = self._events
         failed = kernels.step_worlds(
