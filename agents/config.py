@@ -65,7 +65,10 @@ class DQNConfig:
     #: the learner: "dqn" (replay, target net; the fields above) or "pqn" (no replay, no target net:
     #: Q(lambda) returns over rollouts of a batched env; the fields below). Both act by the same schedule.
     algo: str = "dqn"
-    #: pqn: worlds stepped together (`marine_zoo.vector_env(..., num_envs=...)`)
+    #: dqn: learn from ``num_envs`` batched worlds (`marine_zoo.vector_env`: one forward pass for all, one
+    #: shared replay, `agents.dqn_batched`) instead of one own-ship env; pqn always learns from them
+    batched: bool = False
+    #: pqn, and dqn with ``batched``: worlds stepped together (`marine_zoo.vector_env(..., num_envs=...)`)
     num_envs: int = 32
     #: pqn: steps of each world per rollout; an update round follows every rollout
     rollout_steps: int = 32
@@ -108,6 +111,7 @@ class DQNConfig:
         check_choice("DQNConfig.algo", self.algo, ALGOS)
         check_finite("DQNConfig.q_lambda", self.q_lambda, 0.0, 1.0)
         check_bool("DQNConfig.layer_norm", self.layer_norm)
+        check_bool("DQNConfig.batched", self.batched)
         if self.algo == "pqn":
             if self.double != "target":
                 raise ValueError("DQNConfig.double='two_networks' is a dqn mode; pqn has one network")
@@ -167,9 +171,20 @@ class DQNConfig:
         )
 
     @classmethod
+    def batched_cpu(cls) -> DQNConfig:
+        """The replay DQN (``cpu``) on 16 batched worlds with one update per 16 transitions
+        (docs/results/replay-ratio: Task D 0.937 in 70-116 s, against 0.942 on one env in 678-749 s)."""
+        return replace(cls.cpu(), batched=True, num_envs=16, train_freq=16)
+
+    @property
+    def learns_batched(self) -> bool:
+        """Whether the learner trains on a batched env (pqn, or dqn with ``batched``)."""
+        return self.algo == "pqn" or self.batched
+
+    @classmethod
     def preset(cls, name: str) -> DQNConfig:
-        """``"paper"``, ``"cpu"`` or ``"pqn"``."""
-        presets = {"paper": cls.paper, "cpu": cls.cpu, "pqn": cls.pqn}
+        """``"paper"``, ``"cpu"``, ``"batched"`` (cpu on 16 batched worlds) or ``"pqn"``."""
+        presets = {"paper": cls.paper, "cpu": cls.cpu, "batched": cls.batched_cpu, "pqn": cls.pqn}
         check_choice("preset", name, tuple(presets))
         return presets[name]()
 

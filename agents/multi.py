@@ -105,10 +105,11 @@ class ParallelLearner:
         self.groups = _groups(self.learners)  # group name -> its agents, in agent order
         self.networks = {name: self.learners[agents[0]] for name, agents in self.groups.items()}
         for name, learner in self.networks.items():
-            if learner.config.algo != "dqn":
+            if learner.config.learns_batched:
                 raise ValueError(
-                    f"learner {name!r} has algo={learner.config.algo!r}; ships that learn together use "
-                    "algo='dqn' (PQN's batched env runs the own ship among scripted traffic)"
+                    f"learner {name!r} has algo={learner.config.algo!r}, batched="
+                    f"{learner.config.batched}; ships that learn together use algo='dqn' on one env "
+                    "(the batched env runs the own ship among scripted traffic)"
                 )
             if isinstance(learner.expert, PlannerExpert):
                 raise ValueError(

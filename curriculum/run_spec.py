@@ -92,7 +92,8 @@ def make_env(task: str, **env_kwargs):
 
 
 def make_vector_env(task: str, num_envs: int, **env_kwargs):
-    """`marine_zoo.vector_env` of ``num_envs`` worlds in same-step autoreset: the env a PQN run trains in."""
+    """`marine_zoo.vector_env` of ``num_envs`` worlds in same-step autoreset: the env a PQN run (or a DQN
+    run with ``batched``) trains in."""
     import marine_zoo
 
     return marine_zoo.vector_env(task, num_envs, autoreset_mode="same_step", **env_kwargs)
@@ -120,9 +121,9 @@ class RunSpec:
         return make_env(task or self.task, **self.env_kwargs())
 
     def make_training_env(self):
-        """The env the learner trains in: the own-ship env, or for ``algo="pqn"`` the batched env of
-        ``dqn.num_envs`` worlds (probes and evaluations use `make_env` for both)."""
-        if self.dqn.algo == "pqn":
+        """The env the learner trains in: the own-ship env, or for ``algo="pqn"`` and a ``batched`` DQN the
+        batched env of ``dqn.num_envs`` worlds (probes and evaluations use `make_env` for both)."""
+        if self.dqn.learns_batched:
             return make_vector_env(self.task, self.dqn.num_envs, **self.env_kwargs())
         return self.make_env()
 
@@ -149,9 +150,11 @@ class RunSpec:
     def differences(self, previous: Mapping) -> list[str]:
         """The settings in which a run directory's config.json (``previous``) differs from this spec; the
         budget may differ (a re-run with more steps trains on). A file written before ``obs_type`` was the
-        key (``obs``), before the env options were recorded, or with a path-1 transfer dict, reads as the
-        same."""
+        key (``obs``), before the env options were recorded, before a learner field existed (its default
+        then), or with a path-1 transfer dict, reads as the same."""
         previous = {"obs_options": {}, "reward_options": {}, **previous}
+        if isinstance(previous.get("dqn"), Mapping):
+            previous["dqn"] = {**DQNConfig().to_dict(), **previous["dqn"]}
         if "obs" in previous:
             previous.setdefault("obs_type", previous["obs"])
         if (previous.get("transfer") or {}).get("path") == 1:  # older files wrote scratch's unused schedule

@@ -98,9 +98,9 @@ def train(config: CurriculumConfig, stage: Stage, out: Path, expert_dir: Path | 
     driver = target_driver(config, stage.task, out.parent)
     if driver is None:
         env = spec.make_training_env()
-    elif spec.dqn.algo == "pqn":
-        raise ValueError(f"targets.{stage.task} = {config.target_mode(stage.task)!r} needs algo='dqn': the "
-                         "batched env runs scripted traffic only")  # fmt: skip
+    elif spec.dqn.learns_batched:
+        raise ValueError(f"targets.{stage.task} = {config.target_mode(stage.task)!r} needs a DQN on one env "
+                         "(not pqn or batched): the batched env runs scripted traffic only")  # fmt: skip
     else:  # every target ship learns, driven by the frozen expert: the own ship learns alone among them
         n = TASKS[stage.task].n_targets
         env = run_spec.make_env(stage.task, **config.env_kwargs(), learning_targets=n, target_policy=driver)

@@ -212,7 +212,7 @@ def run_job(job: dict) -> dict:
     if not done.is_file():
         started = time.monotonic()
         spec: RunSpec = job["spec"]
-        env = spec.make_env()
+        env = spec.make_training_env()  # the batched env for pqn and a batched dqn
         agent = spec.learner(out, env)
         agent.learn(env, spec.steps, run_dir=out, progress=False, checkpoint_every=job["checkpoint_every"])
         agent.save(out / FINAL_NAME, include_replay=False)

@@ -14,7 +14,7 @@ import pytest
 
 from agents.metrics_log import read_csv_rows
 from curriculum.cli import main
-from curriculum.sweep import SweepConfig
+from curriculum.sweep import SweepConfig, trial_spec
 
 TINY = """
 name = "tiny"
@@ -182,9 +182,18 @@ def test_the_packaged_case_studies_are_valid_sweeps_of_the_papers_settings():
     folder = Path(curriculum.__file__).parent / "configs" / "case-studies"
     studies = {f.stem: SweepConfig.load(f) for f in sorted(folder.glob("*.toml"))}
     assert set(studies) == {f"{n}{s}" for n in ("reward", "copy-expert", "transfer-period", "transfer-belief")
-                            for s in ("", "-paper")}  # fmt: skip
+                            for s in ("", "-mastery", "-paper")}  # fmt: skip
     for name, study in studies.items():
-        assert len(study.seeds) == (10 if name.endswith("-paper") else 5) and study.eval_episodes == 500
+        scaled = name.endswith(("-mastery", "-paper"))
+        assert len(study.seeds) == (10 if scaled else 5) and study.eval_episodes == 500
+        preset = {s.values["preset"] for s in study.settings}
+        assert preset == {"batched" if name.endswith("-mastery") else "pqn" if scaled else "cpu"}
+        if name.endswith("-paper"):  # Table 3: epsilon over 1M frames, T_trans in frames of it
+            assert {s.values["dqn"]["exploration_steps"] for s in study.settings} == {1_000_000}
+            assert {s.values["steps"] for s in study.settings} == {2_500_000}
+    paper_period = studies["transfer-period-paper"]
+    spec = [trial_spec(s.values, 0, "x") for s in paper_period.settings if s.values["path"] == 3]
+    assert sorted({s.transfer.t_trans for s in spec}) == [150_000, 300_000, 700_000, 1_000_000]
     period = studies["transfer-period"]
     assert [s.label for s in period.settings][-2:] == ["baseline, task=B", "baseline, task=D"]
     assert {s.values["path"] for s in period.settings} == {1, 3}
@@ -193,3 +202,60 @@ def test_the_packaged_case_studies_are_valid_sweeps_of_the_papers_settings():
     assert [s.values["reward_options"].get("w_dev") for s in studies["reward"].settings] == [
         0.0, 0.5, 1.0, 1.5, 2.0, None
     ]  # fmt: skip
+
+
+BATCHED = {
+    "pqn": """
+[base.dqn]
+num_envs = 8
+rollout_steps = 16
+exploration_steps = 1000
+hidden_sizes = [32, 32]
+""",
+    "batched": """
+[base.dqn]
+num_envs = 4
+learning_starts = 100
+buffer_size = 1000
+exploration_steps = 500
+hidden_sizes = [32, 32]
+""",
+}
+
+
+@pytest.mark.parametrize("preset", sorted(BATCHED))
+def test_a_sweep_of_a_batched_learner_trains_on_the_batched_env_with_transfer_local_and_on_ray(
+    tmp_path, preset
+):
+    """PQN and the replay DQN on batched worlds learn from `marine_zoo.vector_env`: a trial whose learner
+    refused the own-ship env would fail here; the expert is copied and consulted (path 3) on it too."""
+    pytest.importorskip("ray")
+    cfg = tmp_path / "s.toml"
+    cfg.write_text(f"""
+name = "batched"
+seeds = [0]
+eval_episodes = 3
+[base]
+task = "B"
+preset = "{preset}"
+steps = 1024
+expert = "A"
+expert_steps = 1024
+checkpoint_every = 512
+[grid]
+path = [1, 3]
+{BATCHED[preset]}""")
+    for backend in ("local", "ray"):
+        out = tmp_path / backend
+        assert main(["sweep", str(cfg), "--out", str(out), "--backend", backend, "--workers", "2"]) == 0
+    local, ray = (list(csv.DictReader(open(tmp_path / b / "results.csv"))) for b in ("local", "ray"))
+    assert [{k: v for k, v in r.items() if k != "wall_s"} for r in local] == [
+        {k: v for k, v in r.items() if k != "wall_s"} for r in ray
+    ]
+    for r in local:
+        assert int(r["steps"]) >= 1024
+        rows = read_csv_rows(tmp_path / "local" / "trials" / r["trial"] / "metrics.csv")
+        transferred = sum(int(row["n_transfer"]) for row in rows)
+        assert (transferred > 0) == (r["path"] == "3")  # the consulted expert steered some steps
+    config = json.loads((tmp_path / "local" / "trials" / "001-s0" / "trial.json").read_text())["settings"]
+    assert config["preset"] == preset

@@ -65,8 +65,8 @@ def register(subparsers) -> None:
     p.add_argument(
         "--preset",
         default="cpu",
-        choices=("cpu", "paper", "pqn"),
-        help="DQNConfig preset (default: cpu; pqn learns from the batched env)",
+        choices=("cpu", "paper", "batched", "pqn"),
+        help="DQNConfig preset (default: cpu; batched and pqn learn from the batched env)",
     )
     p.add_argument(
         "--set",
