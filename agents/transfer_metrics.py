@@ -56,7 +56,8 @@ def curve_from_metrics(path: str | os.PathLike, column: str = "success", window:
 
     ``path`` is a run's ``metrics.csv`` or the run directory holding it. A point is made at every episode
     from the ``window``-th on, so every value averages a full window. Rows with an empty ``column``
-    (say, ``loss`` before learning starts) are left out.
+    (say, ``loss`` before learning starts) are left out. Episodes that end on the same step (the worlds
+    of a batched env) give one point there: the average after the last of them.
     """
     if window < 1:
         raise ValueError(f"window must be >= 1 episode, got {window!r}")
@@ -78,7 +79,9 @@ def curve_from_metrics(path: str | os.PathLike, column: str = "success", window:
     values = np.array([float(v) for _, v in rows])
     sums = np.cumsum(np.concatenate([[0.0], values]))
     averages = (sums[window:] - sums[:-window]) / window
-    return as_curve((steps[window - 1 :], averages), what=path)
+    steps = steps[window - 1 :]
+    last = np.append(steps[1:] != steps[:-1], True)  # the last episode of each step
+    return as_curve((steps[last], averages[last]), what=path)
 
 
 def common_range(curves: Sequence[Curve]) -> tuple[float, float]:

@@ -172,6 +172,14 @@ def test_curve_from_metrics_is_a_full_window_moving_average(tmp_path):
     np.testing.assert_allclose(values, 0.5 * np.array([0, 0, 1, 1, 1, 0, 1, 1]))
 
 
+def test_episodes_that_end_on_one_step_give_one_point_there(tmp_path):
+    """A batched env's worlds end episodes on the same global step: the curve keeps the last average."""
+    write_metrics(tmp_path / "metrics.csv", [0, 0, 1, 1, 1, 0], lengths=[5, 5, 0, 5, 0, 5])  # steps 5..20
+    steps, values = curve_from_metrics(tmp_path, window=2)
+    np.testing.assert_array_equal(steps, [10, 15, 20])
+    np.testing.assert_allclose(values, [0.5, 1.0, 0.5])
+
+
 def test_curve_from_metrics_skips_empty_cells(tmp_path):
     write_metrics(tmp_path / "metrics.csv", [0] * 5, losses=["", "", "3.0", "1.0", "2.0"])
     steps, values = curve_from_metrics(tmp_path, column="loss", window=2)
