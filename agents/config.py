@@ -21,6 +21,9 @@ from marine_zoo.validation import (
 DOUBLE_MODES = ("target", "two_networks")
 #: "dqn": the replay learner on one env; "pqn": Gallici et al. 2024 on a batched env (`agents.pqn`)
 ALGOS = ("dqn", "pqn")
+NETWORKS = ("mnih2013", "nature")
+#: what a config dict written before a field existed meant by its absence (the Nature CNN was the only one)
+LEGACY_DEFAULTS = {"network": "nature"}
 
 
 @dataclass(frozen=True)
@@ -44,8 +47,11 @@ class DQNConfig:
     eps_end: float = 0.01  # Table 3
     #: steps over which epsilon falls linearly from eps_start to eps_end (Table 3: 1 M frames)
     exploration_steps: int = 1_000_000
-    #: hidden layer sizes of the MLP used for vector observations (pixels use the Nature CNN)
+    #: hidden layer sizes of the MLP used for vector observations
     hidden_sizes: tuple[int, ...] = (256, 256)
+    #: the CNN for pixel observations (`agents.networks.CNNS`): the paper's "same network as the original
+    #: DQN paper", Mnih et al. 2013 ("mnih2013"), or the Nature DQN's ("nature", Mnih et al. 2015)
+    network: str = "mnih2013"
     #: "target": double DQN with a lagged target net (van Hasselt 2015); "two_networks": the paper's
     #: wording, each sampled experience updates one of two networks at random, valued by the other
     double: str = "target"
@@ -108,6 +114,7 @@ class DQNConfig:
         for i, size in enumerate(self.hidden_sizes):
             check_positive_int(f"DQNConfig.hidden_sizes[{i}]", size)
         check_choice("DQNConfig.double", self.double, DOUBLE_MODES)
+        check_choice("DQNConfig.network", self.network, NETWORKS)
         check_choice("DQNConfig.algo", self.algo, ALGOS)
         check_finite("DQNConfig.q_lambda", self.q_lambda, 0.0, 1.0)
         check_bool("DQNConfig.layer_norm", self.layer_norm)
@@ -195,9 +202,10 @@ class DQNConfig:
 
     @classmethod
     def from_dict(cls, data: dict) -> DQNConfig:
-        """Build from a dict (e.g. JSON); an unknown key raises ValueError naming it."""
+        """Build from a dict (e.g. JSON); an unknown key raises ValueError naming it. A dict written before
+        a field existed gets what its absence meant (`LEGACY_DEFAULTS`), else the field's default."""
         check_keys("DQNConfig", data, _FIELDS)
-        return cls(**data)
+        return cls(**complete(data))
 
     def replace(self, **changes) -> DQNConfig:
         """A copy with some fields changed (unknown fields raise ValueError, values are validated)."""
@@ -206,3 +214,8 @@ class DQNConfig:
 
 
 _FIELDS = sorted(f.name for f in fields(DQNConfig))
+
+
+def complete(data: dict) -> dict:
+    """A config dict with every field: those it lacks as a file of its time meant them."""
+    return {**DQNConfig().to_dict(), **LEGACY_DEFAULTS, **data}

@@ -130,9 +130,9 @@ class DQNAgent:
         with torch.random.fork_rng(devices=[]):  # seed the init without touching the caller's torch RNG
             torch.manual_seed(seed)
             self.q_net, self.target_net = (
-                build_q_network(observation_space, self.n_actions, cfg.hidden_sizes, cfg.layer_norm).to(
-                    self.device
-                )
+                build_q_network(
+                    observation_space, self.n_actions, cfg.hidden_sizes, cfg.layer_norm, cfg.network
+                ).to(self.device)
                 for _ in range(2)
             )
         self.two_networks = cfg.double == "two_networks"

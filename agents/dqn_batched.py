@@ -46,11 +46,14 @@ def learn_dqn_batched(
             actions = choose(agent, q, x, run.episodes)
             run.obs, rewards, terminated, truncated, infos = envs.step(actions)
             ended = terminated | truncated
-            arrived = np.where(ended[:, None], infos["final_obs"], run.obs) if ended.any() else run.obs
+            arrived = run.obs
+            if ended.any():  # an ended world's transition arrives at its last observation
+                arrived = run.obs.copy()
+                arrived[ended] = infos["final_obs"][ended]
             scaled = rewards * cfg.reward_scale
-            for i in range(n):
-                waiting[i].append((obs[i], int(actions[i]), float(scaled[i]), arrived[i], bool(terminated[i]),
-                                   bool(truncated[i])))  # fmt: skip
+            for i in range(n):  # copies: a view keeps the whole step's array alive until the episode ends
+                waiting[i].append((obs[i].copy(), int(actions[i]), float(scaled[i]), arrived[i].copy(),
+                                   bool(terminated[i]), bool(truncated[i])))  # fmt: skip
             run.episodes.step(rewards)
             for i in np.flatnonzero(ended):
                 for transition in waiting[i]:

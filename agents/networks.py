@@ -1,4 +1,9 @@
-"""Q-networks: the Nature DQN CNN for uint8 image stacks, an MLP for vectors, both with a dueling head.
+"""Q-networks: a CNN for uint8 image stacks, an MLP for vectors, both with a dueling head.
+
+The paper's CNN is "the same network as the original DQN paper", Mnih et al. (2013), "Playing Atari with
+Deep Reinforcement Learning": conv 16 8x8 stride 4, conv 32 4x4 stride 2, fully connected 256, each with a
+ReLU (``network="mnih2013"``, the default). The Nature DQN's (Mnih et al. 2015: conv 32 8x8/4, conv 64
+4x4/2, conv 64 3x3/1, fc 512) is ``network="nature"``.
 
 A network is a torso (its hidden layers) and a `DuelingHead`. ``QNetwork.layers()`` lists the layers
 in forward order, the head counting as the last one; "copy expert, first n layers" copies exactly
@@ -47,42 +52,57 @@ class QNetwork(nn.Module):
         """The parameterised layers in forward order; the dueling head is the last."""
         return [m for m in self.torso if isinstance(m, (nn.Linear, nn.Conv2d))] + [self.head]
 
-    def norms(self) -> list[nn.LayerNorm | None]:
-        """Per entry of `layers`, the LayerNorm right after it (``layer_norm``), else None."""
-        out: list[nn.LayerNorm | None] = []
+    def norms(self) -> list[nn.Module | None]:
+        """Per entry of `layers`, the LayerNorm (GroupNorm after a conv) right after it, else None."""
+        out: list[nn.Module | None] = []
         for m in self.torso:
             if isinstance(m, (nn.Linear, nn.Conv2d)):
                 out.append(None)
-            elif isinstance(m, nn.LayerNorm):
+            elif isinstance(m, (nn.LayerNorm, nn.GroupNorm)):
                 out[-1] = m
         return [*out, None]
 
 
+#: image networks: their conv layers (filters, kernel, stride), their fully connected width, and the least
+#: image side they take
+CNNS = {
+    "mnih2013": (((16, 8, 4), (32, 4, 2)), 256, 20),
+    "nature": (((32, 8, 4), (64, 4, 2), (64, 3, 1)), 512, 36),
+}
+
+
 def build_q_network(
-    observation_space: spaces.Space, n_actions: int, hidden_sizes: tuple[int, ...], layer_norm: bool = False
+    observation_space: spaces.Space,
+    n_actions: int,
+    hidden_sizes: tuple[int, ...],
+    layer_norm: bool = False,
+    network: str = "mnih2013",
 ) -> QNetwork:
-    """The Nature CNN for a uint8 (C, H, W) Box, an MLP with ``hidden_sizes`` for a 1-D Box. ``layer_norm``
-    puts a LayerNorm after each hidden Linear of the MLP (PQN's: it keeps TD learning stable without a
-    target network); `QNetwork.layers` still lists the Linear layers, so copy expert works across both."""
+    """The ``network`` CNN (`CNNS`) for a uint8 (C, H, W) Box, an MLP with ``hidden_sizes`` for a 1-D Box.
+    ``layer_norm`` puts a LayerNorm after each hidden layer (PQN's: it keeps TD learning stable without a
+    target network; a conv layer's normalises over its channels and positions); `QNetwork.layers` still
+    lists the Linear and Conv2d layers, so copy expert works across both."""
     if not isinstance(observation_space, spaces.Box):
         raise ValueError(f"observation space must be a gymnasium Box, got {observation_space!r}")
     shape = observation_space.shape
     if observation_space.dtype == np.uint8 and len(shape) == 3:
-        if min(shape[1:]) < 36:
-            raise ValueError(f"image observations must be at least 36 x 36 for the Nature CNN, got {shape}")
-        torso = nn.Sequential(
-            nn.Conv2d(shape[0], 32, kernel_size=8, stride=4),
-            nn.ReLU(),
-            nn.Conv2d(32, 64, kernel_size=4, stride=2),
-            nn.ReLU(),
-            nn.Conv2d(64, 64, kernel_size=3, stride=1),
-            nn.ReLU(),
-            nn.Flatten(),
-        )
+        if network not in CNNS:
+            raise ValueError(f"unknown network {network!r}; allowed: {sorted(CNNS)}")
+        convs, width, least = CNNS[network]
+        if min(shape[1:]) < least:
+            raise ValueError(
+                f"image observations must be at least {least} x {least} for the {network} CNN, got {shape}"
+            )
+        torso, channels = nn.Sequential(), shape[0]
+        for filters, kernel, stride in convs:
+            norm = [nn.GroupNorm(1, filters)] if layer_norm else []  # one group: LayerNorm over (C, H, W)
+            torso.extend([nn.Conv2d(channels, filters, kernel_size=kernel, stride=stride), *norm, nn.ReLU()])
+            channels = filters
+        torso.append(nn.Flatten())
         with torch.no_grad():
             flat = torso(torch.zeros(1, *shape)).shape[1]
-        torso.extend([nn.Linear(flat, 512), nn.ReLU()])
-        return QNetwork(torso, 512, n_actions, scale=1.0 / 255.0)
+        torso.extend([nn.Linear(flat, width), *([nn.LayerNorm(width)] if layer_norm else []), nn.ReLU()])
+        return QNetwork(torso, width, n_actions, scale=1.0 / 255.0)
     if len(shape) == 1:
         layers: list[nn.Module] = []
         width = shape[0]
@@ -92,7 +112,7 @@ def build_q_network(
         return QNetwork(nn.Sequential(*layers), width, n_actions, scale=None)
     raise ValueError(
         f"observation space {observation_space} is not supported: "
-        "allowed are a 1-D Box (vector, MLP) or a uint8 (C, H, W) Box (pixels, Nature CNN)"
+        "allowed are a 1-D Box (vector, MLP) or a uint8 (C, H, W) Box (pixels, a CNN)"
     )
 
 

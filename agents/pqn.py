@@ -25,6 +25,7 @@ worlds' state and the episodes in progress, so a resumed run is the same run.
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 from agents.batched import BatchedRun, check_batched_env, choose
@@ -50,8 +51,10 @@ def lambda_returns(rewards, terminated, ended, boot, gamma: float, lam: float) -
 class _Rollout:
     """The rollout buffers, reused round after round."""
 
-    def __init__(self, n: int, t: int, obs_shape, device) -> None:
-        self.obs = torch.zeros((t, n, *obs_shape), device=device)
+    def __init__(self, n: int, t: int, space, device) -> None:
+        # pixels stay bytes (the network scales them): a (32, 32, 4, 84, 84) rollout is 29 MB, not 116
+        dtype = torch.uint8 if space.dtype == np.uint8 else torch.float32
+        self.obs = torch.zeros((t, n, *space.shape), dtype=dtype, device=device)
         self.actions = torch.zeros((t, n), dtype=torch.int64, device=device)
         self.rewards = torch.zeros((t, n), device=device)
         self.terminated = torch.zeros((t, n), dtype=torch.bool, device=device)
@@ -69,7 +72,7 @@ def learn_pqn(
     if envs.num_envs != cfg.num_envs:
         raise ValueError(f"the env has {envs.num_envs} worlds; DQNConfig.num_envs is {cfg.num_envs}")
     n, t_len = envs.num_envs, cfg.rollout_steps
-    roll = _Rollout(n, t_len, agent.observation_space.shape, device)
+    roll = _Rollout(n, t_len, agent.observation_space, device)
     with BatchedRun(agent, envs, total_steps, run_dir, callback, progress, checkpoint_every) as run:
         while run.going():
             x = torch.from_numpy(run.obs).to(device)

@@ -218,7 +218,10 @@ class FrameReplay(_Ring):
         return frame_id
 
     def add(self, obs, action: int, reward: float, next_obs, terminated: bool, truncated: bool) -> None:
-        if obs is self._last_next:  # the env's previous next_obs: its frames are stored already
+        last = self._last_next
+        # the env's previous next_obs: its frames are stored already (a batched env's episodes arrive whole,
+        # each step's stack a copy, so compare by value where the object differs)
+        if last is not None and (obs is last or np.array_equal(obs, last)):
             obs_ids = self._last_next_ids.copy()
         else:
             obs_ids = np.array([self._write_frame(f) for f in obs], np.int64)

@@ -121,9 +121,9 @@ class Expert:
         obs_space = checkpoint.space_from_description(observation_space)
         nets = []
         for sd in state_dicts:
-            net = build_q_network(obs_space, action_space["n"], config.hidden_sizes, config.layer_norm).to(
-                device
-            )
+            net = build_q_network(
+                obs_space, action_space["n"], config.hidden_sizes, config.layer_norm, config.network
+            ).to(device)
             net.load_state_dict(sd)
             nets.append(net)
         return cls(nets, observation_space, action_space, config, source)

@@ -3,6 +3,7 @@
     .venv/bin/python benchmarks/env_throughput.py                 # the table in docs/benchmarks.md
     .venv/bin/python benchmarks/env_throughput.py --agreement     # fast-vs-paper pixel agreement
     .venv/bin/python benchmarks/env_throughput.py --targets 1,2,4,8,16,32,64   # Scale: cost per target
+    .venv/bin/python benchmarks/env_throughput.py --batched 1,8,64,256 --obs pixels  # the batched pixel env
 
 Columns: ``parallel`` is the PettingZoo ParallelEnv stepping the own ship alone; ``gym`` is
 ``gymnasium.make("marine_zoo/Task?-v0")`` (the wrapper learners use; pixels stacked 4 deep); ``sync N`` is a
@@ -28,7 +29,8 @@ the same for the floor). ``batched 1024``: `marine_zoo.vector_env` of the same t
 ``--batched 1,8,64,256,1024``: `marine_zoo.vector_env` of Task D (or ``--tasks``) at each N, in env steps per
 second of CPU time (N per batched step, random actions, autoreset), beside the single own-ship env (``gym``)
 and the pymunk floor measured in the same run: ``x gym`` is the batch's rate over the single env's, and the
-checks are issue 11's (>= 1,000,000 steps/s at N = 1024; >= 10 x the single env at N = 64).
+checks are >= 1,000,000 steps/s at N = 1024 and >= 10 x the single env at N = 64; with ``--obs pixels``
+the same for the pixel envs (the single one stacked 4 deep as learners use it), the second check only.
 """
 
 from __future__ import annotations
@@ -270,7 +272,7 @@ def agreement(n_per_task: int) -> None:
     """How far ``fast`` frames are from ``paper`` frames, for each supersampling factor."""
     paper = make_observation("pixels", 400, 400, {"pipeline": "paper"})
     rows = []
-    for factor in (1, 2, 4):
+    for factor in (1, 2, 4, 8):
         fast = make_observation("pixels", 400, 400, {"pipeline": "fast", "supersample": factor})
         frames = []
         for world in _random_worlds(n_per_task):
@@ -285,31 +287,33 @@ def agreement(n_per_task: int) -> None:
     print(markdown_table(headers, rows))
 
 
-def batched_rate(task, n: int, seconds: float, obs_options=None) -> float:
+def batched_rate(task, n: int, seconds: float, obs_options=None, obs_type: str = "kinematics") -> float:
     """Env steps/s of `marine_zoo.vector_env` with ``n`` worlds (n per batched step)."""
-    envs = marine_zoo.vector_env(task, n, obs_options=obs_options)
+    envs = marine_zoo.vector_env(task, n, obs_type=obs_type, obs_options=obs_options)
     envs.reset(seed=0)
     actions = _actions(shape=(n,))
     return n * per_second(lambda: envs.step(next(actions)), seconds, warmup=5)
 
 
-def batched(tasks, sizes, seconds) -> None:
+def batched(tasks, sizes, seconds, obs_type: str = "kinematics") -> None:
     rows, checks = [], []
     for task in tasks:
-        floor, single = pymunk_rate(task, seconds), gym_rate(task, "kinematics", seconds)
-        rates = {n: batched_rate(task, n, seconds) for n in sizes}
+        single_obs = "pixels/fast" if obs_type == "pixels" else obs_type
+        floor, single = pymunk_rate(task, seconds), gym_rate(task, single_obs, seconds)
+        rates = {n: batched_rate(task, n, seconds, obs_type=obs_type) for n in sizes}
         for n, rate in rates.items():
             rows.append([task, n, f"{rate:,.0f}", f"{1e6 * n / rate:,.1f}", f"{rate / single:.1f}",
                          f"{single:,.0f}", f"{floor:,.0f}"])  # fmt: skip
             print(" | ".join(map(str, rows[-1])), file=sys.stderr, flush=True)
         if task == "D":
-            if 1024 in rates:
+            if 1024 in rates and obs_type == "kinematics":
                 checks.append(f"N = 1024: {rates[1024]:,.0f} steps/s (goal >= 1,000,000): "
                               f"{'met' if rates[1024] >= 1e6 else 'MISSED'}")  # fmt: skip
             if 64 in rates:
-                checks.append(f"N = 64: {rates[64] / single:.1f} x the single env (goal >= 10): "
+                checks.append(f"N = 64: {rates[64] / single:.1f} x the single {obs_type} env (goal >= 10): "
                               f"{'met' if rates[64] >= 10 * single else 'MISSED'}")  # fmt: skip
     headers = ["task", "N", "batched steps/s", "us per batched step", "x gym", "gym steps/s", "pymunk floor"]
+    print(f"obs_type {obs_type}")
     print(markdown_table(headers, rows))
     print()
     print("\n".join(checks))
@@ -333,7 +337,8 @@ def main(argv=None) -> None:
     single_threaded()
     if args.batched:
         tasks = ["D"] if args.tasks == parser.get_default("tasks") else args.tasks.split(",")
-        batched(tasks, [int(n) for n in args.batched.split(",")], args.seconds)
+        obs = "kinematics" if args.obs == parser.get_default("obs") else args.obs
+        batched(tasks, [int(n) for n in args.batched.split(",")], args.seconds, obs)
     elif args.agreement:
         agreement(args.states)
     elif args.targets:

@@ -218,7 +218,9 @@ def main() -> None:
     pixels = gym.spaces.Box(0, 255, (4, 84, 84), np.uint8)
     cases = [
         (f"MLP {cpu.hidden_sizes}, batch {cpu.batch_size}, cpu preset", env.observation_space, cpu, 200 * n),
-        (f"Nature CNN 4x84x84, batch {paper.batch_size}, paper preset", pixels, paper, 4 * n),
+        (f"Mnih 2013 CNN 4x84x84, batch {paper.batch_size}, paper preset", pixels, paper, 4 * n),
+        (f"Nature CNN 4x84x84, batch {paper.batch_size}, paper preset + network='nature'", pixels,
+         paper.replace(network="nature"), 4 * n),
     ]
     for name, space, config, reps in cases:
         agent = filled_agent(space, config)

@@ -107,6 +107,8 @@ class CurriculumConfig:
             check_positive_int(f"config {name}", getattr(self, name))
         check_non_negative_int("config eval_seed", self.eval_seed)
         check_non_negative_int("config seed", self.seed)
+        if self.seed > 2**64 - 1:  # torch.manual_seed's range
+            raise ValueError(f"config seed must be an int in [0, 2**64 - 1], got {self.seed!r}")
         for task, n in self.stage_steps.items():
             if task not in self.tasks:
                 raise ValueError(f"stage_steps names task {task!r}, which is not in tasks {list(self.tasks)}")

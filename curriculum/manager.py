@@ -48,8 +48,8 @@ class PolicyRow:
         if self.path not in PATHS:
             raise ValueError(f"policy path must be one of {sorted(PATHS)}, got {self.path!r}")
         if self.path == 3:
-            if not (math.isfinite(self.beta0) and self.beta0 > 0):
-                raise ValueError(f"policy beta0 must be a finite number > 0 for path 3, got {self.beta0!r}")
+            if not (math.isfinite(self.beta0) and 0 < self.beta0 <= 1):  # a belief: a probability
+                raise ValueError(f"policy beta0 must be a number in (0, 1] for path 3, got {self.beta0!r}")
             if not 0.0 < self.t_trans_fraction <= 1.0:
                 raise ValueError(
                     f"policy t_trans_fraction must be in (0, 1] for path 3, got {self.t_trans_fraction!r}"

@@ -27,6 +27,7 @@ from pathlib import Path
 
 from agents import DQNAgent, DQNConfig, TransferConfig
 from agents.checkpoint import RESUME_NAME
+from agents.config import complete
 from marine_zoo.validation import check_choice, check_finite
 
 #: what a T_trans fraction is a fraction of
@@ -154,7 +155,7 @@ class RunSpec:
         then), or with a path-1 transfer dict, reads as the same."""
         previous = {"obs_options": {}, "reward_options": {}, **previous}
         if isinstance(previous.get("dqn"), Mapping):
-            previous["dqn"] = {**DQNConfig().to_dict(), **previous["dqn"]}
+            previous["dqn"] = complete(dict(previous["dqn"]))
         if "obs" in previous:
             previous.setdefault("obs_type", previous["obs"])
         if (previous.get("transfer") or {}).get("path") == 1:  # older files wrote scratch's unused schedule

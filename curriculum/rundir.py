@@ -17,13 +17,21 @@ tell the kinds apart, :func:`trained_on` to read what a ``marine-zoo train`` run
 
 from __future__ import annotations
 
+import errno
 import fcntl  # the lock; marine-zoo runs on Linux and macOS
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import asdict
 from pathlib import Path
 
-from agents.checkpoint import FINAL_NAME, RESUME_NAME, atomic_write, read_json, write_json
+from agents.checkpoint import (
+    FINAL_NAME,
+    RESUME_NAME,
+    atomic_write,
+    read_json,
+    stale_temp_files,
+    write_json,
+)
 from curriculum.config import CurriculumConfig
 from curriculum.manager import PATHS, Plan, Stage, markdown_table
 from marine_zoo.spec import TASKS
@@ -62,14 +70,21 @@ def run_kind(path: Path) -> str | None:
     return None
 
 
+#: the run directories this process holds (`claim`): a POSIX lock does not refuse its own process
+_HELD: set[Path] = set()
+
+
 @contextmanager
 def claim(path: str | Path, kind: str, flag: str = "--out") -> Iterator[Path]:
     """Hold ``path`` as the run directory of a ``kind`` run for the block, creating it if needed.
 
     Refuses, with a ValueError naming ``flag`` and the path, a file, a directory that cannot be written,
     one holding another kind of run (its config.json would be overwritten, and it could never resume),
-    and one that another process holds: two runs in one directory corrupt each other's files. The hold
-    is an exclusive ``flock`` on ``DIR/.lock``, which the system drops when the process ends, killed or not.
+    and one that another process (or this one) holds: two runs in one directory corrupt each other's files.
+    The hold is an exclusive POSIX record lock (``lockf``) on ``DIR/.lock``: the system drops it when the
+    process ends, killed or not, and a forked child (a sweep's pool worker) does not inherit it, so a lock
+    is never held by a process that is no longer the run. Once held, the temp files that writers killed
+    mid-write left in the run (`agents.checkpoint.stale_temp_files`) are removed.
     """
     path = Path(path)
     if path.exists() and not path.is_dir():
@@ -80,22 +95,62 @@ def claim(path: str | Path, kind: str, flag: str = "--out") -> Iterator[Path]:
             f"{flag} {str(path)!r} holds {KINDS[found]}; {KINDS[kind]} must not write into it: "
             f"choose another {flag}"
         )
+    in_use = ValueError(
+        f"{flag} {str(path)!r} is in use by another run (it holds {LOCK_NAME}); wait for that one to "
+        f"end, or choose another {flag}"
+    )
+    key = path.resolve()
+    if key in _HELD:  # checked before opening: closing a second descriptor would drop this process's lock
+        raise in_use
     try:
         path.mkdir(parents=True, exist_ok=True)
         lock = open(path / LOCK_NAME, "a")  # noqa: SIM115 - held open for the whole block
     except OSError as e:
-        raise ValueError(f"{flag} {str(path)!r} cannot be written: {e.strerror or e}") from None
+        where = f" ({e.filename!r})" if e.filename and e.filename != str(path) else ""
+        raise ValueError(f"{flag} {str(path)!r} cannot be written: {e.strerror or e}{where}") from None
     try:
         try:
-            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise ValueError(
-                f"{flag} {str(path)!r} is in use by another run (it holds {LOCK_NAME}); wait for that "
-                f"one to end, or choose another {flag}"
-            ) from None
-        yield path
+            fcntl.lockf(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as e:  # EAGAIN or EACCES: another process holds it
+            if e.errno not in (errno.EAGAIN, errno.EACCES):
+                raise ValueError(f"{flag} {str(path)!r} cannot be locked: {e.strerror or e}") from None
+            raise in_use from None
+        _HELD.add(key)
+        try:
+            if found == kind:  # a run of ours: what a killed writer left is no one's now
+                for stale in stale_temp_files(path):
+                    stale.unlink(missing_ok=True)
+            yield path
+        finally:
+            _HELD.discard(key)
     finally:
         lock.close()  # drops the lock
+
+
+def check_learner_dir(path: Path) -> None:
+    """Refuse, naming the file, a learner's directory that cannot be resumed as the same run: a checkpoint
+    or metrics file that is not a regular file, a checkpoint without its metrics, or a finished learner
+    (final.pt or an evaluation) whose checkpoint.pt is gone, which would otherwise be trained again from
+    scratch beside its old results. A directory with metrics but no checkpoint (killed before its first
+    one) is fine: it starts again from step 0, and its metrics are cut to that step."""
+    for name in (RESUME_NAME, "metrics.csv"):
+        f = path / name
+        if (f.exists() or f.is_symlink()) and not f.is_file():
+            raise ValueError(f"{str(f)!r} is not a regular file; the run cannot resume from {str(path)!r}")
+    if (path / RESUME_NAME).is_file():
+        if not ((path / "metrics.csv").is_file() or any(path.glob("*/metrics.csv"))):  # one per ship
+            raise ValueError(
+                f"{str(path / 'metrics.csv')!r} is missing beside {str(path / RESUME_NAME)!r}: the run's "
+                "episodes so far are lost; restore it, or choose another directory"
+            )
+        return
+    for name in (FINAL_NAME, "final_targets.pt", "evaluation.json", "evaluation-multi.json"):
+        if (path / name).exists():
+            raise ValueError(
+                f"{str(path / RESUME_NAME)!r} is missing, but {str(path / name)!r} says this run finished: "
+                "without its checkpoint it cannot train on, and would be trained again from scratch; "
+                "restore it, or choose another directory"
+            )
 
 
 def trained_on(path: str | Path) -> dict:
@@ -145,25 +200,40 @@ class RunDir:
         return read_json(path)
 
     def start(self, config: CurriculumConfig, plan: Plan) -> None:
-        """Write config.json and plan.json, or check that a run already here used the same config."""
+        """Write config.json, then plan.json; or check that the run already here has the same config and
+        a readable plan (a missing plan is made again: it follows from the config). A run without its
+        config.json (plan.json or state.json there) is refused: its settings are unknown."""
         resolved = config.to_dict()
-        previous = self.path / "config.json"
-        if previous.is_file():
-            old = read_json(previous, "curriculum config")
+        previous, saved = self.path / "config.json", self.path / "plan.json"
+        if previous.exists() or previous.is_symlink():
+            old = read_json(previous, "curriculum config")  # a damaged one (or a directory) is named
             changed = sorted(k for k in set(old) | set(resolved) if old.get(k) != resolved.get(k))
             if changed:
                 raise ValueError(
                     f"{self.path} holds a run with another config (differs in {changed}); "
                     "re-run with the same config to resume, or choose a new --out"
                 )
-            return
-        self.write_json(self.path / "plan.json", plan.to_dict())
-        self.write_json(previous, resolved)
+            if saved.exists():  # a damaged one is named, not left as it is
+                try:
+                    Plan.from_dict(read_json(saved, "curriculum plan"))
+                except (TypeError, ValueError) as e:
+                    reason = str(e) if str(saved) in str(e) else f"{str(saved)!r} is damaged: {e}"
+                    raise ValueError(f"{reason}; delete it to have it made again from config.json") from None
+                return
+        else:
+            found = [n for n in ("plan.json", "state.json") if (self.path / n).exists()]
+            if found:
+                raise ValueError(
+                    f"{str(previous)!r} is missing, but {self.path} holds a curriculum run "
+                    f"({', '.join(found)}): its settings are unknown; restore the file, or choose a new --out"
+                )
+            self.write_json(previous, resolved)  # first: a run killed after it has its settings
+        self.write_json(saved, plan.to_dict())
 
     def state(self) -> dict:
         """Per-stage progress from state.json ({} before the first stage); a damaged file is refused."""
         p = self.path / "state.json"
-        if not p.is_file():
+        if not (p.exists() or p.is_symlink()):  # a directory there is named by read_json
             return {}
         stages = read_json(p, "curriculum state").get("stages")
         if not isinstance(stages, dict):
@@ -224,10 +294,18 @@ def _check_record(path: Path, task: str, record) -> None:
     """A stage's record in state.json has what the runner reads from it."""
     if not isinstance(record, dict):
         raise ValueError(f"{str(path)!r}: stage {task!r} is not an object: {record!r}")
+    if not isinstance(record.get("done", False), bool):  # "yes", 1: not the runner's; refuse, not guess
+        raise ValueError(
+            f"{str(path)!r}: stage {task!r} has done = {record['done']!r}; it must be true or false"
+        )
     needed = _STAGE_KEYS + (_DONE_KEYS if record.get("done") else ())
     missing = [key for key in needed if key not in record]
     if missing:
         raise ValueError(f"{str(path)!r}: stage {task!r} is missing {missing}")
+    if record["done"] and not isinstance(record["mastered"], bool):
+        raise ValueError(
+            f"{str(path)!r}: stage {task!r} has mastered = {record['mastered']!r}; it must be true or false"
+        )
     try:
         Stage.from_dict(record["stage"])
     except (TypeError, ValueError) as e:

@@ -28,8 +28,10 @@ from agents import (
     format_multi_table,
 )
 from agents.checkpoint import FINAL_NAME, RESUME_NAME
+from agents.checkpoint import load as load_checkpoint
 from agents.dqn import chain_callbacks
 from agents.evaluation import PROBES_NAME, StopWhenMastered, format_table
+from agents.metrics_log import check_metrics, read_metrics
 from agents.multi import OWN, multi_ship_env
 from agents.transfer import PLANNER
 from agents.transfer_metrics import curve_from_metrics, transfer_report
@@ -37,7 +39,7 @@ from curriculum import run_spec
 from curriculum.config import EXPERT_PREFIX, SCRIPTED, SELF, CurriculumConfig
 from curriculum.manager import PATHS, CurriculumManager, Stage, markdown_table
 from curriculum.run_spec import RunSpec, transfer_config
-from curriculum.rundir import RunDir, claim, stage_dict
+from curriculum.rundir import RunDir, check_learner_dir, claim, stage_dict
 from marine_zoo.spec import TASKS
 
 
@@ -105,6 +107,7 @@ def train(config: CurriculumConfig, stage: Stage, out: Path, expert_dir: Path | 
         n = TASKS[stage.task].n_targets
         env = run_spec.make_env(stage.task, **config.env_kwargs(), learning_targets=n, target_policy=driver)
     agent = spec.learner(out, env)
+    check_metrics(out, agent.step, agent.episode)  # a stage's metrics cut behind its back: named, not gapped
     start = agent.step
     env = hooks.training_env(env, agent)
     probe = StopWhenMastered(
@@ -228,9 +231,44 @@ def run(config: CurriculumConfig, out: str | Path, progress: bool = True, rerun:
     another process is running in, is refused before anything is written. ``rerun`` records the run
     into ``out/recording.rrd`` (`agents.recording.RunRecorder`).
     """
-    check_targets(config, CurriculumManager(list(config.tasks), config.weights, config.policy).plan())
+    check_stages(config, CurriculumManager(list(config.tasks), config.weights, config.policy).plan())
     with claim(out, "curriculum"):
         return _run(config, RunDir(out), progress, rerun)
+
+
+def check_stages(config: CurriculumConfig, plan) -> None:
+    """Build what every stage may train, once, before the run directory is touched: so that a value the
+    config implies fails now, and not after the stages before it trained. Each stage's run spec with every
+    expert the runner may pick for it (the plan's, any earlier task when stages go unmastered, none, the
+    planner override), and each stage's training env (the batched env for pqn, the ships' env for
+    learning targets)."""
+    check_targets(config, plan)
+    for n, planned in enumerate(plan.stages):
+        earlier = [s.task for s in plan.stages[:n]]
+        choices = [plan.expert_for(planned.task, []), *(plan.expert_for(planned.task, [t]) for t in earlier),
+                   pick_expert(config, plan, planned, earlier)]  # fmt: skip
+        for stage in choices:
+            source = None if stage.expert is None else PLANNER if stage.expert == PLANNER else "expert"
+            try:
+                spec = stage_spec(config, stage, source)
+            except (TypeError, ValueError) as e:
+                raise ValueError(f"stage {stage.task} (expert {stage.expert or 'none'}): {e}") from None
+        mode = config.target_mode(planned.task)
+        try:
+            if mode != SCRIPTED and spec.dqn.learns_batched:
+                raise ValueError(f"targets.{planned.task} = {mode!r} needs a DQN on one env (not pqn or "
+                                 "batched): the batched env runs scripted traffic only")  # fmt: skip
+            if mode == SELF:
+                env = multi_ship_env(planned.task, TASKS[planned.task].n_targets, **config.env_kwargs())
+            elif mode != SCRIPTED:
+                env = run_spec.make_env(planned.task, **config.env_kwargs(),
+                                        learning_targets=TASKS[planned.task].n_targets,
+                                        target_policy=lambda obs: 0)  # fmt: skip
+            else:
+                env = spec.make_training_env()
+            env.close()
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"stage {planned.task}: {e}") from None
 
 
 def check_targets(config: CurriculumConfig, plan) -> None:
@@ -249,13 +287,14 @@ def check_targets(config: CurriculumConfig, plan) -> None:
 def _run(config: CurriculumConfig, rundir: RunDir, progress: bool, rerun: bool) -> dict:
     plan = CurriculumManager(list(config.tasks), config.weights, config.policy).plan()
     rundir.start(config, plan)
+    state = rundir.state()
+    _check_stage_dirs(config, rundir, state)  # before anything is written: the recording, a stage's files
     hooks = NoHooks()
     if rerun:
         from agents.recording import RunRecorder  # rerun only when asked for
 
         hooks = RunRecorder(rundir.path, make_env(config, config.tasks[0]))  # its obs type picks the layout
     print(f"Curriculum into {rundir.path}\n\n{plan.table()}\n", flush=True)
-    state = rundir.state()
     started = time.monotonic()
     total_budget = sum(config.budget(t) for t in plan.tasks)
     done_budget = sum(config.budget(t) for t in plan.tasks if state.get(t, {}).get("done"))
@@ -333,6 +372,45 @@ def _run(config: CurriculumConfig, rundir: RunDir, progress: bool, rerun: bool) 
         text = _summary_with_ships(rundir, summary, state)
     print(text, flush=True)
     return summary
+
+
+def _check_stage_dirs(config: CurriculumConfig, rundir: RunDir, state: dict) -> None:
+    """Before a re-run writes anything: a stage that state.json marks done must still hold its final policy,
+    readable (later stages learn from it; a finished run must not report a stage it no longer has), and its
+    metrics; its evaluation.json, a copy of its record in state.json, is written again from there when it
+    is missing or damaged. Any other stage directory must resume as the same run
+    (`curriculum.rundir.check_learner_dir`). A done stage's checkpoint.pt is not read again."""
+    for task in config.tasks:
+        record = state.get(task, {})
+        for baseline in (False, True):
+            folder = rundir.stage_dir(task, baseline)
+            done = record.get("done") and (not baseline or "baseline" in record)
+            if not done:
+                if folder.is_dir():
+                    check_learner_dir(folder)
+                continue
+            final = folder / FINAL_NAME
+            if not final.is_file():
+                raise ValueError(f"{str(rundir.path / 'state.json')!r} marks stage {folder.name} done, but "
+                                 f"{str(final)!r} is missing: restore it, or use a new --out")  # fmt: skip
+            finished = load_checkpoint(final).counters.episode  # a damaged file is named
+            metrics = _metrics_dir(config, task, folder) / "metrics.csv"
+            episodes = [r.get("episode") for r in read_metrics(metrics)]  # a missing or damaged file: named
+            if config.target_mode(task) == SELF:  # one learner for every ship: it counts all their episodes
+                finished = len(episodes)
+            if episodes != [str(i) for i in range(finished)]:
+                raise ValueError(f"{str(metrics)!r} is damaged: it does not hold the stage's {finished} "
+                                 f"episodes ({FINAL_NAME}'s) in order; restore it")  # fmt: skip
+            copies = {"evaluation.json": (record["baseline"] if baseline else record)["evaluation"]}
+            if not baseline and "multi_evaluation" in record:
+                copies["evaluation-multi.json"] = record["multi_evaluation"]
+            for name, data in copies.items():
+                try:
+                    same = rundir.read_json(folder / name) == data
+                except (OSError, ValueError):
+                    same = False
+                if not same:
+                    rundir.write_json(folder / name, data)
 
 
 def _summary_with_ships(rundir: RunDir, summary: dict, state: dict) -> str:

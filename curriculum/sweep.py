@@ -35,10 +35,16 @@ from __future__ import annotations
 
 import copy
 import csv
+import ctypes
+import glob
 import io
 import itertools
 import json
 import math
+import os
+import signal
+import sys
+import threading
 import time
 from collections.abc import Callable, Iterable
 from contextlib import contextmanager
@@ -47,7 +53,7 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.checkpoint import FINAL_NAME, atomic_write, read_json, write_json
+from agents.checkpoint import FINAL_NAME, TEMP_NAME, atomic_write, read_json, write_json
 from curriculum.config import tomllib
 from curriculum.run_spec import RunSpec, transfer_config
 from marine_zoo.spec import TASKS
@@ -239,7 +245,8 @@ def references_job(job: dict) -> dict:
 
 def execute(jobs: list[dict], fn: Callable, backend: str, workers: int, address: str | None,
             done: Callable[[dict, dict], None]) -> None:  # fmt: skip
-    """Run ``fn`` on every job on the backend, calling ``done(job, result)`` as each one finishes."""
+    """Run ``fn`` on every job on the backend, calling ``done(job, result)`` as each one finishes. A job that
+    raises stops the run: the jobs not started are cancelled, those under way finish (and are kept)."""
     if not jobs:
         return
     if backend == "ray":
@@ -252,10 +259,54 @@ def execute(jobs: list[dict], fn: Callable, backend: str, workers: int, address:
         return
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=die_with, initargs=(os.getpid(),))
+    try:
         futures = {pool.submit(fn, job): job for job in jobs}
         for future in as_completed(futures):
             done(futures[future], future.result())
+    finally:  # a failed trial is reported now, not after every other trial has trained
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+#: prctl(2)'s option that signals a process when its parent dies (linux/prctl.h)
+PR_SET_PDEATHSIG = 1
+
+
+def die_with(parent: int) -> None:
+    """A pool worker's initializer: end the worker when the sweep process ``parent`` dies, by SIGKILL or
+    SIGTERM as well as by an exception, so that no trial trains on unseen after it (writing into a run that
+    a re-run then resumes beside it). On Linux the kernel kills the worker with its parent
+    (``PR_SET_PDEATHSIG``); everywhere a watchdog thread ends it within a second of the parent's end."""
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):  # no libc symbol: the watchdog alone
+            pass
+    direct = os.getppid() == parent  # fork: the sweep is the parent (else a fork server is)
+    if not direct and not _alive(parent):  # it died before the prctl took hold
+        os._exit(1)
+    threading.Thread(target=_watch, args=(parent, direct), name="watch-parent", daemon=True).start()
+
+
+def _watch(parent: int, direct: bool) -> None:
+    while (os.getppid() == parent) if direct else _alive(parent):
+        time.sleep(0.5)
+    os._exit(1)  # the sweep is gone: its lock and its bookkeeping with it
+
+
+def _alive(pid: int) -> bool:
+    """Whether process ``pid`` runs (a zombie, dead but not yet reaped, does not)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rpartition(")")[2].split()[0] != "Z"
+    except (OSError, IndexError):
+        return True  # no /proc (macOS): kill(0) is all there is
 
 
 @contextmanager
@@ -300,6 +351,7 @@ def run(config: SweepConfig, out: str | Path, backend: str = "local", workers: i
             raise ValueError(f"{str(out)!r} holds a sweep with another config; choose another --out")
         write_json(saved, config.raw)
         experts, trials = plan(config, out)
+        check_files(out, experts, trials)  # a damaged file is named now, not after hours of training
         trials_todo = [j for j in trials if not (Path(j["dir"]) / "evaluation.json").is_file()]
         # an expert is (re)trained only for a trial still to run: a sweep restored from its committed small
         # files (trials' trial.json and evaluation.json, no checkpoints) retrains just what it needs
@@ -320,7 +372,7 @@ def run(config: SweepConfig, out: str | Path, backend: str = "local", workers: i
                 tasks[job["task"]] = references_job(job)
             write_json(references, tasks)
         rows = collect(config, out)
-        write_results(out, rows, read_json(references, "references"))
+        write_results(out, rows, read_references(references))
         return rows
 
 
@@ -341,7 +393,9 @@ def plan(config: SweepConfig, out: Path) -> tuple[list[dict], list[dict]]:
             trial_dir = out / "trials" / f"{index:03d}-s{seed}"
             trial_dir.mkdir(parents=True, exist_ok=True)
             info = {"label": setting.label, "changes": setting.changes, "settings": v, "seed": seed}
-            if not (trial_dir / "trial.json").is_file():
+            if (trial_dir / "trial.json").exists():  # this sweep's trial? (sweep.json lost, another config)
+                _check_trial(trial_dir / "trial.json", info)
+            else:
                 write_json(trial_dir / "trial.json", info)
             trials.append({"dir": str(trial_dir), "spec": trial_spec(v, seed, expert_dir),
                            "expert_dir": None if expert_dir is None else str(expert_dir),
@@ -353,6 +407,19 @@ def plan(config: SweepConfig, out: Path) -> tuple[list[dict], list[dict]]:
             "two settings train different experts on the same task; give them one expert setting"
         )
     return list(experts.values()), trials
+
+
+def _check_trial(path: Path, info: dict) -> None:
+    """A trial.json already there must be of the trial ``info`` describes: its settings may lack keys that
+    came later (their defaults), never hold other values."""
+    old, new = read_trial(path), json.loads(json.dumps(info))
+    differs = sorted(
+        k for k, v in new["settings"].items() if k in old["settings"] and old["settings"][k] != v
+    )
+    differs += ["seed"] if old["seed"] != new["seed"] else []
+    if differs:
+        raise ValueError(f"{str(path)!r} is a trial with other settings (differs in {differs}): the "
+                         "directory holds another sweep; choose another --out")  # fmt: skip
 
 
 def _expert_values(v: dict) -> dict:
@@ -390,9 +457,9 @@ class Progress:
 
 def collect(config: SweepConfig, out: Path) -> list[dict]:
     rows = []
-    for trial_dir in sorted((out / "trials").iterdir()):
-        info = read_json(trial_dir / "trial.json", "trial settings")
-        ev = read_json(trial_dir / "evaluation.json", "trial evaluation")
+    for trial_dir in sorted(d for d in (out / "trials").iterdir() if d.is_dir()):
+        info = read_trial(trial_dir / "trial.json")
+        ev = read_evaluation(trial_dir / "evaluation.json")
         e = ev["evaluation"]
         rows.append({
             "trial": trial_dir.name, "label": info["label"], **info["changes"], "seed": info["seed"],
@@ -402,6 +469,99 @@ def collect(config: SweepConfig, out: Path) -> list[dict]:
             "auc": round(float(np.mean(ev["curve"][1])), 4), "wall_s": ev["wall_s"], "curve": ev["curve"],
         })  # fmt: skip
     return rows
+
+
+# ------------------------------------------------------------------------------ reading the files back
+def _damaged(path: Path, what: str, needs: str, again: str = "") -> ValueError:
+    return ValueError(f"{str(path)!r} is not {what}: it needs {needs}{again}")
+
+
+def read_trial(path: Path) -> dict:
+    """A trial's trial.json, checked for what `collect` reads of it."""
+    info = read_json(path, "trial's settings")
+    settings = info.get("settings")
+    if not (isinstance(info.get("label"), str) and isinstance(info.get("changes"), dict)
+            and isinstance(settings, dict) and isinstance(settings.get("task"), str)
+            and isinstance(info.get("seed"), int)):  # fmt: skip
+        raise _damaged(path, "a trial's settings", "label, changes, settings (with task) and seed",
+                       "; delete it to have the sweep write it again")  # fmt: skip
+    return info
+
+
+def read_evaluation(path: Path) -> dict:
+    """A trial's or expert's evaluation.json, checked for what `collect` and the progress lines read."""
+    ev = read_json(path, "trial evaluation")
+    e, curve = ev.get("evaluation"), ev.get("curve")
+    ok = (
+        isinstance(e, dict)
+        and all(isinstance(e.get(m), dict) and {"value", "lo", "hi"} <= set(e[m]) for m in METRICS)
+        and isinstance(ev.get("steps"), int)
+        and _is_number(ev.get("wall_s"))
+        and isinstance(curve, list)
+        and len(curve) == 2
+        and all(isinstance(c, list) and c and all(map(_is_number, c)) for c in curve)
+        and len(curve[0]) == len(curve[1])
+    )
+    if not ok:
+        raise _damaged(path, "a trial's evaluation", f"evaluation (with {', '.join(METRICS)}), steps, wall_s "
+                       "and curve", "; delete it to have the trial evaluated again")  # fmt: skip
+    return ev
+
+
+def read_references(path: Path) -> dict:
+    """references.json: per task, per reference policy, its evaluation."""
+    data = read_json(path, "sweep's references")
+    for refs in data.values():
+        policies = refs.values() if isinstance(refs, dict) else [None]
+        if not all(isinstance(r, dict) and "value" in _mapping(r.get("success_rate")) for r in policies):
+            raise _damaged(path, "a sweep's references", "per task, each reference policy's evaluation",
+                           "; delete it to have the sweep evaluate them again")  # fmt: skip
+    return data
+
+
+#: what a row of results.json holds that the report reads
+ROW_KEYS = ("label", "task", "seed", "success_rate", "goal_time", "auc", "curve")
+
+
+def read_results(out: Path) -> dict:
+    """results.json of the sweep in ``out``, checked for what `report` reads."""
+    path = Path(out) / "results.json"
+    if not path.is_file():
+        what = "a sweep that has not finished" if (Path(out) / "sweep.json").is_file() else "no sweep"
+        raise ValueError(f"{str(out)!r} holds {what}: there is no {str(path)!r} to report from")
+    data = read_json(path, "sweep's results")
+    rows = data.get("rows")
+    ok_rows = isinstance(rows, list) and all(isinstance(r, dict) and set(ROW_KEYS) <= set(r) for r in rows)
+    if not (ok_rows and isinstance(data.get("references"), dict)):
+        raise _damaged(path, "a sweep's results", f"rows (each with {', '.join(ROW_KEYS)}) and references",
+                       "; run the sweep again to write it")  # fmt: skip
+    return data
+
+
+def _mapping(v) -> dict:
+    return v if isinstance(v, dict) else {}
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def check_files(out: Path, experts: list[dict], trials: list[dict]) -> None:
+    """Read back what a re-run relies on before it trains: every trial's trial.json, every finished job's
+    evaluation.json and the references; a job still to run must resume as the same run
+    (`curriculum.rundir.check_learner_dir`). A damaged file raises a ValueError naming it."""
+    from curriculum.rundir import check_learner_dir
+
+    for job in [*experts, *trials]:
+        folder = Path(job["dir"])
+        if job in trials:
+            read_trial(folder / "trial.json")
+        if (folder / "evaluation.json").exists():
+            read_evaluation(folder / "evaluation.json")
+        else:
+            check_learner_dir(folder)
+    if (out / "references.json").exists():
+        read_references(out / "references.json")
 
 
 def write_results(out: Path, rows: list[dict], references: dict) -> None:
@@ -416,38 +576,68 @@ def write_results(out: Path, rows: list[dict], references: dict) -> None:
     figures(out, rows, references)
 
 
-def summary(rows: list[dict]) -> list[dict]:
-    """Per setting: the mean over seeds of success, goal time and AUC, with 95% intervals."""
+#: the range each quantity of a row can take: its intervals stay inside
+BOUNDS = {"success_rate": (0.0, 1.0), "goal_time": (0.0, math.inf), "auc": (0.0, 1.0)}
+#: and the range of a paired difference (success, AUC) and a ratio (goal time)
+PAIRED_BOUNDS = {"success_rate": (-1.0, 1.0), "auc": (-1.0, 1.0), "goal_time_ratio": (0.0, math.inf)}
+
+
+def over_seeds(values: list[float], bounds: tuple[float, float]) -> tuple[float, float, float]:
+    """(mean, lo, hi) of per-seed ``values``: the 95% t interval, inside ``bounds``. One value has no
+    spread to estimate a width from, so its interval is all of ``bounds`` (one seed cannot tell a result
+    from luck); none gives nans."""
     from agents.stats import mean_interval
 
+    if not values:
+        return (math.nan,) * 3
+    if len(values) == 1:
+        return (float(values[0]), *bounds)
+    return mean_interval(values, bounds=bounds)
+
+
+def _has(value) -> bool:
+    """A measured value: not None (JSON's nan, as a goal time without a successful episode) nor nan."""
+    return value is not None and value == value
+
+
+def summary(rows: list[dict]) -> list[dict]:
+    """Per setting: the mean over seeds of success, goal time and AUC, with 95% intervals. A mean is over
+    the seeds that measured it (a seed without a successful episode has no goal time): ``n`` says how many
+    per quantity, ``seeds`` how many trials the setting has."""
     out = []
     for label in dict.fromkeys(r["label"] for r in rows):
         mine = [r for r in rows if r["label"] == label]
-        entry = {"label": label, "seeds": len(mine)}
-        for metric, bounds in (("success_rate", (0.0, 1.0)), ("goal_time", (0.0, math.inf)),
-                               ("auc", (0.0, 1.0))):  # fmt: skip
-            # None (JSON's nan): no successful episode, so no goal time
-            values = [r[metric] for r in mine if r[metric] is not None and r[metric] == r[metric]]
-            entry[metric] = mean_interval(values, bounds=bounds) if values else (math.nan,) * 3
+        entry = {"label": label, "seeds": len(mine), "n": {}}
+        for metric, bounds in BOUNDS.items():
+            values = [r[metric] for r in mine if _has(r[metric])]
+            entry[metric] = over_seeds(values, bounds)
+            entry["n"][metric] = len(values)
         out.append(entry)
     return out
+
+
+def _cell(t, n: int, of: int, fmt: str = "{:.3f}") -> str:
+    """``mean [lo, hi]``, with ``(n=k)`` when fewer than all ``of`` seeds (or pairs) measured it."""
+    if t[0] != t[0]:
+        return "-"
+    text = f"{fmt.format(t[0])} [{fmt.format(t[1])}, {fmt.format(t[2])}]"
+    return text if n == of else f"{text} (n={n})"
 
 
 def markdown(rows: list[dict], references: dict) -> str:
     """The per-setting table (means over seeds with 95% intervals) beside the references."""
     from curriculum.manager import markdown_table
 
-    def cell(t, fmt="{:.3f}"):
-        return "-" if t[0] != t[0] else f"{fmt.format(t[0])} [{fmt.format(t[1])}, {fmt.format(t[2])}]"
-
-    table = [[e["label"], str(e["seeds"]), cell(e["success_rate"]), cell(e["goal_time"], "{:.1f}"),
-              cell(e["auc"])] for e in summary(rows)]  # fmt: skip
+    table = [[e["label"], str(e["seeds"]), _cell(e["success_rate"], e["n"]["success_rate"], e["seeds"]),
+              _cell(e["goal_time"], e["n"]["goal_time"], e["seeds"], "{:.1f}"),
+              _cell(e["auc"], e["n"]["auc"], e["seeds"])] for e in summary(rows)]  # fmt: skip
     for task, refs in references.items():
         table += [[f"{name} (Task {task})", "-", f"{r['success_rate']['value']:.3f}", "-", "-"]
                   for name, r in refs.items()]  # fmt: skip
-    return markdown_table(
-        ["setting", "seeds", "success", "goal time", "AUC (mean success in training)"], table
-    )
+    note = ("Means over seeds with 95% t intervals, inside each quantity's range (one seed: the whole range);"
+            " (n=k): only k seeds measured it (goal time: those with a successful episode).")  # fmt: skip
+    header = ["setting", "seeds", "success", "goal time", "AUC (mean success in training)"]
+    return f"{markdown_table(header, table)}\n\n{note}"
 
 
 def _is_reference(row: dict, against: str) -> bool:
@@ -461,9 +651,8 @@ def _is_reference(row: dict, against: str) -> bool:
 
 def paired(rows: list[dict], against: str) -> list[dict]:
     """Per setting, its difference from the reference rows ``against`` of the same task and seed: success
-    and AUC as differences, goal time as a ratio, each a mean over the pairs with a 95% t interval."""
-    from agents.stats import mean_interval
-
+    and AUC as differences (in [-1, 1]), goal time as a ratio (>= 0, over the pairs where both found the
+    goal), each a mean over the pairs with a 95% t interval inside that range; ``n``: the pairs of each."""
     refs = {(r["task"], r["seed"]): r for r in rows if _is_reference(r, against)}
     if not refs:
         labels = sorted(dict.fromkeys(r["label"] for r in rows))
@@ -479,13 +668,15 @@ def paired(rows: list[dict], against: str) -> list[dict]:
         ]
         if not pairs:
             continue
-        entry = {"label": label, "pairs": len(pairs)}
+        entry = {"label": label, "pairs": len(pairs), "n": {}}
         for metric in ("success_rate", "auc"):
-            entry[metric] = mean_interval([a[metric] - b[metric] for a, b in pairs])
-        ratios = [a["goal_time"] / b["goal_time"] for a, b in pairs if a["goal_time"] and b["goal_time"]]
-        entry["goal_time_ratio"] = (
-            mean_interval(ratios, bounds=(0.0, math.inf)) if ratios else (math.nan,) * 3
-        )
+            values = [a[metric] - b[metric] for a, b in pairs if _has(a[metric]) and _has(b[metric])]
+            entry[metric] = over_seeds(values, PAIRED_BOUNDS[metric])
+            entry["n"][metric] = len(values)
+        ratios = [a["goal_time"] / b["goal_time"] for a, b in pairs if _has(a["goal_time"]) and
+                  _has(b["goal_time"]) and b["goal_time"] > 0]  # fmt: skip
+        entry["goal_time_ratio"] = over_seeds(ratios, PAIRED_BOUNDS["goal_time_ratio"])
+        entry["n"]["goal_time_ratio"] = len(ratios)
         out.append(entry)
     return out
 
@@ -493,12 +684,11 @@ def paired(rows: list[dict], against: str) -> list[dict]:
 def paired_markdown(rows: list[dict], against: str) -> str:
     from curriculum.manager import markdown_table
 
-    def cell(t, signed=True):
-        f = "{:+.3f}" if signed else "{:.3f}"
-        return "-" if t[0] != t[0] else f"{f.format(t[0])} [{f.format(t[1])}, {f.format(t[2])}]"
+    def cells(e: dict) -> list[str]:
+        columns = (("success_rate", "{:+.3f}"), ("goal_time_ratio", "{:.3f}"), ("auc", "{:+.3f}"))
+        return [_cell(e[m], e["n"][m], e["pairs"], fmt) for m, fmt in columns]
 
-    table = [[e["label"], str(e["pairs"]), cell(e["success_rate"]), cell(e["goal_time_ratio"], signed=False),
-              cell(e["auc"])] for e in paired(rows, against)]  # fmt: skip
+    table = [[e["label"], str(e["pairs"]), *cells(e)] for e in paired(rows, against)]
     return markdown_table(
         ["setting", "pairs", f"success - {against}", f"goal time / {against}", f"AUC - {against}"], table
     )
@@ -537,8 +727,13 @@ def figures(out: Path, rows: list[dict], references: dict) -> None:
     for ax, metric, name in panels:
         mean = np.array([e[metric][0] for e in entries])
         err = np.array([[e[metric][0] - e[metric][1], e[metric][2] - e[metric][0]] for e in entries]).T
-        ax.bar(x, mean, yerr=np.nan_to_num(err), capsize=4, color="tab:blue", alpha=0.8)
-        ax.set_xticks(x, [e["label"] for e in entries], rotation=30, ha="right", fontsize=8)
+        # an unbounded side (goal time over one seed) is drawn up to the tallest bar's finite reach
+        top = np.nanmax(np.where(np.isfinite(err[1]), mean + err[1], mean), initial=0.0)
+        err = np.where(np.isinf(err), np.clip(top - mean, 0, None), np.nan_to_num(err))
+        ax.bar(x, np.nan_to_num(mean), yerr=err, capsize=4, color="tab:blue", alpha=0.8)
+        labels = [e["label"] if e["n"][metric] == e["seeds"] else f"{e['label']} (n={e['n'][metric]})"
+                  for e in entries]  # fmt: skip
+        ax.set_xticks(x, labels, rotation=30, ha="right", fontsize=8)
         ax.set_ylabel(name)
     for task, refs in references.items():
         for (name, r), style in zip(refs.items(), (":", "--", "-.")):
@@ -562,6 +757,11 @@ SMALL_FILES = ("sweep.json", "references.json", "results.csv", "results.json", "
 TRIAL_FILES = ("trial.json", "evaluation.json")
 
 
+#: the checks of the files `export` copies (results.json's takes the sweep's directory)
+READERS = {"trial.json": read_trial, "evaluation.json": read_evaluation, "references.json": read_references,
+           "results.json": read_results}  # fmt: skip
+
+
 def export(out: str | Path, dest: str | Path) -> list[Path]:
     """Copy a sweep's small files (no checkpoints, no metrics, no experts) from ``out`` to ``dest``; a sweep
     run with ``--out`` a copy of ``dest`` resumes from them, retraining only what its missing trials need."""
@@ -570,11 +770,20 @@ def export(out: str | Path, dest: str | Path) -> list[Path]:
         raise ValueError(f"{str(out)!r} holds no sweep (no sweep.json)")
     files = [out / n for n in SMALL_FILES if (out / n).is_file()]
     files += [f for n in TRIAL_FILES for f in sorted(out.glob(f"trials/*/{n}"))]
+    # what is copied is what a restored sweep resumes from: a damaged file is named, and nothing copied
+    read_json(out / "sweep.json", "sweep config")
+    for f in files:
+        if f.name in READERS:
+            READERS[f.name](out if f.name == "results.json" else f)
     copied = []
     for f in files:
         target = dest / f.relative_to(out)
         target.parent.mkdir(parents=True, exist_ok=True)
         atomic_write(target, lambda fh, f=f: fh.write(f.read_bytes()))
+        # an export killed while writing this file left its temp file: the file is whole now
+        for stale in target.parent.glob(f".{glob.escape(target.name)}.*.tmp"):
+            if TEMP_NAME.match(stale.name):
+                stale.unlink(missing_ok=True)
         copied.append(target)
     return copied
 
@@ -582,7 +791,7 @@ def export(out: str | Path, dest: str | Path) -> list[Path]:
 def report(out: str | Path, against: str | None = None) -> str:
     """Redraw the figures from ``out/results.json`` alone and return the table, and with ``against`` the
     paired differences from those reference trials (same task and seed)."""
-    data = read_json(Path(out) / "results.json", "sweep results")
+    data = read_results(Path(out))
     figures(Path(out), data["rows"], data["references"])
     text = markdown(data["rows"], data["references"])
     if against is not None:

@@ -81,12 +81,16 @@ from __future__ import annotations
 
 import inspect
 import math
+import sys
 import warnings
+from collections.abc import Mapping
 
 import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
+from pettingzoo.utils.conversions import parallel_to_aec_wrapper
+from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
 from marine_zoo.actions import make_actions
 from marine_zoo.colreg import ComplianceLog, encounter, port_turn
@@ -97,7 +101,13 @@ from marine_zoo.rules import EVENTS, event_code, swept_gap
 from marine_zoo.scenario import check_capacity, parse_scenario, sample_placement
 from marine_zoo.scenarios import IMAZU_CASES, IMAZU_TASK, imazu
 from marine_zoo.spec import MAX_SPEED, TaskSpec, get_task
-from marine_zoo.validation import check_bool, check_non_negative_int, check_positive_int
+from marine_zoo.validation import (
+    InputTypeError,
+    check_bool,
+    check_non_negative_int,
+    check_options,
+    check_positive_int,
+)
 from marine_zoo.world import Obstacle, World
 
 OWN = "own_ship"
@@ -142,7 +152,7 @@ class MarineZooEnv(ParallelEnv):
         self.render_mode = render_mode
         self.max_cycles_override = max_cycles
         self.end_on_own_done = check_bool("end_on_own_done", end_on_own_done)
-        self.reward_fn = make_reward(reward, **(reward_options or {}))
+        self.reward_fn = make_reward(reward, **check_options("reward_options", reward_options))
         if imazu_case is not None:
             if self.task.name != IMAZU_TASK.name:
                 raise ValueError(f"imazu_case={imazu_case!r} needs task='Imazu', got task {self.task.name!r}")
@@ -170,13 +180,20 @@ class MarineZooEnv(ParallelEnv):
         self.placement = None
         self._window = None  # the render() window, made at the first render()
         self.agents: list[str] = []
+        self._phase = "new"  # "new" (never reset), "running" (reset: an episode, live or ended), "closed"
 
     # PettingZoo looks spaces up through these; they return the cached objects.
     def observation_space(self, agent: str) -> spaces.Space:
-        return self.observation_spaces[agent]
+        try:
+            return self.observation_spaces[agent]
+        except (KeyError, TypeError):
+            raise ValueError(f"unknown agent {agent!r}; allowed: {self.possible_agents}") from None
 
     def action_space(self, agent: str) -> spaces.Space:
-        return self.action_spaces[agent]
+        try:
+            return self.action_spaces[agent]
+        except (KeyError, TypeError):
+            raise ValueError(f"unknown agent {agent!r}; allowed: {self.possible_agents}") from None
 
     @property
     def max_cycles(self) -> int:
@@ -199,7 +216,11 @@ class MarineZooEnv(ParallelEnv):
     # ------------------------------------------------------------------ episode
     def reset(self, seed: int | None = None, options: dict | None = None):
         if seed is not None:
-            self.np_random, _ = seeding.np_random(seed)
+            self.np_random, _ = seeding.np_random(check_non_negative_int("seed", seed))
+        if options is not None and not isinstance(options, Mapping):
+            raise InputTypeError(
+                f"reset options must be a dict (keys {list(RESET_OPTIONS)}), got {options!r}"
+            )
         options = options or {}
         bad = sorted(set(options) - set(RESET_OPTIONS))
         if bad:  # a warning, not an error: PettingZoo's API test passes options no env knows
@@ -217,6 +238,7 @@ class MarineZooEnv(ParallelEnv):
             placement = sample_placement(self.task, self.learning_targets, self.np_random)
         #: where this episode started (a `marine_zoo.scenario.Placement`: a scenario the batched env takes)
         self.placement = placement
+        self._phase = "running"
 
         t = self.task
         self.world = World(t.width, t.height, t.goal_band)
@@ -245,7 +267,12 @@ class MarineZooEnv(ParallelEnv):
 
     def step(self, actions: dict):
         if not self.agents:
-            raise ValueError("step() called with no live agents; call reset() first")
+            raise ValueError(self._not_live())
+        if type(actions) is not dict and not isinstance(actions, Mapping):
+            raise InputTypeError(
+                f"step() takes a dict of actions {{agent: action}} for the live agents {self.agents}, "
+                f"got {actions!r}"
+            )
         w = self.world
         if actions.keys() != self._live:
             self._check_actions(actions)
@@ -300,12 +327,40 @@ class MarineZooEnv(ParallelEnv):
         self._live = set(self.agents)
         return observations, rewards, terminations, truncations, infos
 
-    def _check_actions(self, actions: dict) -> None:
+    def _check_actions(self, actions: Mapping) -> None:
         missing = [a for a in self.agents if a not in actions]
         if missing:
             raise ValueError(f"no action for live agent(s) {missing}; actions are needed for {self.agents}")
-        extra = sorted(set(actions) - self._live)
+        extra = sorted(set(actions) - self._live, key=repr)
         raise ValueError(f"actions for agent(s) {extra} that are not live; live: {self.agents}")
+
+    def check_action(self, agent: str, action) -> None:
+        """Raise what `step` would for ``agent``'s ``action`` (ValueError, or a TypeError that is a
+        ValueError too for a wrong type, naming both), without stepping (the AEC form checks each action
+        as it is given)."""
+        self.actions_type.command(action, agent)
+
+    def _not_live(self) -> str:
+        """Why `step` cannot run now: never reset, closed, or its episode over (with what to do)."""
+        if self._phase == "new":
+            return "step() called before reset(); call reset() first"
+        if self._phase == "closed":
+            return "step() called after close(); call reset() to start a new episode"
+        ended = (
+            "step() called with no live agents: the episode ended at the last step (every agent "
+            "terminated or truncated); call reset() first."
+        )
+        if _called_from("supersuit"):
+            return (
+                f"{ended} SuperSuit stepped it on: its black_death_v3 (3.11) waits for every agent to be "
+                "terminated *and* truncated at once, and each agent here ends one way or the other, so it "
+                "never sees the end (SuperSuit's bug, fixed upstream in PR #265 but not released). Wrap the "
+                "env in marine_zoo.wrappers.BlackDeath instead of supersuit.black_death_v3 (docs/clients.md)."
+            )
+        return (
+            f"{ended} A wrapper that keeps finished agents in every dict until all are done: "
+            "marine_zoo.wrappers.BlackDeath (docs/clients.md)."
+        )
 
     def _track_encounters(self, agent: str, info: dict) -> None:
         """The agent's encounter with every other live ship now (and its closest approach during the last
@@ -336,7 +391,7 @@ class MarineZooEnv(ParallelEnv):
 
         ``state_slots`` ship slots (the own ship, then target j in slot j + 1), then the obstacle slots, in
         placement order; the slots an episode does not fill are zeros."""
-        w = self.world
+        w = self._world("state")
         n_ships, n_obstacles = self.state_slots
         out = np.zeros(self.state_space.shape, dtype=np.float32)
         ships = out[: n_ships * _SHIP_STATE].reshape(n_ships, _SHIP_STATE)
@@ -350,15 +405,12 @@ class MarineZooEnv(ParallelEnv):
     def snapshot(self):
         """A read-only :class:`~marine_zoo.world.WorldSnapshot` of every ship and obstacle now: what a
         privileged planner (``agents.PlannerPolicy``) sees. Changing it changes nothing in the env."""
-        if self.world is None:
-            raise ValueError("snapshot() called before reset()")
-        return self.world.snapshot()
+        return self._world("snapshot").snapshot()
 
     def render(self):
         if self.render_mode is None:
             return None
-        if self.world is None:
-            raise ValueError("render() called before reset()")
+        self._world("render")
         if self._window is None:
             from marine_zoo.rendering import Window  # OpenCV loads only for envs that draw
 
@@ -367,6 +419,27 @@ class MarineZooEnv(ParallelEnv):
 
     def close(self) -> None:
         self.world = None
+        self.agents = []
+        self._live = set()
+        self._phase = "closed"
+
+    def _world(self, call: str) -> World:
+        """The world, for ``call``; a ValueError before the first reset or after `close`."""
+        if self.world is None:
+            when = "after close()" if self._phase == "closed" else "before reset()"
+            raise ValueError(f"{call}() called {when}; call reset() first")
+        return self.world
+
+
+def _called_from(package: str) -> bool:
+    """Whether a function of ``package`` is on the call stack (an error's message names the caller)."""
+    frame = sys._getframe(1)
+    while frame is not None:
+        name = frame.f_globals.get("__name__", "")
+        if name == package or name.startswith(package + "."):
+            return True
+        frame = frame.f_back
+    return False
 
 
 _ENV_KWARGS = tuple(inspect.signature(MarineZooEnv.__init__).parameters)[1:]
@@ -384,11 +457,43 @@ def parallel_env(**kwargs) -> MarineZooEnv:
     return MarineZooEnv(**kwargs)
 
 
-def env(**kwargs):
-    """The AEC form of :func:`parallel_env` (PettingZoo's ``parallel_to_aec``)."""
-    from pettingzoo.utils.conversions import parallel_to_aec
+class MarineZooAECEnv(OrderEnforcingWrapper):
+    """The AEC form of the ParallelEnv: PettingZoo's ``parallel_to_aec`` (an `OrderEnforcingWrapper` over
+    its ``parallel_to_aec_wrapper``), whose errors say what is wrong in this project's words: ``step``
+    before ``reset`` or after ``close`` raises ValueError (PettingZoo's own wrapper: an AssertionError), and
+    each agent's action is checked when it is given (the ParallelEnv would see it only once the last agent
+    has acted, and a bad one would be reported then), naming the agent. A done agent takes None."""
 
-    return parallel_to_aec(parallel_env(**kwargs))
+    def step(self, action) -> None:
+        par = self.unwrapped
+        if not self._has_reset or par._phase == "closed":
+            when = "after close()" if par._phase == "closed" else "before reset()"
+            raise ValueError(f"step() called {when}; call reset() first")
+        if self.agents:
+            agent = self.agent_selection
+            if not (self.terminations[agent] or self.truncations[agent]):
+                par.check_action(agent, action)
+            elif action is not None:
+                raise ValueError(
+                    f"agent {agent!r} is done (terminated or truncated): step(None) for it, got {action!r}"
+                )
+        super().step(action)
+
+    def observe(self, agent):
+        if not self._has_reset:
+            raise ValueError("observe() called before reset(); call reset() first")
+        return super().observe(agent)
+
+    def state(self):
+        if not self._has_reset:
+            raise ValueError("state() called before reset(); call reset() first")
+        return super().state()
+
+
+def env(**kwargs) -> MarineZooAECEnv:
+    """The AEC form of :func:`parallel_env` (PettingZoo's ``parallel_to_aec``, with clearer errors:
+    `MarineZooAECEnv`)."""
+    return MarineZooAECEnv(parallel_to_aec_wrapper(parallel_env(**kwargs)))
 
 
 raw_env = MarineZooEnv

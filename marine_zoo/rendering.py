@@ -79,7 +79,7 @@ class Painter:
         """Paint the parts that do not move during an episode (water, goal band, obstacles)."""
         np.copyto(self.background, self._water_and_goal)
         if world.shapes:
-            self._fill_shapes(self.background, world.shapes, self.palette["other"])
+            self.fill_shapes(self.background, world.shapes, self.palette["other"])
         for o in world.circles:
             self._disc(self.background, o.x, o.y, o.radius, self._colour["other"], None)
         self._static_of = world
@@ -97,7 +97,11 @@ class Painter:
             self._disc(self.canvas, ego.x, ego.y, ego.radius, self._colour["ego"], ego.heading, slice_)
         return self.canvas
 
-    def _fill_shapes(self, img, shapes, colour) -> None:
+    def water_and_goal(self) -> np.ndarray:
+        """The canvas of water and goal band alone (the same array each call: copy it to change it)."""
+        return self._water_and_goal
+
+    def fill_shapes(self, img, shapes, colour) -> None:
         """Blend ``colour`` over ``img`` by the fraction of each pixel that the polygons and segments
         (`marine_zoo.world.Obstacle`) cover, found on a finer mask (``COVERAGE_SIZE``)."""
         rows, cols = img.shape[:2]

@@ -49,16 +49,41 @@ def inside(x, y, r, width, height):
 
 
 @rule
+def fold(x, lo, hi):
+    """``x`` mirrored at ``lo`` and ``hi`` as often as it takes to lie between them, in closed form:
+    (folded x, whether it was mirrored an odd number of times). The middle when ``hi <= lo``."""
+    span = hi - lo
+    if span <= 0.0:
+        return 0.5 * (lo + hi), False
+    u = (x - lo) % (2.0 * span)  # in [0, 2 span): an even number of mirrorings below span, odd above
+    if u > span:
+        return lo + (2.0 * span - u), True
+    return lo + u, False
+
+
+@rule
 def mirror_back(x, y, heading, r, width, height):
     """A ship of radius r that crossed the boundary (not `inside`), mirrored back inside: (x, y, heading).
-    Each axis it crossed flips its position about the wall and its heading's component along it."""
+    Each axis it crossed flips its position about the wall and its heading's component along it.
+
+    One mirroring is all a ship inside the area meets in one step at the allowed speeds and radii
+    (`marine_zoo.spec.MAX_SHIP_SPEED`); where it would not land inside (a smaller area, a ship started on
+    the wall), the position is `fold`-ed in, mirrored as many times as it takes."""
     hx, hy = math.cos(heading), math.sin(heading)
     if x < r or x > width - r:
-        x = 2 * r - x if x < r else 2 * (width - r) - x
-        hx = -hx
+        m = 2 * r - x if x < r else 2 * (width - r) - x
+        if r <= m <= width - r:
+            x, hx = m, -hx
+        else:
+            x, odd = fold(x, r, width - r)
+            hx = -hx if odd else hx
     if y < r or y > height - r:
-        y = 2 * r - y if y < r else 2 * (height - r) - y
-        hy = -hy
+        m = 2 * r - y if y < r else 2 * (height - r) - y
+        if r <= m <= height - r:
+            y, hy = m, -hy
+        else:
+            y, odd = fold(y, r, height - r)
+            hy = -hy if odd else hy
     return x, y, math.atan2(hy, hx) % TAU
 
 
@@ -134,20 +159,28 @@ def wall_time(x, v, lo, hi):
     return INF
 
 
+#: the most wall hits `reflected_cpa` folds a path at; the piece after the last runs on straight. Within the
+#: kinematics observation's default 20-step horizon no allowed speed and radius meets more than 16
+#: (`marine_zoo.spec.MAX_SHIP_SPEED`, `MAX_RADIUS`), so the bound only ever cuts longer horizons short.
+MAX_FOLDS = 32
+
+
 @rule
 def reflected_cpa(sx, sy, svx, svy, sr, x, y, vx, vy, r, width, height, horizon):
     """`closest_point_of_approach` of a ship at (sx, sy) with velocity (svx, svy) and radius sr (straight
     on) and an object at (x, y) moving at (vx, vy) that mirrors off the walls of a width x height area
-    (its centre stays in [r, size - r]): the path is cut at each wall hit within ``horizon`` steps, and the
-    closest approach is the least over the pieces (the last one runs on unbounded). Equal to the
-    straight-line result when no wall is met in time."""
+    (its centre stays in [r, size - r]): the path is cut at each wall hit within ``horizon`` steps, at most
+    `MAX_FOLDS` of them, and the closest approach is the least over the pieces (the last one runs on
+    unbounded). Equal to the straight-line result when no wall is met in time. The cost is bounded
+    whatever the speed, radius and horizon."""
     reach = r + sr
     px, py = x - sx, y - sy  # relative position at the start of the piece
     tx, ty = wall_time(x, vx, r, width - r), wall_time(y, vy, r, height - r)
     t0, best_t, best_d = 0.0, 0.0, INF
+    folds = 0
     while True:
         end = min(tx, ty)  # steps to the next wall hit
-        last = t0 + end >= horizon
+        last = t0 + end >= horizon or folds >= MAX_FOLDS
         dvx, dvy = vx - svx, vy - svy
         t, d = closest_point_of_approach(px, py, dvx, dvy, reach)
         px, py = px + dvx * end, py + dvy * end
@@ -158,6 +191,7 @@ def reflected_cpa(sx, sy, svx, svy, sr, x, y, vx, vy, r, width, height, horizon)
         if last:
             return best_t, best_d
         t0, tx, ty = t0 + end, tx - end, ty - end
+        folds += 1
         if tx <= 0.0:  # a bounce: the velocity flips, the next hit is a crossing of the area away
             vx, tx = -vx, (width - 2 * r) / abs(vx)
         if ty <= 0.0:

@@ -30,13 +30,17 @@ from marine_zoo.spec import (
     BOUNDARIES,
     DYNAMICS,
     EDGES,
+    MAX_POLYGON_VERTICES,
+    MAX_RADIUS,
+    MAX_SHIP_SPEED,
     OBSTACLE_KINDS,
     ObstacleShape,
     Placement,
     ShipPlacement,
     TaskSpec,
+    finite_point,
 )
-from marine_zoo.validation import check_choice, check_finite
+from marine_zoo.validation import InputTypeError, check_choice, check_point, check_real
 from marine_zoo.world import add_static
 
 OPPOSITE = {"top": "bottom", "bottom": "top", "left": "right", "right": "left"}
@@ -213,7 +217,7 @@ def parse_scenario(
     extra objects would be missing from ``state()``.
     """
     if not isinstance(scenario, Mapping):
-        raise ValueError(f"scenario must be a dict, got {type(scenario).__name__}")
+        raise InputTypeError(f"scenario must be a dict, got {type(scenario).__name__}")
     _check_keys("scenario", scenario, {"own_ship"}, {"obstacles", "targets"})
     o = _check_object("own_ship", scenario["own_ship"], task)
     own = ShipPlacement(
@@ -226,10 +230,10 @@ def parse_scenario(
         "top",
     )
     obstacles = [
-        _check_obstacle(f"obstacles[{k}]", ob, task) for k, ob in enumerate(scenario.get("obstacles", []))
+        _check_obstacle(f"obstacles[{k}]", ob, task) for k, ob in enumerate(_list(scenario, "obstacles"))
     ]
     targets = []
-    raw_targets = list(scenario.get("targets", []))
+    raw_targets = _list(scenario, "targets")
     check_capacity("the scenario", len(raw_targets), len(obstacles), state_slots or task.state_slots)
     if learning_targets > len(raw_targets):
         raise ValueError(
@@ -239,9 +243,9 @@ def parse_scenario(
     for k, t in enumerate(raw_targets):
         t = _check_object(f"targets[{k}]", t, task)
         learning = k < learning_targets
+        if "goal" in t:  # checked on every target, as its other fields are (a scripted one ignores it)
+            check_choice(f"targets[{k}].goal", t["goal"], EDGES)
         goal = t.get("goal", OPPOSITE[_nearest_edge(t["position"], task)]) if learning else None
-        if goal is not None:
-            check_choice(f"targets[{k}].goal", goal, EDGES)
         targets.append(
             ShipPlacement(
                 t["position"],
@@ -271,11 +275,19 @@ def check_capacity(what: str, n_targets: int, n_obstacles: int, state_slots: tup
         )
 
 
+def _list(scenario: Mapping, group: str) -> list:
+    """The scenario's ``group`` ("targets", "obstacles"): a list or tuple, empty when it is absent."""
+    items = scenario.get(group, [])
+    if not isinstance(items, (list, tuple)):
+        raise InputTypeError(f"scenario {group} must be a list of dicts, got {items!r}")
+    return list(items)
+
+
 def _check_keys(where: str, obj: Mapping, required: set, optional: set) -> None:
     missing = sorted(required - set(obj))
     if missing:
         raise ValueError(f"{where} is missing field(s) {missing}; required: {sorted(required)}")
-    unknown = sorted(set(obj) - required - optional)
+    unknown = sorted(set(obj) - required - optional, key=repr)
     if unknown:
         raise ValueError(f"{where} has unknown field(s) {unknown}; allowed: {sorted(required | optional)}")
 
@@ -283,47 +295,54 @@ def _check_keys(where: str, obj: Mapping, required: set, optional: set) -> None:
 def _check_obstacle(where: str, obj, task: TaskSpec) -> ObstacleShape:
     """An obstacle dict as an `ObstacleShape` (ValueError naming ``where`` and the bad value)."""
     if not isinstance(obj, Mapping):
-        raise ValueError(f"{where} must be a dict, got {obj!r}")
+        raise InputTypeError(f"{where} must be a dict, got {obj!r}")
     kind = obj.get("shape", "circle")
     check_choice(f"{where}.shape", kind, OBSTACLE_KINDS)
     if kind == "circle":
         obj = _check_object(where, obj, task)
         return ObstacleShape.circle(obj["position"], float(obj["radius"]))
     _check_keys(where, obj, *_SHAPE_FIELDS[kind])
+    # each point's type named by its field here; the shape's own checks (a point outside the area,
+    # too few corners, a dent) follow in its words
     try:
         if kind == "polygon":
-            shape = ObstacleShape.polygon(obj["vertices"])
+            raw = obj["vertices"]
+            if not isinstance(raw, (list, tuple)) or len(raw) > MAX_POLYGON_VERTICES:
+                error = ValueError if isinstance(raw, (list, tuple)) else InputTypeError
+                raise error(
+                    f"{where}.vertices must be a list of 3 to {MAX_POLYGON_VERTICES} points [x, y], "
+                    f"got {raw!r}"
+                )
+            corners = [finite_point(f"{where}.vertices[{i}]", v) for i, v in enumerate(raw)]
+            shape = ObstacleShape.polygon(corners)
         else:
-            shape = ObstacleShape.segment(obj["a"], obj["b"], obj.get("radius", 0.0))
+            a, b = (finite_point(f"{where}.{end}", obj[end]) for end in ("a", "b"))
+            radius = check_real(f"{where}.radius", obj.get("radius", 0.0), 0.0, MAX_RADIUS, unit="px")
+            shape = ObstacleShape.segment(a, b, radius)
     except ValueError as e:
-        raise ValueError(f"{where}: {e}") from None
+        if where in str(e):
+            raise
+        raise type(e)(f"{where}: {e}") from None
     shape.check_inside(where, task.width, task.height)
     return shape
 
 
 def _check_object(where: str, obj, task: TaskSpec) -> dict:
     if not isinstance(obj, Mapping):
-        raise ValueError(f"{where} must be a dict, got {obj!r}")
+        raise InputTypeError(f"{where} must be a dict, got {obj!r}")
     group = where.split("[")[0]
     _check_keys(where, obj, *_FIELDS[group])
     out = dict(obj)
-    try:
-        x, y = (float(v) for v in obj["position"])
-    except (TypeError, ValueError):
-        raise ValueError(f"{where}.position must be [x, y], got {obj['position']!r}") from None
-    if not (0.0 <= x <= task.width and 0.0 <= y <= task.height):
-        raise ValueError(
-            f"{where}.position {[x, y]} is outside the area; allowed: x in [0, {task.width:g}], "
-            f"y in [0, {task.height:g}]"
-        )
-    out["position"] = (x, y)
-    # NaN or infinite values would put NaN into observations outside their space
+    # Every number is a real number (not a bool or a string) in its range (`marine_zoo.spec`'s
+    # MAX_SHIP_SPEED and MAX_RADIUS, the area): NaN or infinite values would put NaN into observations,
+    # and a ship faster than the area is wide would leave it.
+    out["position"] = check_point(f"{where}.position", obj["position"], task.width, task.height)
     if "heading" in obj:
-        check_finite(f"{where}.heading", obj["heading"])
+        out["heading"] = check_real(f"{where}.heading", obj["heading"])
     if "speed" in obj:
-        check_finite(f"{where}.speed", obj["speed"], 0.0)
+        out["speed"] = check_real(f"{where}.speed", obj["speed"], 0.0, MAX_SHIP_SPEED, unit="px/step")
     if "radius" in obj:
-        check_finite(f"{where}.radius", obj["radius"], 0.0, lo_open=True)
+        out["radius"] = check_real(f"{where}.radius", obj["radius"], 0.0, MAX_RADIUS, lo_open=True, unit="px")
     if "dynamics" in obj:
         check_choice(f"{where}.dynamics", obj["dynamics"], tuple(DYNAMICS))
     if "behavior" in obj:

@@ -11,7 +11,15 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
-from marine_zoo.validation import check_choice, check_finite, check_non_negative_int, check_positive_int
+from marine_zoo.validation import (
+    InputTypeError,
+    check_choice,
+    check_finite,
+    check_non_negative_int,
+    check_point,
+    check_positive_int,
+    is_real,
+)
 
 WIDTH = 400.0
 HEIGHT = 400.0
@@ -25,6 +33,20 @@ MAX_SPEED = float(ACTIONS[:, 0].max())  # the own ship's top speed, 10 px/step
 MAX_TURN = float(np.abs(ACTIONS[:, 1]).max())  # 0.35 rad/step
 STRAIGHT_ACTION = 3  # a4: full ahead
 
+#: The ranges of the physical inputs (scenarios, `TaskSpec` fields, obstacle shapes); a value outside one is
+#: refused with a ValueError naming it and the range (docs/reliability.md, "Inputs and the environments").
+#: A ship's speed, px/step: 10 times the own ship's top speed, 5 times the paper's target ships', a quarter
+#: of the 400 px area per step. With radii up to `MAX_RADIUS`, speed + 3 radius <= 400, so a ship inside
+#: the 400 x 400 area that crosses a wall in one step is back inside after one mirroring.
+MAX_SHIP_SPEED = 100.0
+#: A ship's or circle obstacle's radius, and a segment's half-width, px: (0, 100] (a segment's from 0), half
+#: the area at most across; the paper's ships are 10 and its obstacles 20.
+MAX_RADIUS = 100.0
+#: A task's area, px on each side (the paper's: 400 x 400).
+AREA_RANGE = (100.0, 2000.0)
+#: A polygon obstacle's corners, at most (a step walks them in Python: `World._closest_shape`).
+MAX_POLYGON_VERTICES = 64
+
 #: The global `state()` vector's fewest ship and obstacle slots: an env's state holds this many, or its task's
 #: own counts where they are more (`TaskSpec.state_slots`), so tasks within these share one state layout.
 STATE_SHIPS = 8
@@ -37,15 +59,24 @@ OBSTACLE_KINDS = ("circle", "polygon", "segment")
 BOUNDARIES = ("reflect", "leave")
 
 
-def _point(name: str, value) -> tuple[float, float]:
-    """``value`` as an (x, y) pair of finite floats, else a ValueError naming ``name`` and the value."""
+def finite_point(name: str, value) -> tuple[float, float]:
+    """``value`` as an (x, y) pair of finite floats, else a ValueError naming ``name`` and the value (an
+    `InputTypeError` for a wrong type: strings and bools are not coordinates)."""
     try:
-        x, y = (float(v) for v in value)
-    except (TypeError, ValueError):
-        x = y = math.nan
-    if not (math.isfinite(x) and math.isfinite(y)) or isinstance(value, str):
+        pair = not isinstance(value, (str, bytes)) and len(value) == 2
+    except TypeError:  # no length
+        pair = False
+    if not pair or not (is_real(value[0]) and is_real(value[1])):
+        raise InputTypeError(f"{name} must be a point [x, y] of finite numbers, got {value!r}")
+    x, y = float(value[0]), float(value[1])
+    if not (math.isfinite(x) and math.isfinite(y)):
         raise ValueError(f"{name} must be a point [x, y] of finite numbers, got {value!r}")
     return x, y
+
+
+def _check_at_most(name: str, radius: float) -> None:
+    if radius > MAX_RADIUS:
+        raise ValueError(f"{name} must be at most {MAX_RADIUS:g} px, got {radius!r}")
 
 
 def _counter_clockwise(vertices: tuple[tuple[float, float], ...], raw) -> tuple[tuple[float, float], ...]:
@@ -98,11 +129,16 @@ class ObstacleShape:
         check_choice("obstacle shape", self.kind, OBSTACLE_KINDS)
         raw = self.vertices
         if isinstance(raw, str) or not hasattr(raw, "__len__"):
-            raise ValueError(f"{self.kind} vertices must be a list of points [x, y], got {raw!r}")
+            raise InputTypeError(f"{self.kind} vertices must be a list of points [x, y], got {raw!r}")
+        if self.kind == "polygon" and len(raw) > MAX_POLYGON_VERTICES:
+            raise ValueError(
+                f"polygon vertices must be 3 to {MAX_POLYGON_VERTICES} points [x, y], got {len(raw)}"
+            )
         name = {"circle": "circle position", "polygon": "polygon vertex", "segment": "segment end"}[self.kind]
-        vertices = tuple(_point(name, v) for v in raw)
+        vertices = tuple(finite_point(name, v) for v in raw)
         if self.kind == "circle":
             check_finite("circle radius", self.radius, 0.0, lo_open=True)
+            _check_at_most("circle radius", self.radius)
             if len(vertices) != 1:
                 raise ValueError(f"a circle has one centre, got vertices {raw!r}")
         elif self.kind == "polygon":
@@ -119,6 +155,7 @@ class ObstacleShape:
                     f"segment ends a {raw[0]!r} and b {raw[1]!r} coincide; a segment needs two distinct ends"
                 )
             check_finite("segment radius", self.radius, 0.0)
+            _check_at_most("segment radius", self.radius)
         object.__setattr__(self, "vertices", vertices)
         object.__setattr__(self, "radius", float(self.radius))
 
@@ -222,6 +259,26 @@ class TaskSpec:
             v = getattr(self, f.name)
             if isinstance(v, (int, float)) and not isinstance(v, bool):
                 check_finite(f"TaskSpec.{f.name}", v, 0.0)
+        # the physical ranges (`MAX_SHIP_SPEED`, `MAX_RADIUS`, `AREA_RANGE`), as a scenario's
+        for name in ("width", "height"):
+            check_finite(f"TaskSpec.{name} (px)", getattr(self, name), *AREA_RANGE)
+        for name in ("own_speed", "target_speed"):
+            check_finite(f"TaskSpec.{name} (px/step)", getattr(self, name), 0.0, MAX_SHIP_SPEED)
+        for name in ("own_radius", "target_radius", "obstacle_radius"):
+            check_finite(f"TaskSpec.{name} (px)", getattr(self, name), 0.0, MAX_RADIUS, lo_open=True)
+        check_finite("TaskSpec.goal_band (px)", self.goal_band, 0.0, self.height)
+        check_point("TaskSpec.own_start", self.own_start, self.width, self.height)
+        region = self.obstacle_region
+        if isinstance(region, (str, bytes)) or not hasattr(region, "__len__") or len(region) != 4:
+            raise InputTypeError(
+                f"TaskSpec.obstacle_region must be (x_min, x_max, y_min, y_max), got {region!r}"
+            )
+        for corner, xy in (("x_min, y_min", region[0::2]), ("x_max, y_max", region[1::2])):
+            check_point(f"TaskSpec.obstacle_region ({corner})", xy, self.width, self.height)
+        if not (region[0] <= region[1] and region[2] <= region[3]):
+            raise ValueError(
+                f"TaskSpec.obstacle_region {region!r} is empty; allowed: x_min <= x_max and y_min <= y_max"
+            )
         check_positive_int("TaskSpec.max_cycles", self.max_cycles)
         check_non_negative_int("TaskSpec.n_obstacles", self.n_obstacles)  # counts size the state() layout
         check_non_negative_int("TaskSpec.n_targets", self.n_targets)

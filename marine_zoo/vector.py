@@ -20,7 +20,9 @@ compiled loop's cost (docs/benchmarks.md, "Batched env").
 
 - **Tasks**: ships and circle obstacles with ``constant`` traffic: A-D and their Large twins, or a
   `TaskSpec` like them. Not ``Coast`` (polygons), ``Imazu`` (scenarios) or other behaviours.
-- **Observation**: ``kinematics`` (``obs_options`` as the single env's), batched: ``(num_envs, 8 + 9 K)``.
+- **Observation**: ``kinematics`` (``obs_options`` as the single env's), batched: ``(num_envs, 8 + 9 K)``;
+  or ``pixels`` (the ``fast`` pipeline, `marine_zoo.pixel_stacks`): ``(num_envs, frame_stack, 84, 84)``
+  uint8, the frames drawn by the single env's routine and stacked as the own-ship env stacks them.
 - **Action**: ``discrete`` (a ``(num_envs,)`` int array) or ``continuous`` (``(num_envs, 2)``).
 - **Reward**: ``typical`` or ``enhanced`` (without its COLREG term).
 - **Random starts**: each resetting world's objects rejection-sampled as the single env does: the same
@@ -35,7 +37,9 @@ compiled loop's cost (docs/benchmarks.md, "Batched env").
 
 from __future__ import annotations
 
+import inspect
 import math
+from collections.abc import Mapping
 
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -45,16 +49,38 @@ from marine_zoo import kernels
 from marine_zoo.actions import make_actions
 from marine_zoo.kernels import COUNTER_FIELDS, OBSTACLE_FIELDS, SHIP_FIELDS
 from marine_zoo.observations import make_observation
-from marine_zoo.own_ship import OwnShipEnv, Symmetry
+from marine_zoo.own_ship import MAX_FRAME_STACK, OwnShipEnv, Symmetry
 from marine_zoo.rewards import make_reward
 from marine_zoo.rules import COLLISION, EVENTS, GOAL, NO_EVENT
 from marine_zoo.scenario import parse_scenario
-from marine_zoo.spec import ACTIONS, DYNAMICS, MAX_SPEED, Placement, TaskSpec, get_task
-from marine_zoo.validation import check_choice, check_positive_int
+from marine_zoo.spec import (
+    ACTIONS,
+    DYNAMICS,
+    MAX_RADIUS,
+    MAX_SHIP_SPEED,
+    MAX_SPEED,
+    Placement,
+    TaskSpec,
+    get_task,
+)
+from marine_zoo.validation import (
+    InputTypeError,
+    check_choice,
+    check_non_negative_int,
+    check_options,
+    check_point,
+    check_positive_int,
+    check_real,
+)
 
-OBS_TYPES = ("kinematics",)
+OBS_TYPES = ("kinematics", "pixels")
 AUTORESET_MODES = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP}
 _MAX_TRIES = 10_000
+#: the most worlds one batched env holds (2**16: 16 times the largest batch the benchmarks run; Task D's
+#: state is about 0.6 kB a world, a 50-target task's 5 kB)
+MAX_NUM_ENVS = 65_536
+#: what a pixel batch's state holds beside the worlds' (`marine_zoo.pixel_stacks.PixelStacks`)
+PIXEL_STATE = ("ring", "head", "background")
 
 
 class MarineZooVectorEnv(VectorEnv):
@@ -73,8 +99,14 @@ class MarineZooVectorEnv(VectorEnv):
         action_type: str = "discrete",
         max_cycles: int | None = None,
         autoreset_mode: str = "next_step",
+        frame_stack: int | None = None,
+        **unknown,
     ) -> None:
+        if unknown:  # `gymnasium.make_vec` passes its keywords on: say which ones, not a bare TypeError
+            _refuse_keywords(unknown)
         self.num_envs = check_positive_int("num_envs", num_envs)
+        if self.num_envs > MAX_NUM_ENVS:  # a billion worlds would ask for hundreds of GB at once
+            raise ValueError(f"num_envs must be an int in 1..{MAX_NUM_ENVS}, got {num_envs!r}")
         self.task = t = get_task(task)
         _check_supported(t)
         check_choice("obs_type", obs_type, OBS_TYPES)
@@ -82,14 +114,29 @@ class MarineZooVectorEnv(VectorEnv):
         self.metadata = {**self.metadata, "autoreset_mode": AUTORESET_MODES[autoreset_mode]}
         self._same_step = autoreset_mode == "same_step"
         self.obs_type = make_observation(obs_type, t.width, t.height, obs_options)
-        self.reward_fn = make_reward(reward, **(reward_options or {}))
+        # the loops write a kinematics observation every step; for pixels it is a scratch row of one object
+        kinematic = self.obs_type
+        self._pixels = None
+        if obs_type == "pixels":
+            from marine_zoo.pixel_stacks import (
+                PixelStacks,  # here: it loads OpenCV, which kinematics never do
+            )
+
+            stack = 4 if frame_stack is None else frame_stack  # the own-ship env's default
+            if not (check_positive_int("frame_stack", stack) <= MAX_FRAME_STACK):
+                raise ValueError(f"frame_stack must be an int in 1..{MAX_FRAME_STACK}, got {frame_stack!r}")
+            self._pixels = PixelStacks(self.obs_type, self.num_envs, stack, (t.width, t.height, t.goal_band))
+            kinematic = make_observation("kinematics", t.width, t.height, {"k_nearest": 1})
+        elif frame_stack not in (None, 1):
+            raise ValueError(f"frame_stack {frame_stack!r}: the batched env stacks pixel frames only")
+        self.reward_fn = make_reward(reward, **check_options("reward_options", reward_options))
         if self.reward_fn.uses_colreg:
             raise ValueError("the batched env has no COLREG encounters: use w_colreg=0 or the single env")
         self.actions_type = make_actions(action_type)
         self._discrete = action_type == "discrete"
         self.max_cycles = t.max_cycles if max_cycles is None else check_positive_int("max_cycles", max_cycles)
 
-        self.single_observation_space = self.obs_type.space
+        self.single_observation_space = self.obs_type.space if self._pixels is None else self._pixels.space
         self.single_action_space = self.actions_type.space
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -107,15 +154,16 @@ class MarineZooVectorEnv(VectorEnv):
             np.array([own_gains[0]] + [target_gains[0]] * t.n_targets),
             np.array([own_gains[1]] + [target_gains[1]] * t.n_targets),
         )
-        self._obs = np.zeros((n, *self.single_observation_space.shape), dtype=np.float32)
+        self._obs = np.zeros((n, *kinematic.space.shape), dtype=np.float32)
         self._done = np.zeros(n, dtype=bool)  # next_step mode: these reset at the next step
         # what a step's loop writes for every world: event, what was hit, the least gap, and the reward's
         # remaining distance and deviation
         self._events, self._hits = np.zeros((2, n), dtype=np.int64)
         self._gaps, self._remaining, self._deviation = np.zeros((3, n))
         self.np_random = np.random.default_rng()
+        self._phase = "new"  # "new" (never reset), "running", "closed": `step` needs "running"
         self._commands = ACTIONS.astype(np.float64)
-        ob = self.obs_type
+        ob = kinematic
         self.constants = kernels.Constants(
             t.width, t.height, t.goal_band / t.height, t.target_boundary == "reflect", MAX_SPEED,
             ob.k, ob.scales, (*t.own_start, t.own_heading, t.own_speed, t.own_radius),
@@ -143,52 +191,79 @@ class MarineZooVectorEnv(VectorEnv):
     # ------------------------------------------------------------------ reset
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         if seed is not None:
-            self.np_random = np.random.default_rng(seed)
+            self.np_random = np.random.default_rng(check_non_negative_int("seed", seed))
+        if options is not None and not isinstance(options, Mapping):
+            raise InputTypeError(f"reset options must be a dict (keys ['scenarios']), got {options!r}")
         options = options or {}
-        bad = sorted(set(options) - {"scenarios"})
+        bad = sorted(set(options) - {"scenarios"}, key=repr)
         if bad:
             raise ValueError(f"unknown reset option(s) {bad}; known: ['scenarios']")
         every = np.arange(self.num_envs)
         if "scenarios" in options:
-            scenarios = list(options["scenarios"])
+            scenarios = options["scenarios"]
+            if not isinstance(scenarios, (list, tuple)):
+                raise InputTypeError(
+                    f"options['scenarios'] must be a list of {self.num_envs} scenarios, got {scenarios!r}"
+                )
             if len(scenarios) != self.num_envs:
                 raise ValueError(
                     f"options['scenarios'] has {len(scenarios)} scenarios; num_envs is {self.num_envs}"
                 )
-            for i, scenario in enumerate(scenarios):
-                self._place(
-                    i, scenario if isinstance(scenario, Placement) else parse_scenario(scenario, self.task, 0)
-                )
+            # every scenario checked before any world changes: a refused reset leaves the batch as it was
+            placements = [
+                scenario if isinstance(scenario, Placement) else _parse(i, scenario, self.task)
+                for i, scenario in enumerate(scenarios)
+            ]
+            for i, placement in enumerate(placements):
+                self._check_placement(i, placement)
+            for i, placement in enumerate(placements):
+                self._place(i, placement)
         self._start(every, sample="scenarios" not in options)
         self._done[:] = False
-        return self._obs.copy(), {}
+        self._phase = "running"
+        return self._observation(), {}
 
-    def _place(self, i: int, placement) -> None:
-        """World i from a parsed scenario (`marine_zoo.scenario.Placement`)."""
+    def _check_placement(self, i: int, placement) -> None:
+        """Refuse a parsed scenario (`marine_zoo.scenario.Placement`) that world i cannot hold, naming why."""
         ships = [placement.own, *placement.targets]
         if len(ships) != self.x.shape[1] or len(placement.obstacles) != self.ox.shape[1]:
             raise ValueError(
-                f"scenario {i} has {len(ships) - 1} targets and {len(placement.obstacles)} obstacles; the "
-                f"batched env of task {self.task.name!r} needs {self.x.shape[1] - 1} and {self.ox.shape[1]}"
+                f"options['scenarios'][{i}] has {len(ships) - 1} targets and {len(placement.obstacles)} "
+                f"obstacles; the batched env of task {self.task.name!r} needs {self.x.shape[1] - 1} and "
+                f"{self.ox.shape[1]}"
             )
+        t = self.task
         for k, p in enumerate(ships):
-            if p.dynamics != (self.task.dynamics if k == 0 else "small"):
+            # a Placement given as it is (not parsed from a scenario) gets the physical ranges checked here
+            name = f"options['scenarios'][{i}]." + ("own_ship" if k == 0 else f"targets[{k - 1}]")
+            check_point(f"{name}.position", p.position, t.width, t.height)
+            check_real(f"{name}.heading", p.heading)
+            check_real(f"{name}.speed", p.speed, 0.0, MAX_SHIP_SPEED, unit="px/step")
+            check_real(f"{name}.radius", p.radius, 0.0, MAX_RADIUS, lo_open=True, unit="px")
+            wanted = self.task.dynamics if k == 0 else "small"
+            if p.dynamics != wanted:
                 raise ValueError(
-                    f"scenario {i}'s ship {k} has dynamics {p.dynamics!r}; the task's: {self.task.dynamics!r}"
+                    f"{name}.dynamics is {p.dynamics!r}; the batched env of task {self.task.name!r} takes "
+                    f"{wanted!r} only"
                 )
             if k and (p.behavior != "constant" or p.boundary != self.task.target_boundary):
                 raise ValueError(
-                    f"scenario {i}'s target {k - 1} is {p.behavior!r} with boundary {p.boundary!r}; the "
-                    f"batched env runs 'constant' targets with the task's boundary "
-                    f"{self.task.target_boundary!r}"
+                    f"{name} has behavior {p.behavior!r} and boundary {p.boundary!r}; the batched env runs "
+                    f"'constant' targets with the task's boundary {self.task.target_boundary!r}"
                 )
-            self.x[i, k], self.y[i, k] = p.position
-            self.heading[i, k], self.speed[i, k], self.radius[i, k] = p.heading, p.speed, p.radius
         for k, ob in enumerate(placement.obstacles):
             if ob.kind != "circle":
                 raise ValueError(
-                    f"scenario {i}'s obstacle {k} is a {ob.kind}; the batched env has circles only"
+                    f"options['scenarios'][{i}].obstacles[{k}] is a {ob.kind}; the batched env has circles "
+                    "only"
                 )
+
+    def _place(self, i: int, placement) -> None:
+        """World i from a parsed scenario (`marine_zoo.scenario.Placement`) that `_check_placement` took."""
+        for k, p in enumerate([placement.own, *placement.targets]):
+            self.x[i, k], self.y[i, k] = p.position
+            self.heading[i, k], self.speed[i, k], self.radius[i, k] = p.heading, p.speed, p.radius
+        for k, ob in enumerate(placement.obstacles):
             self.ox[i, k], self.oy[i, k], self.orad[i, k] = ob.bounds()
 
     def _start(self, idx: np.ndarray, sample: bool = True) -> None:
@@ -199,6 +274,16 @@ class MarineZooVectorEnv(VectorEnv):
             idx, sample, ships, alive, obstacles, counters, self.constants, self.np_random, self._obs
         )
         self._check_placed(failed)
+        if self._pixels is not None:
+            self._pixels.start(idx, self._drawn(), alive, obstacles)
+
+    def _drawn(self) -> tuple:
+        """What a frame shows of every ship: x, y, heading and radius (`marine_zoo.pixel_stacks`)."""
+        return self.x, self.y, self.heading, self.radius
+
+    def _observation(self) -> np.ndarray:
+        """Every world's current observation, a new array (the loops' kinematics rows, or pixel stacks)."""
+        return self._obs.copy() if self._pixels is None else self._pixels.observe()
 
     def _check_placed(self, failed: int) -> None:
         if failed >= 0:
@@ -213,10 +298,10 @@ class MarineZooVectorEnv(VectorEnv):
     def get_state(self) -> dict:
         """Every world's state and the generator's, as numpy arrays and plain values: `set_state` puts
         a batch back exactly where it was (a learner's checkpoint holds it: a resumed run is the same run)."""
-        return {
-            "arrays": {k: getattr(self, k).copy() for k in self._STATE},
-            "rng": self.np_random.bit_generator.state,
-        }
+        arrays = {k: getattr(self, k).copy() for k in self._STATE}
+        if self._pixels is not None:
+            arrays.update({f"pixels.{k}": getattr(self._pixels, k).copy() for k in PIXEL_STATE})
+        return {"arrays": arrays, "rng": self.np_random.bit_generator.state}
 
     def set_state(self, state: dict) -> None:
         arrays = state["arrays"]
@@ -225,12 +310,21 @@ class MarineZooVectorEnv(VectorEnv):
             if theirs.shape != mine.shape:
                 raise ValueError(f"state {k!r} has shape {theirs.shape}; this batched env's is {mine.shape}")
             setattr(self, k, theirs.astype(mine.dtype, copy=True))
+        for k in PIXEL_STATE if self._pixels is not None else ():
+            mine, theirs = getattr(self._pixels, k), np.asarray(arrays.get(f"pixels.{k}"))
+            if theirs.shape != mine.shape:
+                raise ValueError(f"state 'pixels.{k}' has shape {theirs.shape}; this env's is {mine.shape}")
+            mine[:] = theirs
         self.np_random = np.random.default_rng()
         self.np_random.bit_generator.state = state["rng"]
         self._bind()
+        self._phase = "running"  # a batch put back where it was is under way
 
     # ------------------------------------------------------------------ step
     def step(self, actions):
+        if self._phase != "running":
+            when = "after close()" if self._phase == "closed" else "before reset()"
+            raise ValueError(f"step() called {when}; call reset() first")
         cmd_v, cmd_w = self._command(actions)
         ships, alive, obstacles, counters = self._arrays
         waiting = self._done  # next_step mode: worlds that ended last step start now, reward 0
@@ -240,12 +334,14 @@ class MarineZooVectorEnv(VectorEnv):
             self.np_random, self._obs, events, self._hits, self._gaps, self._remaining, self._deviation,
         )  # fmt: skip
         self._check_placed(failed)
+        if self._pixels is not None:  # the waiting worlds have just started anew
+            self._pixels.step(waiting, self._drawn(), alive, obstacles)
         rewards = self.reward_fn.batch(events, self._remaining, self._deviation)
         rewards[waiting] = 0.0
         terminations = events != NO_EVENT
         truncations = ~terminations & (self.steps >= self.max_cycles)
         ended = terminations | truncations
-        obs = self._obs.copy()
+        obs = self._observation()
         if not self._same_step:
             self._done = ended
         if not ended.any():
@@ -253,31 +349,56 @@ class MarineZooVectorEnv(VectorEnv):
         done = np.flatnonzero(ended)
         infos = self._end_infos(done, events, truncations)
         if self._same_step:
-            final = np.where(ended[:, None], obs, 0.0).astype(np.float32)
+            final = np.zeros_like(obs)
+            final[done] = obs[done]
             infos = {"final_obs": final, "_final_obs": ended, "final_info": infos, "_final_info": ended}
             self._start(done)
-            obs[done] = self._obs[done]
+            if self._pixels is None:
+                obs[done] = self._obs[done]
+            else:
+                self._pixels.observe(obs, done)
         return obs, rewards, terminations, truncations, infos
 
     def _command(self, actions):
+        """Each world's commanded (v, omega) from the batch of actions, or a ValueError naming what is
+        wrong and what is allowed (`InputTypeError`, a TypeError that is a ValueError too, for a wrong
+        type: strings, None, bools, objects)."""
         n = self.num_envs
-        if self._discrete:
+        try:
             a = np.asarray(actions)
-            if a.shape != (n,) or a.dtype.kind not in "iu" or a.min() < 0 or a.max() >= len(ACTIONS):
+        except (TypeError, ValueError):  # ragged nesting
+            a = np.asarray(None)
+        if self._discrete:
+            wanted = f"actions must be {n} ints in 0..{len(ACTIONS) - 1} (shape ({n},))"
+            if a.dtype.kind not in "iu":
+                raise InputTypeError(f"{wanted}, got {_describe(actions, a)}")
+            if a.shape != (n,) or a.min() < 0 or a.max() >= len(ACTIONS):
                 raise ValueError(
-                    f"actions must be {n} ints in 0..{len(ACTIONS) - 1} (shape ({n},)), got shape {a.shape} "
-                    f"dtype {a.dtype}" + (f" range {a.min()}..{a.max()}" if a.size else "")
+                    f"{wanted}, got shape {a.shape} dtype {a.dtype}"
+                    + (f" range {a.min()}..{a.max()}" if a.size else "")
                 )
             cmd = self._commands[a]
             return cmd[:, 0], cmd[:, 1]
-        a = np.asarray(actions, dtype=np.float64)
         space = self.single_action_space
-        if a.shape != (n, 2) or not np.all(np.isfinite(a)) or (a < space.low).any() or (a > space.high).any():
-            raise ValueError(
-                f"actions must be shape ({n}, 2), v in [0, {space.high[0]:g}] and omega in "
-                f"[{space.low[1]:g}, {space.high[1]:g}], got shape {a.shape}"
-            )
+        wanted = (
+            f"actions must be shape ({n}, 2), v in [0, {space.high[0]:g}] and omega in "
+            f"[{space.low[1]:g}, {space.high[1]:g}]"
+        )
+        if a.dtype.kind not in "iuf":
+            raise InputTypeError(f"{wanted}, got {_describe(actions, a)}")
+        a = a.astype(np.float64)
+        if a.shape != (n, 2) or not np.all(np.isfinite(a)):
+            what = "NaN or inf" if a.shape == (n, 2) else f"shape {a.shape}"
+            raise ValueError(f"{wanted}, got {what}")
+        with np.errstate(over="ignore"):
+            box = a.astype(np.float32)  # the box is float32: 0.35 is in it, as the single env judges
+        if (box < space.low).any() or (box > space.high).any():
+            raise ValueError(f"{wanted}, got v in [{a[:, 0].min():g}, {a[:, 0].max():g}] and omega in "
+                             f"[{a[:, 1].min():g}, {a[:, 1].max():g}]")  # fmt: skip
         return a[:, 0], a[:, 1]
+
+    def close_extras(self, **kwargs) -> None:
+        self._phase = "closed"
 
     def _end_infos(self, done, events, truncations) -> dict:
         n = self.num_envs
@@ -293,6 +414,40 @@ class MarineZooVectorEnv(VectorEnv):
         infos = {"event": event, "hit": what, "steps": self.steps.copy(),
                  "min_distance": self.min_distance.copy(), "efficiency": efficiency}  # fmt: skip
         return {**infos, **{f"_{k}": mask for k in infos}}
+
+
+def _describe(actions, a: np.ndarray) -> str:
+    """A short account of actions of the wrong type: their repr (cut short) and numpy's reading of them."""
+    text = repr(actions)
+    if len(text) > 80:
+        text = text[:77] + "..."
+    return f"{text} (shape {a.shape} dtype {a.dtype})"
+
+
+def _parse(i: int, scenario, task: TaskSpec) -> Placement:
+    """Scenario i of a batch, parsed (`marine_zoo.scenario.parse_scenario`): an error names its index."""
+    try:
+        return parse_scenario(scenario, task, 0)
+    except ValueError as e:
+        raise type(e)(f"options['scenarios'][{i}]: {e}") from None
+
+
+#: every keyword the batched env takes
+_VECTOR_KWARGS = tuple(inspect.signature(MarineZooVectorEnv.__init__).parameters)[1:-1]
+
+
+def _refuse_keywords(unknown: dict) -> None:
+    from marine_zoo.env import _ENV_KWARGS
+
+    bad = sorted(unknown, key=repr)
+    single = [k for k in bad if k in _ENV_KWARGS]
+    hint = (
+        f" ({single} {'is a keyword' if len(single) == 1 else 'are keywords'} of the single env: for them "
+        "use gymnasium.make_vec(..., vectorization_mode='sync') or marine_zoo.OwnShipEnv)"
+        if single
+        else ""
+    )
+    raise ValueError(f"unknown keyword(s) {bad} for the batched env; allowed: {list(_VECTOR_KWARGS)}{hint}")
 
 
 def _check_supported(t: TaskSpec) -> None:
@@ -324,12 +479,15 @@ def batched_twin(env, num_envs: int) -> MarineZooVectorEnv:
     own = getattr(env, "unwrapped", env)
     if not isinstance(own, OwnShipEnv):
         raise ValueError(f"a batched twin needs an own-ship env (OwnShipEnv), got {type(own).__name__}")
-    if own.targets or own.frame_stack != 1:
-        raise ValueError("the batched env has no learning targets and no frame stack")
-    other = sorted(set(own.env_kwargs) - set(_TWIN_SETTINGS) - set(_TWIN_IGNORED))
+    pixels = own.env_kwargs.get("obs_type") == "pixels"
+    if own.targets or (own.frame_stack != 1 and not pixels):
+        raise ValueError("the batched env has no learning targets, and stacks pixel frames only")
+    other = sorted(set(own.env_kwargs) - set(_TWIN_SETTINGS) - set(_TWIN_IGNORED) - {"frame_stack"})
     if other:
         raise ValueError(f"the batched env does not take {other}")
     settings = {k: own.env_kwargs[k] for k in _TWIN_SETTINGS if k in own.env_kwargs}
+    if pixels:
+        settings["frame_stack"] = own.frame_stack
     return MarineZooVectorEnv(num_envs, task=own.par.task, max_cycles=own.par.max_cycles, **settings)
 
 

@@ -40,13 +40,40 @@ def test_double_dqn_target_selects_with_one_net_and_values_with_the_other():
     assert torch.allclose(y, torch.tensor([1.0 + 0.5 * 2.0, 1.0 + 0.5 * 3.0, -1.0]))
 
 
-def test_cnn_scales_uint8_inside_and_outputs_one_q_per_action():
-    net = build_q_network(PIXELS, 7, (64,))
-    assert len(net.layers()) == 5  # conv x3, fc 512, dueling head
+@pytest.mark.parametrize("network", ["mnih2013", "nature"])
+def test_cnn_scales_uint8_inside_and_outputs_one_q_per_action(network):
+    net = build_q_network(PIXELS, 7, (64,), network=network)
+    assert len(net.layers()) == {"mnih2013": 4, "nature": 5}[network]  # convs, fc, dueling head
     x = torch.randint(0, 256, (2, 4, 84, 84), dtype=torch.uint8)
     q = net(x)
     assert q.shape == (2, 7)
     assert torch.allclose(q, net.head(net.torso(x.float() / 255.0)), atol=1e-6)
+
+
+def test_the_papers_network_is_mnih_2013_and_the_nature_one_an_option():
+    """Mnih et al. 2013: conv 16 8x8/4 (84 -> 20), conv 32 4x4/2 (20 -> 9), fc 256; the dueling head's
+    value (256 + 1) and 7 advantages (256 x 7 + 7). Counted by hand from those shapes."""
+    net = build_q_network(PIXELS, 7, (64,))
+    shapes = [tuple(p.shape) for p in net.parameters()]
+    assert shapes[:6] == [(16, 4, 8, 8), (16,), (32, 16, 4, 4), (32,), (256, 32 * 9 * 9), (256,)]
+    hand = (4 * 16 * 64 + 16) + (16 * 32 * 16 + 32) + (2592 * 256 + 256) + (256 + 1) + (256 * 7 + 7)
+    assert sum(p.numel() for p in net.parameters()) == hand == 678_200
+    nature = build_q_network(PIXELS, 7, (64,), network="nature")
+    hand = (4 * 32 * 64 + 32) + (32 * 64 * 16 + 64) + (64 * 64 * 9 + 64) + (3136 * 512 + 512) + 513 + 3591
+    assert sum(p.numel() for p in nature.parameters()) == hand == 1_688_232
+    from agents import DQNConfig
+
+    assert DQNConfig.paper().network == "mnih2013"
+    with pytest.raises(ValueError, match=r"DQNConfig.network must be one of|unknown DQNConfig.network"):
+        DQNConfig.paper().replace(network="resnet")
+
+
+def test_a_layer_normed_cnn_normalises_each_layer_and_copies_with_it():
+    torch.manual_seed(0)
+    source, target = (build_q_network(PIXELS, 7, (64,), layer_norm=True) for _ in range(2))
+    assert [type(n).__name__ for n in source.norms()] == ["GroupNorm", "GroupNorm", "LayerNorm", "NoneType"]
+    copy_layers(source, target)
+    assert all(torch.equal(a, b) for a, b in zip(source.parameters(), target.parameters()))
 
 
 def test_mlp_has_one_layer_per_hidden_size_plus_the_head():

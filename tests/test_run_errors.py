@@ -412,3 +412,366 @@ def test_a_kinematics_env_runs_without_opencv_and_pixels_load_it():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.split() == ["False", "True"]
+
+
+# ------------------------------------------------------------------------- issue 22: run directories
+def files_of(run: Path) -> dict:
+    """Every file of a run directory (recursively) with its bytes, but the lock."""
+    return {str(p.relative_to(run)): p.read_bytes() for p in sorted(run.rglob("*"))
+            if p.is_file() and p.name != ".lock"}  # fmt: skip
+
+
+OTHER = ["train", "--task", "B", "--steps", "60", "--seed", "7", "--set", "buffer_size=500", "--no-progress"]
+
+
+@pytest.mark.parametrize("state", ["finished", "no checkpoint yet", "checkpoint is a directory"])
+def test_a_run_is_never_replaced_by_a_run_with_other_settings(run_copy, capsys, state):
+    # the settings are config.json's, compared whether or not there is a checkpoint: a run killed before
+    # its first one (config.json and metrics, no checkpoint.pt) is not replaced either
+    if state == "no checkpoint yet":
+        for name in ("checkpoint.pt", "final.pt"):
+            (run_copy / name).unlink()
+    elif state == "checkpoint is a directory":
+        (run_copy / "checkpoint.pt").unlink()
+        (run_copy / "checkpoint.pt").mkdir()
+    before = files_of(run_copy)
+    assert main([*OTHER, "--out", str(run_copy)]) == 2
+    assert "holds a run with other settings (seed, task)" in error(capsys)
+    assert files_of(run_copy) == before
+
+
+def test_a_finished_run_without_its_checkpoint_is_refused_not_trained_again(run_copy, capsys):
+    (run_copy / "evaluation.json").write_text("{}")  # what an earlier evaluate left beside final.pt
+    (run_copy / "checkpoint.pt").unlink()
+    before = files_of(run_copy)
+    assert main([*TRAIN, "--out", str(run_copy)]) == 2
+    err = error(capsys)
+    assert f"{str(run_copy / 'checkpoint.pt')!r} is missing, but {str(run_copy / 'final.pt')!r}" in err
+    assert files_of(run_copy) == before
+
+
+def test_a_checkpoint_that_is_a_directory_is_named_and_no_metrics_are_cut(run_copy, capsys):
+    (run_copy / "checkpoint.pt").unlink()
+    (run_copy / "checkpoint.pt").mkdir()
+    before = files_of(run_copy)
+    assert main([*TRAIN, "--out", str(run_copy)]) == 2
+    assert f"{str(run_copy / 'checkpoint.pt')!r} is not a regular file" in error(capsys)
+    assert files_of(run_copy) == before  # metrics.csv whole
+
+
+@pytest.mark.parametrize("damage", ["removed", "cut"])
+def test_metrics_that_lost_rows_since_the_checkpoint_are_named(tmp_path, capsys, damage):
+    longer = [*TRAIN[:4], "300", *TRAIN[5:]]  # a few episodes (no update yet: fast)
+    run_copy = tmp_path / "run"
+    assert main([*longer, "--out", str(run_copy)]) == 0
+    metrics = run_copy / "metrics.csv"
+    assert len(read_metrics(metrics)) > 1
+    if damage == "removed":
+        metrics.unlink()
+    else:
+        metrics.write_text("".join(metrics.read_text().splitlines(keepends=True)[:1]))  # the header alone
+    before = files_of(run_copy)
+    assert main([*longer, "--out", str(run_copy)]) == 2
+    assert str(metrics) in error(capsys)
+    assert files_of(run_copy) == before
+
+
+def test_a_lower_budget_is_refused_and_config_json_keeps_the_runs_steps(run_copy, capsys):
+    config = (run_copy / "config.json").read_bytes()
+    shorter = [*TRAIN[:4], "30", *TRAIN[5:]]
+    assert main([*shorter, "--out", str(run_copy)]) == 2
+    assert "--steps 30 is below the 60 steps of the run" in error(capsys)
+    assert (run_copy / "config.json").read_bytes() == config
+    assert main([*TRAIN, "--out", str(run_copy)]) == 0  # the same command still resumes
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--expert", "planner", "--t-trans", "5000", "--t-expl", "1000"], "--t-expl 1000 is shorter than"),
+        (["--expert", "planner", "--path", "3", "--t-expl", "10", "--t-trans", "20"], "(T_expl >= T_trans)"),
+        (["--t-trans", "5000"], "--t-trans is used by --path 3 only (this run is --path 1)"),
+        (["--t-expl", "5000"], "--t-expl is used by --path 3 only (this run is --path 1)"),
+        (["--copy-layers", "1"], "--copy-layers is used by --path 2 or 3 only (this run is --path 1)"),
+    ],
+)
+def test_transfer_flags_that_would_be_stored_as_other_values_are_refused(tmp_path, capsys, argv, message):
+    assert main([*TRAIN, "--out", str(tmp_path / "run"), *argv]) == 2
+    assert message in error(capsys)
+    assert not (tmp_path / "run").exists()
+
+
+def test_a_seed_beyond_the_learners_range_is_named_before_out_is_created(tmp_path, capsys):
+    assert main([*TRAIN, "--out", str(tmp_path / "run"), "--seed", str(2**64)]) == 2
+    assert f"argument --seed: must be an int in [0, 2**64 - 1], got {2**64}" in error(capsys)
+    toml = str(curriculum_toml(tmp_path / "c.toml"))
+    assert main(["curriculum", "run", toml, "--out", str(tmp_path / "c"), "--seed", str(2**64)]) == 2
+    assert "argument --seed: must be an int in [0, 2**64 - 1]" in error(capsys)
+    assert not (tmp_path / "run").exists() and not (tmp_path / "c").exists()
+
+
+def test_stale_temp_files_of_killed_writers_are_removed_once_the_run_is_held(run_copy, tmp_path):
+    stale = [run_copy / ".checkpoint.pt.k1ll3d_x.tmp", run_copy / "own_ship" / ".metrics.csv.abcdefgh.tmp"]
+    kept = [run_copy / "notes.tmp", run_copy / ".checkpoint.pt.tmp", run_copy / "own_ship" / "keep.txt"]
+    for f in stale + kept:
+        f.parent.mkdir(exist_ok=True)
+        f.write_bytes(os.urandom(64))
+    assert main([*TRAIN, "--out", str(run_copy)]) == 0
+    assert not any(f.exists() for f in stale) and all(f.exists() for f in kept)
+    foreign = tmp_path / "not-a-run"  # a directory of no run: nothing in it is ours to remove
+    foreign.mkdir()
+    (foreign / ".x.abcdefgh.tmp").write_text("someone's")
+    with claim(foreign, "train"):
+        pass
+    assert (foreign / ".x.abcdefgh.tmp").exists()
+
+
+def test_a_full_disk_is_named_with_the_file_and_leaves_no_temp_file(tmp_path, capsys, monkeypatch):
+    from agents import checkpoint
+
+    class FullDisk(checkpoint._Sink):  # the write call of a big file fails as a full disk's does
+        def write(self, data):
+            self.written = getattr(self, "written", 0) + len(data)
+            if self.written > 20_000:
+                self.error = OSError(28, "No space left on device")
+                raise self.error
+            return super().write(data)
+
+    monkeypatch.setattr(checkpoint, "_Sink", FullDisk)
+    out = tmp_path / "run"
+    assert main([*TRAIN, "--out", str(out)]) == 2  # torch.save turns the OSError into a RuntimeError
+    assert f"[Errno 28] No space left on device: {str(out / 'checkpoint.pt')!r}" in error(capsys)
+    assert not list(out.glob(".*.tmp"))
+
+
+def test_a_binary_metrics_file_is_named(run_copy, capsys):
+    (run_copy / "metrics.csv").write_bytes(b"episode,step\n\x00\xff\xfe" + os.urandom(200))
+    assert main([*TRAIN, "--out", str(run_copy)]) == 2
+    assert f"{str(run_copy / 'metrics.csv')!r} is damaged: not a CSV text file" in error(capsys)
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full")
+def test_a_recording_that_cannot_be_written_is_named(capsys):
+    assert main(["record", "--policy", "straight", "--episodes", "1", "--out", "/dev/full"]) == 2
+    assert "--out '/dev/full' could not be written: " in error(capsys)
+
+
+def test_evaluate_on_a_run_it_cannot_write_into_prints_its_table_and_says_so(run_copy, capsys, monkeypatch):
+    from curriculum.commands import evaluate as command
+
+    def read_only(path, data):
+        raise PermissionError(13, "Permission denied", str(path))
+
+    monkeypatch.setattr(command, "write_json", read_only)  # root writes anywhere: the write is what fails
+    assert main(["evaluate", str(run_copy), "--episodes", "1"]) == 0
+    captured = capsys.readouterr()
+    assert "| agent " in captured.out
+    assert f"not saved: [Errno 13] Permission denied: {str(run_copy / 'evaluation.json')!r}" in captured.err
+
+
+def test_a_lock_is_not_held_by_a_process_that_inherited_it_from_a_dead_holder(tmp_path):
+    # a sweep's pool workers are forked from it: the lock must go with the holder, not live on in a child
+    out = tmp_path / "run"
+    code = (
+        "import os, sys, time\nfrom curriculum.rundir import claim\n"
+        "with claim(sys.argv[1], 'train'):\n"
+        "    if os.fork() == 0:\n        time.sleep(60)\n        os._exit(0)\n"
+        "    print('held', flush=True)\n    os._exit(0)\n"
+    )
+    holder = subprocess.Popen([sys.executable, "-c", code, str(out)], stdout=subprocess.PIPE, text=True,
+                              start_new_session=True)  # fmt: skip
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        holder.wait()
+        with claim(out, "train"):  # the holder is dead; its forked child still runs
+            pass
+    finally:
+        os.killpg(holder.pid, 9)
+
+
+def test_one_process_cannot_hold_a_run_twice_and_keeps_its_lock(tmp_path):
+    with claim(tmp_path / "run", "train"):
+        with pytest.raises(ValueError, match="is in use by another run"):
+            with claim(tmp_path / "run", "train"):
+                pass
+        code = "import sys\nfrom curriculum.rundir import claim\nwith claim(sys.argv[1], 'train'): pass"
+        argv = [sys.executable, "-c", code, str(tmp_path / "run")]
+        other = subprocess.run(argv, capture_output=True, text=True)
+        assert "is in use by another run" in other.stderr  # the refused second claim left the lock in place
+
+
+# ------------------------------------------------------------------- issue 22: curriculum up front
+POLICY_TOML = """
+tasks = ["A", "B"]
+steps = 100
+eval_episodes = 2
+[dqn]
+buffer_size = 500
+[[policy]]
+min_similarity = 0.0
+path = 3
+beta0 = 1.5
+t_trans_fraction = 0.7
+"""
+
+
+def test_a_policy_row_with_a_belief_above_one_is_refused_before_anything_trains(tmp_path, capsys):
+    toml = tmp_path / "c.toml"
+    toml.write_text(POLICY_TOML)
+    assert main(["curriculum", "run", str(toml), "--out", str(tmp_path / "out")]) == 2
+    assert "policy beta0 must be a number in (0, 1] for path 3, got 1.5" in error(capsys)
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {"preset": "pqn", "obs_type": "lidar"},
+        {"preset": "pqn", "obs_type": "pixels", "obs_options": {"pipeline": "paper"}},  # the batch draws fast
+        {"preset": "pqn", "tasks": ["A", "C"], "targets": {"C": "expert:A"}},
+        {"preset": "pqn", "tasks": ["A", "C"], "targets": {"C": "self"}},
+    ],
+)
+def test_what_a_config_implies_is_checked_before_its_run_directory(tmp_path, capsys, changes):
+    out = tmp_path / "out"
+    toml = curriculum_toml(tmp_path / "c.toml", **changes)
+    assert main(["curriculum", "run", str(toml), "--out", str(out)]) == 2
+    err = error(capsys)
+    assert err.startswith("marine-zoo curriculum: error: stage ") and len(err.strip().splitlines()) == 1
+    assert not out.exists()  # so the corrected config is not refused as another one
+
+
+# ------------------------------------------------------------------- issue 22: curriculum files
+@pytest.fixture(scope="module")
+def curriculum_run(tmp_path_factory):
+    """A finished one-stage curriculum run directory; copy it before damaging it."""
+    root = tmp_path_factory.mktemp("curriculum")
+    toml = curriculum_toml(root / "c.toml")
+    assert main(["curriculum", "run", str(toml), "--out", str(root / "run"), "--no-progress"]) == 0
+    return root / "run", toml
+
+
+@pytest.fixture
+def curriculum_copy(curriculum_run, tmp_path):
+    run, toml = curriculum_run
+    shutil.copytree(run, tmp_path / "run")
+    return tmp_path / "run", toml
+
+
+def test_a_stage_marked_done_as_yes_is_refused(curriculum_copy, capsys):
+    run, toml = curriculum_copy
+    state = json.loads((run / "state.json").read_text())
+    state["stages"]["A"]["done"] = "yes"
+    (run / "state.json").write_text(json.dumps(state))
+    assert main(["curriculum", "run", str(toml), "--out", str(run)]) == 2
+    assert "state.json': stage 'A' has done = 'yes'; it must be true or false" in error(capsys)
+
+
+def test_a_garbled_plan_is_named_and_left_for_the_user(curriculum_copy, capsys):
+    run, toml = curriculum_copy
+    plan = (run / "plan.json").read_bytes()
+    (run / "plan.json").write_text('{"stages": [')
+    before = files_of(run)
+    assert main(["curriculum", "run", str(toml), "--out", str(run)]) == 2
+    assert f"{str(run / 'plan.json')!r} is damaged" in error(capsys)
+    assert files_of(run) == before
+    (run / "plan.json").unlink()  # a plan that is missing is made again from config.json
+    assert main(["curriculum", "run", str(toml), "--out", str(run)]) == 0
+    assert (run / "plan.json").read_bytes() == plan
+
+
+def test_a_finished_curriculum_that_lost_a_stage_policy_is_not_complete(curriculum_copy, capsys):
+    run, toml = curriculum_copy
+    (run / "stages" / "A" / "final.pt").unlink()
+    before = files_of(run)
+    assert main(["curriculum", "run", str(toml), "--out", str(run)]) == 2
+    assert f"marks stage A done, but {str(run / 'stages' / 'A' / 'final.pt')!r} is missing" in error(capsys)
+    assert files_of(run) == before
+
+
+def test_a_stage_whose_checkpoint_is_gone_is_not_trained_again_from_scratch(curriculum_copy, capsys):
+    run, toml = curriculum_copy  # killed during its evaluation, then its checkpoint lost
+    state = json.loads((run / "state.json").read_text())
+    state["stages"]["A"] = {"stage": state["stages"]["A"]["stage"], "done": False}
+    (run / "state.json").write_text(json.dumps(state))
+    (run / "stages" / "A" / "checkpoint.pt").unlink()
+    before = files_of(run)
+    assert main(["curriculum", "run", str(toml), "--out", str(run)]) == 2
+    assert f"{str(run / 'stages' / 'A' / 'checkpoint.pt')!r} is missing" in error(capsys)
+    assert files_of(run) == before
+
+
+# ------------------------------------------------------------------------- issue 22: sweep files
+SWEEP = """
+name = "tiny"
+seeds = [0, 1]
+eval_episodes = 2
+[base]
+task = "A"
+steps = 150
+checkpoint_every = 100
+[base.dqn]
+learning_starts = 100
+buffer_size = 500
+exploration_steps = 100
+hidden_sizes = [16]
+"""
+
+
+@pytest.fixture(scope="module")
+def sweep_run(tmp_path_factory):
+    root = tmp_path_factory.mktemp("sweep")
+    (root / "s.toml").write_text(SWEEP)
+    assert main(["sweep", str(root / "s.toml"), "--out", str(root / "run"), "--workers", "1"]) == 0
+    return root / "run", root / "s.toml"
+
+
+@pytest.fixture
+def sweep_copy(sweep_run, tmp_path):
+    run, toml = sweep_run
+    shutil.copytree(run, tmp_path / "run")
+    return tmp_path / "run", toml
+
+
+@pytest.mark.parametrize("name", ["trials/000-s0/evaluation.json", "trials/000-s1/trial.json",
+                                  "references.json"])  # fmt: skip
+def test_a_sweep_file_holding_an_empty_object_is_named(sweep_copy, capsys, name):
+    run, toml = sweep_copy
+    (run / name).write_text("{}" if name != "references.json" else '{"A": {"planner": 1}}')
+    assert main(["sweep", str(toml), "--out", str(run)]) == 2
+    assert f"{str(run / name)!r} is not a " in error(capsys)
+    assert main(["sweep", "export", str(run), "--out", str(run.parent / "kept")]) == 2  # nor exported
+    assert f"{str(run / name)!r} is not a " in error(capsys)
+    assert not (run.parent / "kept").exists()
+
+
+def test_sweep_report_names_a_missing_or_damaged_results_file(sweep_copy, tmp_path, capsys):
+    run, _ = sweep_copy
+    assert main(["sweep", "report", str(tmp_path)]) == 2
+    missing = f"{str(tmp_path)!r} holds no sweep: there is no {str(tmp_path / 'results.json')!r}"
+    assert missing in error(capsys)
+    (run / "results.json").write_text("{}")
+    assert main(["sweep", "report", str(run)]) == 2
+    assert f"{str(run / 'results.json')!r} is not a sweep's results" in error(capsys)
+
+
+def test_sweep_statistics_count_only_seeds_with_data_and_stay_in_range():
+    from curriculum.sweep import markdown, paired, paired_markdown, summary
+
+    def row(label, seed, success, goal, auc):
+        return {"label": label, "task": "B", "seed": seed, "success_rate": success, "goal_time": goal,
+                "auc": auc, "curve": [[0.0, 1.0], [0.0, auc]]}  # fmt: skip
+
+    rows = [row("a", 0, 0.9, 70.7, 0.5), row("a", 1, 0.0, None, 0.1)]  # seed 1 never reached the goal
+    (entry,) = summary(rows)
+    assert entry["seeds"] == 2 and entry["n"]["goal_time"] == 1
+    assert entry["goal_time"] == (70.7, 0.0, math.inf)  # one seed: no width to estimate, all of [0, inf)
+    assert 0.0 <= entry["success_rate"][1] <= entry["success_rate"][2] <= 1.0
+    assert "70.7 [0.0, inf] (n=1)" in markdown(rows, {})
+    rows += [row("ref", 0, 0.1, 40.0, 0.4), row("ref", 1, 0.9, 50.0, 0.2)]
+    (diff,) = paired(rows, "ref")
+    assert diff["success_rate"][0] == pytest.approx(-0.05)
+    assert -1.0 <= diff["success_rate"][1] and diff["success_rate"][2] <= 1.0  # t(df=1) would reach +-10
+    assert -1.0 <= diff["auc"][1] and diff["auc"][2] <= 1.0
+    assert diff["n"]["goal_time_ratio"] == 1 and diff["goal_time_ratio"][1:] == (0.0, math.inf)
+    assert "(n=1)" in paired_markdown(rows, "ref")

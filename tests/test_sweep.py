@@ -259,3 +259,24 @@ path = [1, 3]
         assert (transferred > 0) == (r["path"] == "3")  # the consulted expert steered some steps
     config = json.loads((tmp_path / "local" / "trials" / "001-s0" / "trial.json").read_text())["settings"]
     assert config["preset"] == preset
+
+
+def _fails_first(job: dict) -> dict:
+    """A trial that fails at once (the first) or leaves a mark and takes a while (the others)."""
+    if job["n"] == 0:
+        raise ValueError("trial 0 failed")
+    Path(job["dir"], f"ran-{job['n']}").touch()
+    time.sleep(0.5)
+    return {}
+
+
+def test_a_failing_trial_stops_the_sweep_at_once_instead_of_after_every_other_trial(tmp_path):
+    from curriculum.sweep import execute
+
+    jobs = [{"n": n, "dir": str(tmp_path)} for n in range(8)]
+    started = time.monotonic()
+    with pytest.raises(ValueError, match="trial 0 failed"):
+        execute(jobs, _fails_first, "local", 1, None, lambda job, result: None)
+    ran = len(list(tmp_path.glob("ran-*")))
+    assert ran <= 2, f"{ran} trials ran after the failure"  # at most the ones the pool had already queued
+    assert time.monotonic() - started < 3.5

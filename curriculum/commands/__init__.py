@@ -27,7 +27,20 @@ def _arg_type(parse, check, *bounds, **options):
     return convert
 
 
+#: the largest learner seed: torch.manual_seed takes [0, 2**64 - 1]
+SEED_MAX = 2**64 - 1
+
+
+def _check_seed(name: str, value) -> int:
+    check_int(name, value, 0)
+    if value > SEED_MAX:
+        raise ValueError(f"{name} must be an int in [0, 2**64 - 1], got {value!r}")
+    return value
+
+
 positive_int = _arg_type(int, check_int, 1)
+#: a learner's seed (``--seed`` of train and curriculum run); an episode seed (evaluate, record) has no top
+learner_seed = _arg_type(int, _check_seed)
 non_negative_int = _arg_type(int, check_int, 0)
 probability = _arg_type(float, check_finite, 0.0, 1.0)
 positive_number = _arg_type(float, check_finite, 0.0, lo_open=True)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from curriculum.commands import non_negative_int, positive_int
+from curriculum.commands import learner_seed, positive_int
 from curriculum.commands.tasks import add_plan_parser
 
 
@@ -24,7 +24,7 @@ def register(subparsers) -> None:
     run.add_argument("--out", required=True, help="run directory")
     run.add_argument("--steps", type=positive_int, help="override the per-stage step budget")
     run.add_argument("--eval-episodes", type=positive_int, help="override the evaluation episodes per stage")
-    run.add_argument("--seed", type=non_negative_int, help="override the seed")
+    run.add_argument("--seed", type=learner_seed, help="override the seed")
     run.add_argument(
         "--scratch-baseline", action="store_true", help="also train each transfer stage from scratch"
     )

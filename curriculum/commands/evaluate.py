@@ -11,6 +11,7 @@ Episode i of every policy is reset with seed ``--seed + i``; the table gives 95%
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from agents import DQNAgent, evaluate_with_references, format_table
@@ -50,6 +51,9 @@ def run(args: argparse.Namespace) -> int:
     print(format_table(results))
     if args.run.is_dir():
         name = "evaluation.json" if settings["task"] == own_task else f"evaluation-{settings['task']}.json"
-        write_json(args.run / name, {"task": settings["task"], "obs": settings["obs"],
-                                     **{k: r.to_dict() for k, r in results.items()}})  # fmt: skip
+        try:
+            write_json(args.run / name, {"task": settings["task"], "obs": settings["obs"],
+                                         **{k: r.to_dict() for k, r in results.items()}})  # fmt: skip
+        except OSError as e:  # a read-only run directory, a full disk: the table above is the result
+            print(f"marine-zoo evaluate: note: the results were not saved: {e}", file=sys.stderr)
     return 0

@@ -75,10 +75,28 @@ def run(args: argparse.Namespace) -> int:
     else:
         policy = DQNAgent.load(args.checkpoint, env=env, device="cpu")
         name = str(args.checkpoint)
-    with Recording(out, blueprint(observation_kind(env.par.obs_type))) as recording:
+    recording = _writing(out, lambda: Recording(out, blueprint(observation_kind(env.par.obs_type))))
+    try:
         events = record_episodes(
             policy, RecordEpisodes(env, recording, label=f"task {args.task}"), args.episodes, args.seed
         )
+    except BaseException:
+        try:
+            recording.close()
+        except RuntimeError:
+            pass  # the error being raised says more
+        raise
+    _writing(out, recording.close)
     print(f"recorded {len(events)} episode(s) of {name} on task {args.task}: {', '.join(events)}")
     print(f"wrote {out}; open it with: marine-zoo replay {out}")
     return 0
+
+
+def _writing(out: Path, action):
+    """``action()``, with rerun's RuntimeError for a file it cannot write (a full disk, ``/dev/full``) as
+    one line naming ``--out``."""
+    try:
+        return action()
+    except RuntimeError as e:
+        detail = (str(e).strip().splitlines() or ["unknown error"])[0]
+        raise ValueError(f"--out {str(out)!r} could not be written: {detail}") from None

@@ -8,7 +8,10 @@
 
 The run directory holds config.json (what was asked), metrics.csv (one row per episode),
 checkpoint.pt (the latest state, replay included, for resuming) and final.pt (the trained agent).
-``--steps`` is the total to reach, so raising it on a re-run trains on from where the run stopped.
+``--steps`` is the total to reach, so raising it on a re-run trains on from where the run stopped (lowering
+it is refused: config.json would claim fewer steps than the run holds). A re-run must have config.json's
+settings, whether or not a checkpoint exists yet; a finished run whose checkpoint.pt is gone is refused, not
+trained again from scratch (docs/reliability.md).
 
 With ``--learning-targets k`` the first k target ships learn beside the own ship through the ParallelEnv
 (`agents.learn_parallel`, docs/multi-agent.md): ``--share`` says which ships share a network, each ship's
@@ -39,10 +42,11 @@ from agents import (
 from agents.checkpoint import FINAL_NAME, RESUME_NAME, read_json, write_json
 from agents.dqn import chain_callbacks, resolve_device
 from agents.evaluation import PROBES_NAME
-from agents.metrics_log import read_metrics
+from agents.metrics_log import check_metrics, read_metrics
 from agents.multi import multi_ship_env
 from agents.transfer import PLANNER
 from curriculum.commands import (
+    learner_seed,
     non_negative_int,
     positive_int,
     positive_number,
@@ -50,7 +54,7 @@ from curriculum.commands import (
     success_rate,
 )
 from curriculum.run_spec import RunSpec, transfer_config
-from curriculum.rundir import claim
+from curriculum.rundir import check_learner_dir, claim
 from marine_zoo.spec import TASKS
 
 #: T_trans as a fraction of T_expl when --t-trans is not given: the paper's 700 K of 1 M frames
@@ -78,7 +82,7 @@ def register(subparsers) -> None:
     p.add_argument(
         "--steps", type=positive_int, default=100_000, help="total environment steps (default: 100000)"
     )
-    p.add_argument("--seed", type=non_negative_int, default=0)
+    p.add_argument("--seed", type=learner_seed, default=0, help="the learner's seed (default: 0)")
     p.add_argument("--out", required=True, type=Path, help="run directory")
     p.add_argument("--expert", help="expert run directory or checkpoint (L-Path2/3)")
     p.add_argument(
@@ -149,8 +153,19 @@ def dqn_config(args: argparse.Namespace) -> DQNConfig:
 def run_spec(args: argparse.Namespace) -> RunSpec:
     """The run the flags ask for (T_trans: ``--t-trans`` steps, else 0.7 of the exploration period)."""
     dqn = dqn_config(args)
+    path = args.path or (3 if args.expert else 1)
+    # Eq. 11's periods and the copied layers would be dropped without a word where they do not apply, and
+    # T_expl stretched over a T_trans longer than it: refuse them, so that config.json is what was asked
+    for flag, given, needs in (("--t-trans", args.t_trans, 3), ("--t-expl", args.t_expl, 3),
+                               ("--copy-layers", args.copy_layers, 2)):  # fmt: skip
+        if given is not None and path < needs:
+            raise ValueError(f"{flag} is used by --path {needs}{' or 3' if needs == 2 else ''} only "
+                             f"(this run is --path {path})")  # fmt: skip
+    if args.t_trans is not None and args.t_expl is not None and args.t_expl < args.t_trans:
+        raise ValueError(f"--t-expl {args.t_expl} is shorter than --t-trans {args.t_trans}: the exploration "
+                         "period must cover the transfer period (T_expl >= T_trans)")  # fmt: skip
     transfer = transfer_config(
-        args.path or (3 if args.expert else 1), args.expert, dqn, args.steps,
+        path, args.expert, dqn, args.steps,
         beta0=args.beta0, t_trans_fraction=T_TRANS_FRACTION, t_trans_base="exploration",
         t_trans=args.t_trans, t_expl=args.t_expl, copy_layers=args.copy_layers, concavity=args.concavity,
     )  # fmt: skip
@@ -183,21 +198,40 @@ def run(args: argparse.Namespace) -> int:
     with claim(args.out, "train") as out:
         if args.threads is not None:
             torch.set_num_threads(args.threads)
-        if (out / RESUME_NAME).is_file():
-            previous = read_json(out / "config.json", "train config")
-            changed = spec.differences(previous) + [
-                k for k in ("learning_targets", "share") if previous.get(k) != multi.get(k)
-            ]
-            if changed:
-                raise ValueError(f"{out} holds a run with other settings ({', '.join(changed)}); "
-                                 "re-run with the same ones to resume, or choose a new --out")  # fmt: skip
+        check_same_run(out, spec, multi)
         if multi:
             return _train_ships(args, out, spec, **multi)
         return _train(args, out, env, spec)
 
 
+def check_same_run(out: Path, spec: RunSpec, multi: dict) -> None:
+    """Refuse to train into ``out`` unless it is empty or holds this run: a run's settings are its
+    config.json (written before training starts), compared whether or not a checkpoint exists yet, so a run
+    killed before its first checkpoint is not replaced by another either. Its budget may be raised (it
+    trains on), never lowered: config.json would claim fewer steps than the run holds. Its learner's files
+    must resume as this run (`curriculum.rundir.check_learner_dir`)."""
+    config = out / "config.json"
+    if config.exists():  # claim() has refused a config.json of another kind of run
+        previous = read_json(config, "train config")
+        changed = spec.differences(previous) + [
+            k for k in ("learning_targets", "share") if previous.get(k) != multi.get(k)
+        ]
+        if changed:
+            raise ValueError(f"{out} holds a run with other settings ({', '.join(changed)}); "
+                             "re-run with the same ones to resume, or choose a new --out")  # fmt: skip
+        steps = previous.get("steps")
+        if isinstance(steps, int) and spec.steps < steps:
+            raise ValueError(f"--steps {spec.steps} is below the {steps} steps of the run in {out} (its "
+                             f"config.json): a run's budget can be raised, not lowered; give --steps >= "
+                             f"{steps} to resume, or choose a new --out")  # fmt: skip
+    check_learner_dir(out)
+    if not (out / RESUME_NAME).is_file() and (out / "metrics.csv").is_file():
+        print(f"{out} has no {RESUME_NAME} yet (killed before its first): training from step 0", flush=True)
+
+
 def _train(args: argparse.Namespace, out: Path, env, spec: RunSpec) -> int:
     agent = spec.learner(out, env, args.device)
+    check_metrics(out, agent.step, agent.episode)  # before anything is written
     if agent.step:
         print(f"resuming {out} at step {agent.step:,}")
     write_json(out / "config.json", spec.to_dict())

@@ -15,6 +15,7 @@ from gymnasium import spaces
 
 from marine_zoo.rules import clip, deviation, remaining, rule
 from marine_zoo.spec import MAX_SPEED, MAX_TURN, check_choice
+from marine_zoo.validation import check_options
 
 #: own-state features shared by the vector observations
 OWN_FEATURES = ("x", "y", "cos_heading", "sin_heading", "speed", "turn_rate", "goal_distance", "x_dev")
@@ -133,7 +134,7 @@ def make_observation(name: str, width: float, height: float, options: dict | Non
     if name not in OBSERVATIONS:
         importlib.import_module(LAZY_TYPES[name])
     cls = OBSERVATIONS[name]
-    options = dict(options or {})
+    options = check_options(f"obs_options for obs_type {name!r}", options)
     allowed = getattr(cls, "OPTIONS", ())
     bad = sorted(set(options) - set(allowed))
     if bad:

@@ -49,6 +49,8 @@ from marine_zoo.validation import check_finite, check_positive_int
 
 _gap = itemgetter(0)
 
+#: the most object rows a kinematics observation may have
+MAX_K_NEAREST = 256
 OBJECT_FEATURES = ("present", "dx", "dy", "dvx", "dvy", "radius", "moving", "tcpa", "dcpa")
 #: under the mirror, lateral offset and lateral relative velocity change sign; the rest stay
 OBJECT_MIRROR_SCALE = np.array([1, 1, -1, 1, -1, 1, 1, 1, 1], np.float32)
@@ -70,6 +72,8 @@ class KinematicsObservation(ObservationType):
     ) -> None:
         super().__init__(width, height)
         self.k = check_positive_int("k_nearest", k_nearest)
+        if self.k > MAX_K_NEAREST:  # the observation's length grows with it: 10**9 rows would fill the memory
+            raise ValueError(f"k_nearest must be an int in 1..{MAX_K_NEAREST}, got {k_nearest!r}")
         scales = {"velocity_scale": velocity_scale, "radius_scale": radius_scale,
                   "tcpa_scale": tcpa_scale, "dcpa_scale": dcpa_scale}  # fmt: skip
         for name, value in scales.items():
@@ -148,8 +152,8 @@ def object_row(dx, dy, dvx, dvy, r, moving, tcpa, dcpa, c, s, diag, vs, rs, ts, 
     flag, TCPA and DCPA, the observing ship's heading (cos c, sin s) and the scales
     (`KinematicsObservation.scales`)."""
     return (
-        (c * dx + s * dy) / diag,  # forward
-        (c * dy - s * dx) / diag,  # left
+        clip((c * dx + s * dy) / diag, -1.0, 1.0),  # forward (within [-1, 1] while both are in the area)
+        clip((c * dy - s * dx) / diag, -1.0, 1.0),  # left
         clip((c * dvx + s * dvy) / vs, -1.0, 1.0),
         clip((c * dvy - s * dvx) / vs, -1.0, 1.0),
         min(r / rs, 1.0),

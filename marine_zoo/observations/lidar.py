@@ -25,6 +25,8 @@ from gymnasium import spaces
 from marine_zoo.observations.base import OWN_FEATURES, ObservationType, mirror_own_state, own_state, register
 from marine_zoo.validation import check_finite, check_positive_int
 
+#: the most rays a lidar observation may have
+MAX_RAYS = 4096
 #: default sensor reach in px: half the 400 px area, 10 steps of a 20 px/step target ship
 DEFAULT_MAX_RANGE = 200.0
 
@@ -38,6 +40,8 @@ class LidarObservation(ObservationType):
     ) -> None:
         super().__init__(width, height)
         self.n_rays = check_positive_int("n_rays", n_rays)
+        if self.n_rays > MAX_RAYS:  # each ray costs every step
+            raise ValueError(f"n_rays must be an int in 1..{MAX_RAYS}, got {n_rays!r}")
         self.max_range = float(check_finite("max_range (px)", max_range, 0.0, lo_open=True))
         #: each ray's angle in the ship's frame (radians, counter-clockwise from ahead)
         self.angles = 2 * np.pi * np.arange(self.n_rays) / self.n_rays

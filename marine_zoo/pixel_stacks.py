@@ -1,0 +1,100 @@
+"""The batched env's ``pixels`` observation: every world's frame drawn by `marine_zoo.raster` (the routine
+the single env's fast pipeline draws with) and stacked as the own-ship env stacks it.
+
+A world's background (water, goal band and its circle obstacles) is drawn when the world starts; each
+step draws every world's ships onto its background and writes the frame into the world's ring of its last
+frames, from which the stacks are put together, oldest first. A world
+that starts anew has its stack filled with its first frame, as `marine_zoo.own_ship.FrameStack` does, so
+the batch returns, bit for bit, the stacks of N own-ship envs from the same placements.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from gymnasium import spaces
+
+from marine_zoo import raster
+from marine_zoo.observations.pixels import COLOURS, COS_HALF, PixelsObservation
+from marine_zoo.rendering import GRAY_PALETTE
+
+
+@numba.njit(cache=True)
+def _push(idx, fresh, ring, head, frames):
+    """Worlds ``idx``' new frames into their rings: a fresh world's every slot, any other's next slot."""
+    n_stack = ring.shape[1]
+    for i in idx:
+        if fresh[i]:
+            for f in range(n_stack):
+                raster.copy(ring[i, f], frames[i])
+            head[i] = n_stack - 1
+        else:
+            head[i] = (head[i] + 1) % n_stack
+            raster.copy(ring[i, head[i]], frames[i])
+
+
+@numba.njit(cache=True)
+def _assemble(idx, ring, head, out):
+    """Worlds ``idx``' stacks, oldest frame first, into ``out``."""
+    n_stack = ring.shape[1]
+    for i in idx:
+        for f in range(n_stack):
+            raster.copy(out[i, f], ring[i, (head[i] + 1 + f) % n_stack])
+
+
+class PixelStacks:
+    """The frames and stacks of ``num_envs`` worlds of one area (``observation``: the fast pipeline's
+    settings; the paper pipeline draws through OpenCV one world at a time, so it is refused). Each world's
+    last frames live in a ring, so a step writes one frame per world, not a shifted stack."""
+
+    def __init__(self, observation: PixelsObservation, num_envs: int, n_stack: int, geometry) -> None:
+        if observation.pipeline != "fast":
+            raise ValueError(
+                f"the batched env draws pixels with the 'fast' pipeline only, got pipeline "
+                f"{observation.pipeline!r}; use the single env for 'paper'"
+            )
+        width, height, goal_band = geometry
+        n = observation.size
+        self.samples = observation.supersample
+        self.scale = (n / width, n / height, float(height))
+        self.base = observation.painter(width, height, goal_band).water_and_goal().copy()
+        self.background = np.zeros((num_envs, n, n), np.uint8)
+        self.frames = np.zeros((num_envs, n, n), np.uint8)
+        self.ring = np.zeros((num_envs, n_stack, n, n), np.uint8)
+        self.head = np.zeros(num_envs, np.int64)  # each ring's newest frame
+        inner = observation.space
+        self.space = spaces.Box(
+            np.repeat(inner.low[None], n_stack, axis=0), np.repeat(inner.high[None], n_stack, axis=0),
+            dtype=np.uint8,
+        )  # fmt: skip
+        self._fresh = np.zeros(num_envs, dtype=np.bool_)
+        self._every = np.arange(num_envs)
+
+    def observe(self, out: np.ndarray | None = None, idx=None) -> np.ndarray:
+        """The stacks (``num_envs``, n_stack, size, size), as a new array or into ``out`` (worlds ``idx``)."""
+        out = np.empty(self.ring.shape, np.uint8) if out is None else out
+        _assemble(self._every if idx is None else idx, self.ring, self.head, out)
+        return out
+
+    def start(self, idx, ships, alive, obstacles) -> None:
+        """Worlds ``idx`` have just started: their backgrounds, first frames and filled stacks."""
+        raster.backgrounds(idx, self.base, self.background, *obstacles, *self.scale, GRAY_PALETTE["other"],
+                           self.samples)  # fmt: skip
+        self._fresh[:] = False
+        self._fresh[idx] = True
+        self._draw(idx, ships, alive)
+
+    def step(self, started, ships, alive, obstacles) -> None:
+        """Every world has stepped, and those of the mask ``started`` have begun anew in it."""
+        idx = np.flatnonzero(started)
+        if len(idx):
+            raster.backgrounds(idx, self.base, self.background, *obstacles, *self.scale,
+                               GRAY_PALETTE["other"], self.samples)  # fmt: skip
+        self._fresh[:] = started
+        self._draw(self._every, ships, alive)
+
+    def _draw(self, idx, ships, alive) -> None:
+        x, y, heading, radius = ships
+        raster.frames(idx, self.frames, self.background, x, y, heading, radius, alive, *self.scale, COLOURS,
+                      COS_HALF, self.samples)  # fmt: skip
+        _push(idx, self._fresh, self.ring, self.head, self.frames)

@@ -1,0 +1,62 @@
+"""The fuzz harness's fast profile (benchmarks/fuzz.py has the cases, the properties and the long profile).
+
+Each case is an env (ParallelEnv, AEC, ``gymnasium.make``, the batched env through ``vector_env`` or
+``gymnasium.make_vec``), a start (a valid scenario changed field by field, a whole one from the allowed
+ranges, a random start, a keyword set to anything) and up to ten actions of every type. The case must either
+be refused with a ValueError or TypeError naming the bad field (a TypeError for a wrong type), or run with
+every observation in its space and finite, every reset and step under 100 ms of CPU time, no hang, and the
+batched env equal to the single env on whole scenarios. Hypothesis draws a fixed stream (derandomized), so
+the suite is the same every run; a failure is shrunk to a small case and printed.
+
+    .venv/bin/python benchmarks/fuzz.py --cases 100000   # the long profile (docs/reliability.md)
+"""
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+
+_PATH = Path(__file__).resolve().parents[1] / "benchmarks" / "fuzz.py"
+_spec = importlib.util.spec_from_file_location("marine_zoo_fuzz", _PATH)
+fuzz = importlib.util.module_from_spec(_spec)
+sys.modules["marine_zoo_fuzz"] = fuzz
+_spec.loader.exec_module(fuzz)
+
+#: the fast profile's size: about 10 s on a loaded 2-core machine
+CASES = 300
+
+
+@pytest.fixture(scope="module")
+def runner():
+    r = fuzz.Runner(strict=True)
+    fuzz.warm_up(r)  # first calls load what later ones reuse (pixels' drawing, the compiled loops)
+    return r
+
+
+def test_every_input_is_refused_by_name_or_runs_inside_its_spaces(runner):
+    @settings(
+        max_examples=CASES,
+        deadline=None,
+        derandomize=True,
+        database=None,
+        suppress_health_check=list(HealthCheck),
+    )
+    @given(fuzz.cases())
+    def check(case):
+        runner.run(case)
+
+    check()
+    t = runner.tally
+    # the stream reaches every kind of outcome, or the profile tests less than it claims
+    assert t.ran > CASES // 10 and t.refused_value > CASES // 10 and t.refused_type > CASES // 10
+    assert t.actions_refused > CASES // 10 and t.compared > 0
+    assert not t.violations
+
+
+def test_the_long_profile_counts_and_reports():
+    tally = fuzz.fuzz(30, seed=1)
+    text = fuzz.report(tally, 1.0)
+    assert tally.cases == 30 and "hangs                         0" in text
+    assert "observations outside space    0" in text and "slowest step (CPU time)" in text
