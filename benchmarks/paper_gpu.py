@@ -54,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
 
     import marine_zoo  # noqa: F401  (registers the ids)
     from agents import DQNAgent, DQNConfig, evaluate_with_references, format_table
-    from agents.checkpoint import FINAL_NAME, RESUME_NAME, write_json
+    from agents.checkpoint import FINAL_NAME, RESUME_NAME, read_json, write_json
     from agents.dqn import resolve_device
 
     config, frames, episodes = DQNConfig.paper(), MAX_FRAMES, args.episodes
@@ -76,6 +76,12 @@ def main(argv: list[str] | None = None) -> int:
         agent = DQNAgent(env.observation_space, env.action_space, config, seed=args.seed, device=device)
     settings = {"task": args.task, "seed": args.seed, "pipeline": args.pipeline, "episodes": episodes,
                 "max_frames": frames, "smoke": args.smoke, "dqn": agent.config.to_dict()}  # fmt: skip
+    if (out / "settings.json").is_file():  # a re-run resumes only the run it started
+        previous = read_json(out / "settings.json", "paper_gpu settings")
+        changed = sorted(k for k in settings if previous.get(k) != settings[k])
+        if changed:
+            raise SystemExit(f"{out} holds a run with other settings ({', '.join(changed)}); "
+                             "choose another --out")
     write_json(out / "settings.json", settings)
     cfg = agent.config
     print(f"Table 3 on {device}: {cfg.network} network, replay {cfg.buffer_size:,}, batch {cfg.batch_size}, "

@@ -69,22 +69,22 @@ def mirror_back(x, y, heading, r, width, height):
     One mirroring is all a ship inside the area meets in one step at the allowed speeds and radii
     (`marine_zoo.spec.MAX_SHIP_SPEED`); where it would not land inside (a smaller area, a ship started on
     the wall), the position is `fold`-ed in, mirrored as many times as it takes."""
-    hx, hy = math.cos(heading), math.sin(heading)
-    if x < r or x > width - r:
-        m = 2 * r - x if x < r else 2 * (width - r) - x
-        if r <= m <= width - r:
-            x, hx = m, -hx
-        else:
-            x, odd = fold(x, r, width - r)
-            hx = -hx if odd else hx
-    if y < r or y > height - r:
-        m = 2 * r - y if y < r else 2 * (height - r) - y
-        if r <= m <= height - r:
-            y, hy = m, -hy
-        else:
-            y, odd = fold(y, r, height - r)
-            hy = -hy if odd else hy
+    x, hx = mirror_axis(x, math.cos(heading), r, width)
+    y, hy = mirror_axis(y, math.sin(heading), r, height)
     return x, y, math.atan2(hy, hx) % TAU
+
+
+@rule
+def mirror_axis(p, h, r, extent):
+    """`mirror_back` along one axis: position ``p`` and heading component ``h`` of a ship of radius r in
+    [0, extent], mirrored about the wall it crossed (or `fold`-ed in), unchanged if it crossed neither."""
+    if r <= p <= extent - r:
+        return p, h
+    m = 2 * r - p if p < r else 2 * (extent - r) - p
+    if r <= m <= extent - r:
+        return m, -h
+    p, odd = fold(p, r, extent - r)
+    return p, -h if odd else h
 
 
 def reflect(x: float, y: float, heading: float, r: float, width: float, height: float):

@@ -64,14 +64,14 @@ def check_finite(
     unless ``lo_open`` / ``hi_open``), else a ValueError naming ``name`` and the interval."""
     if not is_number(value):
         raise InputTypeError(f"{name} must be {_interval(lo, hi, lo_open, hi_open)}, got {value!r}")
-    ok = (
-        math.isfinite(value)
-        and (lo < value if lo_open else lo <= value)
-        and (value < hi if hi_open else value <= hi)
-    )
-    if not ok:
+    if not _within(value, lo, hi, lo_open, hi_open):
         raise ValueError(f"{name} must be {_interval(lo, hi, lo_open, hi_open)}, got {value!r}")
     return value
+
+
+def _within(x: float, lo: float, hi: float, lo_open: bool, hi_open: bool) -> bool:
+    """Whether ``x`` is finite and in the interval from ``lo`` to ``hi`` (open ends as flagged)."""
+    return math.isfinite(x) and (lo < x if lo_open else lo <= x) and (x < hi if hi_open else x <= hi)
 
 
 def check_real(
@@ -92,8 +92,7 @@ def check_real(
     if not is_real(value):
         raise InputTypeError(f"{name} must be {wanted}, got {value!r} ({type(value).__name__})")
     x = float(value)
-    ok = math.isfinite(x) and (lo < x if lo_open else lo <= x) and (x < hi if hi_open else x <= hi)
-    if not ok:
+    if not _within(x, lo, hi, lo_open, hi_open):
         raise ValueError(f"{name} must be {wanted}, got {value!r}")
     return x
 

@@ -184,11 +184,13 @@ def untrained_agent(env, seed=2):
 
 @pytest.mark.parametrize(
     ("task", "kwargs"),
-    [("B", {}), ("D", {}), ("D", {"reward": "enhanced"}), ("D", {"obs_type": "lidar"})],
+    [("B", {}), ("D", {}), ("D", {"reward": "enhanced"}), ("D", {"obs_type": "lidar"}),
+     ("C", {"obs_type": "pixels"})],  # fmt: skip
 )
 @pytest.mark.parametrize("name", ["agent", "random", "straight", "planner"])
 def test_batched_episodes_are_the_one_at_a_time_episodes(task, kwargs, name):
-    # agent and straight play on the batched twin (kinematics) or in env copies (lidar), the rest in copies
+    # agent and straight play on the batched twin (kinematics, pixels) or in env copies (lidar), the rest
+    # in copies
     env = gym.make(f"marine_zoo/Task{task}-v0", **kwargs)
 
     def policy():  # a fresh one for each run: the random reference's generator runs on

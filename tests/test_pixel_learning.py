@@ -138,6 +138,8 @@ def test_the_papers_gpu_script_runs_its_smoke_mode_on_the_cpu(tmp_path):
     assert result["dqn"]["batch_size"] == 32 and result["dqn"]["gamma"] == 0.99 and result["smoke"]
     assert set(result) >= {"agent", "random", "straight", "planner"}
     assert np.isfinite(result["agent"]["success_rate"]["value"])
+    with pytest.raises(SystemExit, match=r"other settings \(task\)"):  # never resumed as another run
+        paper_gpu.main(["--smoke", "--smoke-frames", "300", "--task", "B", "--out", str(tmp_path)])
 
 
 def test_the_packaged_pixel_curriculum_is_the_default_plan_from_pixels_with_the_papers_network():
