@@ -34,7 +34,7 @@ from marine_zoo.lazy import lazy_names
 _LAZY = {
     "BeliefSchedule": "agents.schedule",
     "DQNAgent": "agents.dqn",
-    "DQNConfig": "agents.config",
+    "DQNConfig": "agents.dqn_config",
     "EvaluationResult": "agents.evaluation",
     "Expert": "agents.transfer",
     "MultiEvaluationResult": "agents.multi_evaluation",

@@ -29,20 +29,25 @@ import torch.nn.functional as F
 from gymnasium import spaces
 
 from agents import checkpoint
-from agents.config import DQNConfig
 from agents.dqn_batched import learn_dqn_batched
+from agents.dqn_config import DQNConfig
 from agents.metrics_log import MetricsLog, Progress
 from agents.networks import build_q_network, double_dqn_target
 from agents.pqn import learn_pqn
 from agents.replay import make_replay
-from agents.schedule import BeliefSchedule
+from agents.schedule import (
+    COUNTERS,
+    DISAGREE,
+    EXPLOIT,
+    EXPLORE,
+    SOURCES,
+    TRANSFER,
+    BeliefSchedule,
+    action_source,
+)
 from agents.transfer import Expert, PlannerExpert, TransferConfig, expert_from_state_dict, load_expert
 from marine_zoo.validation import check_non_negative_int, check_positive_int
 
-TRANSFER, EXPLORE, EXPLOIT, DISAGREE = 0, 1, 2, 3  # indices into the per-episode counts
-SOURCES = ("transfer", "explore", "exploit")  # action sources, by index
-#: the per-episode counts, by index: one per action source, then the expert-student disagreements
-COUNTERS = (*SOURCES, "disagree")
 #: `DQNAgent.predict_batch` leaves an observation to `predict` when its two best Q-values are this close
 #: (relative to its largest |Q|): far above the last-bit differences of a batched forward pass
 TIE_TOLERANCE = 1e-3
@@ -261,11 +266,7 @@ class DQNAgent:
 
     def _draw(self, p1: float, p2: float) -> tuple[int, int | None]:
         """One action's source from u ~ U(0, 1), and its random action if it explores."""
-        u = self.rng.random()
-        if self.expert is None:
-            source = EXPLORE if u < p2 else EXPLOIT
-        else:
-            source = TRANSFER if u < p1 else EXPLORE if u < p1 + p2 else EXPLOIT
+        source = action_source(self.rng.random(), p1 if self.expert is not None else 0.0, p2)
         return source, int(self.rng.integers(self.n_actions)) if source == EXPLORE else None
 
     # --------------------------------------------------------------------------------------- learning

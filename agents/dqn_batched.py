@@ -1,7 +1,7 @@
 """The replay DQN on a batched env: ``DQNAgent.learn(envs)`` with ``envs`` a `marine_zoo.vector_env` in
 ``autoreset_mode="same_step"``.
 
-Each step chooses every world's action from one forward pass (`agents.batched.choose`: Eq. 11's belief
+Each step chooses every world's action from one forward pass (`agents.batched_run.choose`: Eq. 11's belief
 schedule at the global step), steps all worlds, and counts N transitions: one call of the agent's
 `learn_step` each, so the replay ratio is DQN's own, one update per ``train_freq`` transitions (raise
 ``train_freq`` to trade sample efficiency for wall time). A world's transitions reach the shared replay when
@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from agents.batched import BatchedRun, check_batched_env, choose
+from agents.batched_run import BatchedRun, check_batched_env, choose
 
 _COLUMNS = ("obs", "actions", "rewards", "next_obs", "terminated", "truncated")
 

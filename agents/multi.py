@@ -55,8 +55,8 @@ import numpy as np
 import torch
 
 from agents import checkpoint
-from agents.config import DQNConfig
 from agents.dqn import DQNAgent, _Episode, episode_seed
+from agents.dqn_config import DQNConfig
 from agents.metrics_log import MetricsLog, Progress
 from agents.transfer import PlannerExpert, TransferConfig
 from marine_zoo.fileio import atomic_write

@@ -36,7 +36,7 @@ def aggregate_dueling(value: torch.Tensor, advantage: torch.Tensor) -> torch.Ten
 
 
 #: how a CNN reads a uint8 pixel p, as (offset + p) * scale: "ink" (255 - p) / 255 (open water is 0) or
-#: "raw" p / 255 (`agents.config.DQNConfig.pixel_input` says why ink is the default)
+#: "raw" p / 255 (`agents.dqn_config.DQNConfig.pixel_input` says why ink is the default)
 PIXEL_INPUTS = {"ink": (-255.0, -1.0 / 255.0), "raw": (0.0, 1.0 / 255.0)}
 
 

@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from agents.batched import BatchedRun, check_batched_env, choose
+from agents.batched_run import BatchedRun, check_batched_env, choose
 
 
 def lambda_returns(rewards, terminated, ended, boot, gamma: float, lam: float) -> torch.Tensor:

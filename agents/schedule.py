@@ -14,12 +14,27 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+import numpy as np
+
 from marine_zoo.validation import check_finite
 
 #: the initial transfer belief beta0 by default: the paper's best for a similar task (Task B from Task A)
 BETA0 = 0.9
 #: T_trans as a fraction of T_expl by default: the paper's best transfer period, 700 K of its 1 M frames
 T_TRANS_FRACTION = 0.7
+
+TRANSFER, EXPLORE, EXPLOIT, DISAGREE = 0, 1, 2, 3  # indices into the per-episode counts
+SOURCES = ("transfer", "explore", "exploit")  # action sources, by index
+#: the per-episode counts, by index: one per action source, then the expert-student disagreements
+COUNTERS = (*SOURCES, "disagree")
+
+
+def action_source(u, p1: float, p2: float):
+    """Where an action comes from, given u ~ U(0, 1) and Eq. 11's (p1, p2): the expert if u < p1, a random
+    action if u < p1 + p2, else the student's greedy one. ``u`` a float (one action: an int is returned) or
+    an array (one per world: an array of the same shape). Without an expert p1 is 0."""
+    source = np.where(u < p1, TRANSFER, np.where(u < p1 + p2, EXPLORE, EXPLOIT))
+    return int(source) if source.ndim == 0 else source
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,7 @@ import torch
 from gymnasium import spaces
 
 from agents import checkpoint
-from agents.config import DQNConfig
+from agents.dqn_config import DQNConfig
 from agents.networks import QNetwork, build_q_network, copy_layers
 from agents.schedule import BETA0, T_TRANS_FRACTION, BeliefSchedule
 from marine_zoo.validation import check_positive_int

@@ -51,7 +51,7 @@ from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 import marine_zoo
-from marine_zoo.scenario import sample_placement, to_scenario
+from marine_zoo.placements import sample_placement, to_scenario
 from marine_zoo.scenarios import harbour, imazu
 from marine_zoo.spec import MAX_RADIUS, MAX_SHIP_SPEED, TASKS
 

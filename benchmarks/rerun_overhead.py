@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/rerun_overhead.py       # the table in docs/benchmarks.md ("Rerun overhead")
 
 Training: ``DQNAgent.learn`` on Task A, kinematics, ``DQNConfig.cpu()``, seed 0, for ``--steps`` steps,
-once bare and once through :class:`agents.recording.RunRecorder` (curves of every episode, sent in
+once bare and once through :class:`agents.training_recording.RunRecorder` (curves of every episode, sent in
 batches, plus every ``--every``-th training episode recorded in full). The learner is deterministic, so
 both runs take the same actions and the same updates: the difference is the recording. The two are timed
 side by side in pairs (``--repeats`` of them, which one runs first alternating, to spread drifts in the
@@ -34,7 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # run as a script: fin
 from common import markdown_table, single_threaded  # noqa: E402
 
 from agents import DQNAgent, DQNConfig, StraightPolicy  # noqa: E402
-from agents.recording import RunRecorder, TrainingRecorder  # noqa: E402
+from agents.training_recording import RunRecorder, TrainingRecorder  # noqa: E402
 from marine_zoo import OwnShipEnv  # noqa: E402
 from marine_zoo.recording.env_wrappers import RecordEpisodes  # noqa: E402
 from marine_zoo.recording.recorder import EpisodeRecorder  # noqa: E402

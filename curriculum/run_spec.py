@@ -28,7 +28,7 @@ from pathlib import Path
 
 from agents import DQNAgent, DQNConfig, TransferConfig
 from agents.checkpoint import RESUME_NAME
-from agents.config import complete
+from agents.dqn_config import complete
 from agents.schedule import BETA0, T_TRANS_FRACTION
 from marine_zoo.validation import check_choice, check_finite
 
@@ -171,7 +171,7 @@ class RunSpec:
     def differences(self, previous: Mapping) -> list[str]:
         """The settings in which a run directory's config.json (``previous``) differs from this spec; the
         budget may differ (a re-run with more steps trains on). A file that names the observation ``obs``,
-        lacks the env options or a learner field (read as its absence means, `agents.config.complete`), or
+        lacks the env options or a learner field (read as its absence means, `agents.dqn_config.complete`), or
         holds a path-1 transfer dict, reads as the same."""
         previous = {"obs_options": {}, "reward_options": {}, **previous}
         if isinstance(previous.get("dqn"), Mapping):

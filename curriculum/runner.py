@@ -167,7 +167,7 @@ def run(config: CurriculumConfig, out: str | Path, progress: bool = True, rerun:
 
     ``out`` is held for the run (`curriculum.rundir.claim`): a directory of another kind of run, or one
     another process is running in, is refused before anything is written. ``rerun`` records the run
-    into ``out/recording.rrd`` (`agents.recording.RunRecorder`).
+    into ``out/recording.rrd`` (`agents.training_recording.RunRecorder`).
     """
     plan = make_plan(config)
     check_stages(config, plan)
@@ -281,10 +281,10 @@ def _complete_stage(config: CurriculumConfig, plan: Plan, rundir: RunDir, state:
 
 
 def _hooks(config: CurriculumConfig, rundir: RunDir, rerun: bool):
-    """What records the run: `agents.recording.RunRecorder` with ``rerun``, else nothing."""
+    """What records the run: `agents.training_recording.RunRecorder` with ``rerun``, else nothing."""
     if not rerun:
         return NoHooks()
-    from agents.recording import RunRecorder  # rerun only when asked for
+    from agents.training_recording import RunRecorder  # rerun only when asked for
 
     return RunRecorder(rundir.path, stage_env(config, config.tasks[0]))  # its obs type picks the layout
 

@@ -77,7 +77,7 @@ class OwnShip:
 
 class NoHooks:
     """What training and the curriculum runner call around a run, doing nothing.
-    `agents.recording.RunRecorder` (``--rerun``) has the same methods and records the curves, sampled
+    `agents.training_recording.RunRecorder` (``--rerun``) has the same methods and records the curves, sampled
     episodes and stage events."""
 
     callback = None  # learn()'s per-episode callback

@@ -96,9 +96,9 @@ from marine_zoo.actions import make_actions
 from marine_zoo.colreg import ComplianceLog, encounter, port_turn
 from marine_zoo.observations import make_observation
 from marine_zoo.observations.base import pose
+from marine_zoo.placements import check_capacity, parse_scenario, sample_placement
 from marine_zoo.rewards import make_reward
 from marine_zoo.rules import EVENTS, event_code, swept_gap
-from marine_zoo.scenario import check_capacity, parse_scenario, sample_placement
 from marine_zoo.scenarios import IMAZU_CASES, IMAZU_TASK, imazu
 from marine_zoo.spec import MAX_SPEED, TaskSpec, get_task
 from marine_zoo.validation import (
@@ -236,7 +236,7 @@ class MarineZooEnv(ParallelEnv):
             placement = parse_scenario(scenario, self.task, self.learning_targets, self.state_slots)
         else:
             placement = sample_placement(self.task, self.learning_targets, self.np_random)
-        #: where this episode started (a `marine_zoo.scenario.Placement`: a scenario the batched env takes)
+        #: where this episode started (a `marine_zoo.placements.Placement`: a scenario the batched env takes)
         self.placement = placement
         self._phase = "running"
 

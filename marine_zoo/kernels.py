@@ -156,7 +156,7 @@ def _sample(i, states, ships, obstacles, placed, c):
     """A random start for world i from its generator ``states[i]``, each object rejection-sampled:
     obstacles in their region, clear of the goal band, then targets anywhere, far enough from the own ship
     (x, y, then heading); nothing overlaps. The single env samples its circle worlds here too
-    (`marine_zoo.scenario.sample_placement`). ``c``: `Starts` or `Constants`; ``placed`` is scratch:
+    (`marine_zoo.placements.sample_placement`). ``c``: `Starts` or `Constants`; ``placed`` is scratch:
     (objects + 1,) arrays x, y, r. Returns the index of the first object that found no place (obstacles
     0.., then targets), or -1."""
     x, y, _, _, heading, speed, _, _, _, _, radius = ships

@@ -1,7 +1,8 @@
 """Built-in scenarios: the 22 encounter situations of Imazu (1987), the maritime field's standard test, and
 a harbour entrance (:func:`harbour`: shores, breakwaters and a rock as polygons and segments).
 
-(`marine_zoo.scenario`, singular, parses and validates scenario dicts; this module makes them.)
+(`marine_zoo.placements` parses and validates scenario dicts and samples random ones; this module
+makes named ones.)
 
 >>> from marine_zoo.scenarios import imazu
 >>> env = marine_zoo.parallel_env(task="Imazu", imazu_case=5)        # or, on any task:

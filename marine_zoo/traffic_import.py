@@ -59,8 +59,8 @@ from pathlib import Path
 
 from marine_zoo.behaviors import BEHAVIORS
 from marine_zoo.fileio import read_json
+from marine_zoo.placements import parse_scenario
 from marine_zoo.rules import closest_point_of_approach
-from marine_zoo.scenario import parse_scenario
 from marine_zoo.scenarios import IMAZU_TASK, MEETING_STEPS
 from marine_zoo.spec import MAX_SHIP_SPEED
 from marine_zoo.validation import InputTypeError, check_choice, is_real

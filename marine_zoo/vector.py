@@ -56,9 +56,9 @@ from marine_zoo.actions import make_actions
 from marine_zoo.kernels import COUNTER_FIELDS, OBSTACLE_FIELDS, SHIP_FIELDS
 from marine_zoo.observations import make_observation
 from marine_zoo.own_ship import MAX_FRAME_STACK, OwnShipEnv, Symmetry
+from marine_zoo.placements import parse_scenario
 from marine_zoo.rewards import make_reward
 from marine_zoo.rules import COLLISION, EVENTS, GOAL, NO_EVENT
-from marine_zoo.scenario import parse_scenario
 from marine_zoo.spec import (
     ACTIONS,
     DYNAMICS,
@@ -234,7 +234,7 @@ class MarineZooVectorEnv(VectorEnv):
         return self._observation(), {}
 
     def _check_placement(self, i: int, placement) -> None:
-        """Refuse a parsed scenario (`marine_zoo.scenario.Placement`) that world i cannot hold, naming why."""
+        """Refuse a parsed scenario (a `marine_zoo.spec.Placement`) that world i cannot hold, naming why."""
         ships = [placement.own, *placement.targets]
         if len(ships) != self.x.shape[1] or len(placement.obstacles) != self.ox.shape[1]:
             raise ValueError(
@@ -269,7 +269,7 @@ class MarineZooVectorEnv(VectorEnv):
                 )
 
     def _place(self, i: int, placement) -> None:
-        """World i from a parsed scenario (`marine_zoo.scenario.Placement`) that `_check_placement` took."""
+        """World i from a parsed scenario (`marine_zoo.placements.Placement`) that `_check_placement` took."""
         for k, p in enumerate([placement.own, *placement.targets]):
             self.x[i, k], self.y[i, k] = p.position
             self.heading[i, k], self.speed[i, k], self.radius[i, k] = p.heading, p.speed, p.radius
@@ -461,7 +461,7 @@ def _generator_rows(saved, n: int) -> np.ndarray:
 
 
 def _parse(i: int, scenario, task: TaskSpec) -> Placement:
-    """Scenario i of a batch, parsed (`marine_zoo.scenario.parse_scenario`): an error names its index."""
+    """Scenario i of a batch, parsed (`marine_zoo.placements.parse_scenario`): an error names its index."""
     try:
         return parse_scenario(scenario, task, 0)
     except ValueError as e:

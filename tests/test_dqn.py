@@ -40,7 +40,7 @@ def test_paper_preset_is_table_3():
 
 
 def test_every_preset_name_builds_and_the_pixel_one_is_pqn_with_more_updates():
-    from agents.config import PRESETS
+    from agents.dqn_config import PRESETS
 
     built = {name: DQNConfig.preset(name) for name in PRESETS}
     pixels, pqn = built["pqn-pixels"], built["pqn"]

@@ -21,7 +21,7 @@ from marine_zoo.encounters import (
     imazu_distance,
     imazu_distances,
 )
-from marine_zoo.scenario import parse_scenario
+from marine_zoo.placements import parse_scenario
 from marine_zoo.scenarios import IMAZU_CASES, IMAZU_TASK, imazu
 from marine_zoo.spec import ENCOUNTER_TYPES, get_task
 

@@ -57,7 +57,7 @@ def test_ink_reads_open_water_as_zero_and_a_config_without_the_field_as_raw():
     water = torch.full((1, 4, 84, 84), 255, dtype=torch.uint8)
     first = net.torso[0]  # with zero input a conv gives its bias everywhere
     assert torch.allclose(first((water.float() + net.offset) * net.scale), first.bias.view(1, -1, 1, 1))
-    from agents.config import DQNConfig
+    from agents.dqn_config import DQNConfig
 
     assert DQNConfig().pixel_input == "ink"
     assert DQNConfig.from_dict({k: v for k, v in DQNConfig().to_dict().items() if k != "pixel_input"}

@@ -16,7 +16,7 @@ import marine_zoo
 from agents import DQNAgent, DQNConfig, StraightPolicy, TransferConfig
 from agents.dqn import SOURCES
 from agents.metrics_log import read_metrics
-from agents.recording import RunRecorder, TrainingRecorder
+from agents.training_recording import RunRecorder, TrainingRecorder
 from curriculum.cli import main
 from marine_zoo import OwnShipEnv
 from marine_zoo.recording.env_wrappers import RecordEpisodes, RecordParallelEpisodes, record_episodes

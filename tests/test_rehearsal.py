@@ -7,7 +7,7 @@ import json
 import pytest
 
 from agents import DQNAgent, evaluate
-from agents.batched import BatchedRun
+from agents.batched_run import BatchedRun
 from curriculum import cli
 from curriculum.config import DEFAULT_CONFIG, CurriculumConfig
 from curriculum.manager import CurriculumManager

@@ -240,7 +240,7 @@ def test_kinematics_rows_are_the_k_nearest_of_all_rows():
 
 
 def test_uniform_points_are_the_generators_own():
-    from marine_zoo.scenario import _uniform_point
+    from marine_zoo.placements import _uniform_point
 
     a, b = np.random.default_rng(5), np.random.default_rng(5)
     bounds = [((10.0, 10.0), (390.0, 390.0)), ((80.0, 100.0), (320.0, 320.0)), ((0.1, -3.0), (0.2, 7.5))]

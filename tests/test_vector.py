@@ -8,7 +8,7 @@ import pytest
 
 import marine_zoo
 from marine_zoo import pcg64
-from marine_zoo.scenario import sample_placement, to_scenario
+from marine_zoo.placements import sample_placement, to_scenario
 from marine_zoo.spec import TASKS, TaskSpec, get_task
 from marine_zoo.vector import MarineZooVectorEnv, batched_twin, vector_env
 

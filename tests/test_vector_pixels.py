@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import marine_zoo
-from marine_zoo.scenario import sample_placement, to_scenario
+from marine_zoo.placements import sample_placement, to_scenario
 from marine_zoo.spec import TASKS, get_task
 from marine_zoo.vector import vector_env
 

@@ -38,8 +38,8 @@ from agents import (
     format_table,
 )
 from agents.checkpoint import RESUME_NAME
-from agents.config import PRESETS
 from agents.dqn import resolve_device
+from agents.dqn_config import PRESETS
 from agents.metrics_log import read_metrics
 from agents.multi import multi_ship_env
 from agents.schedule import BETA0, T_TRANS_FRACTION
@@ -243,7 +243,7 @@ def _train(args: argparse.Namespace, out: Path, spec: RunSpec) -> int:
     started = time.monotonic()
     hooks = None
     if args.rerun:
-        from agents.recording import RunRecorder
+        from agents.training_recording import RunRecorder
 
         hooks = RunRecorder(out, spec.make_env())
     probes = Probes(args.stop_at) if args.stop_at is not None else None

@@ -1,7 +1,7 @@
 """`Recording`: one ``.rrd`` file and the ``step`` counter its episodes share.
 
 This side's only writer of rerun files: the episode recorder (`marine_zoo.recording.recorder`) and the
-training recorder (`agents.recording`) log into a `Recording`'s stream.
+training recorder (`agents.training_recording`) log into a `Recording`'s stream.
 """
 
 from __future__ import annotations

@@ -12,8 +12,7 @@ import torch
 
 from agents import checkpoint
 from agents.metrics_log import MetricsLog, Progress
-
-TRANSFER, EXPLORE, EXPLOIT, DISAGREE = 0, 1, 2, 3  # as agents.dqn's COUNTERS
+from agents.schedule import DISAGREE, EXPLORE, TRANSFER, action_source
 
 
 def check_batched_env(agent, envs, needs: str) -> None:
@@ -47,7 +46,7 @@ def choose(agent, q: torch.Tensor, x: torch.Tensor, episodes: Episodes) -> np.nd
     p1, p2, _ = agent.schedule.probabilities(agent.step)
     u = agent.rng.random(n)
     random_actions = agent.rng.integers(agent.n_actions, size=n)
-    source = np.where(u < p1, TRANSFER, np.where(u < p1 + p2, EXPLORE, EXPLOIT))
+    source = action_source(u, p1 if agent.expert is not None else 0.0, p2)
     greedy = q.argmax(dim=1).cpu().numpy()
     actions = np.where(source == EXPLORE, random_actions, greedy)
     episodes.counts[np.arange(n), source] += 1
