@@ -85,7 +85,7 @@ def resolve_device(device: str | torch.device) -> torch.device:
 
 
 @dataclass
-class _Episode:
+class EpisodeInProgress:
     """The episode in progress: enough to report it, and to replay it after a load."""
 
     seed: int | None = None
@@ -178,7 +178,7 @@ class DQNAgent:
         #: where learn()'s last action came from: one of SOURCES, or "replayed" while a loaded checkpoint's
         #: episode in progress is being replayed (no action is chosen then); None before the first
         self.last_source: str | None = None
-        self._episode = _Episode()
+        self._episode = EpisodeInProgress()
         #: pqn: the batched env's worlds and episodes at the last round boundary (`agents.pqn`), for resuming
         self.rollout: dict | None = None
         self._x = torch.zeros(
@@ -430,7 +430,7 @@ class DQNAgent:
 
     # --------------------------------------------------------------------------------------- episodes
     def _start_episode(self, env) -> np.ndarray:
-        self._episode = _Episode(seed=episode_seed(self.seed, self.episode))
+        self._episode = EpisodeInProgress(seed=episode_seed(self.seed, self.episode))
         obs, _ = env.reset(seed=self._episode.seed)
         return obs
 
@@ -462,7 +462,9 @@ class DQNAgent:
         self.episode += 1
         return row
 
-    def finished_row(self, ep: _Episode, info: dict, truncated: bool, episode: int, step: int) -> dict:
+    def finished_row(
+        self, ep: EpisodeInProgress, info: dict, truncated: bool, episode: int, step: int
+    ) -> dict:
         """The metrics row of finished episode ``ep``; its action-source counts join the totals."""
         event = info.get("event") or ("truncated" if truncated else "terminated")
         loss = float(ep.loss_sum) / ep.loss_n if ep.loss_n else None
@@ -579,7 +581,7 @@ class DQNAgent:
         agent.totals = {name: getattr(c, name) for name in COUNTERS}
         agent.rng.bit_generator.state = saved.rng
         e = saved.episode_in_progress
-        agent._episode = _Episode(
+        agent._episode = EpisodeInProgress(
             seed=e.seed,
             actions=e.actions.tolist(),
             ret=e.ret,

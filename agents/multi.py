@@ -55,7 +55,7 @@ import numpy as np
 import torch
 
 from agents import checkpoint
-from agents.dqn import DQNAgent, _Episode, episode_seed
+from agents.dqn import DQNAgent, EpisodeInProgress, episode_seed
 from agents.dqn_config import DQNConfig
 from agents.metrics_log import MetricsLog, Progress
 from agents.transfer import PlannerExpert, TransferConfig
@@ -73,7 +73,8 @@ FINAL_GROUP_NAME = "final_{}.pt"
 class _Ship:
     """One ship's part of the episode in progress."""
 
-    stats: _Episode = field(default_factory=_Episode)  # its actions, return, source counts, losses
+    #: its actions, return, source counts, losses
+    stats: EpisodeInProgress = field(default_factory=EpisodeInProgress)
     pending: list = field(default_factory=list)  # its transitions, stored when it ends
     info: dict | None = None  # its last info, once it has ended
     truncated: bool = False
