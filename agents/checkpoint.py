@@ -15,6 +15,7 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
+from agents import zoo
 from marine_zoo.fileio import atomic_write
 
 FORMAT = "marine-zoo-dqn/1"
@@ -117,7 +118,10 @@ def _check_fields(path: Path, what: str, cls, data) -> None:
 
 
 def resolve(path: str | Path) -> Path:
-    """A checkpoint file, or a run directory (its final.pt, else its checkpoint.pt)."""
+    """A checkpoint file, a run directory (its final.pt, else its checkpoint.pt), or ``zoo:NAME``, a policy
+    shipped with the package (`agents.zoo`)."""
+    if isinstance(path, str) and path.startswith(zoo.PREFIX):
+        return zoo.weights(path.removeprefix(zoo.PREFIX))
     path = Path(path)
     if path.is_dir():
         for name in (FINAL_NAME, RESUME_NAME):

@@ -8,7 +8,9 @@ from pathlib import Path
 import pytest
 import tomllib
 
-from agents import evaluate, pretrained, zoo
+import torch
+
+from agents import DQNAgent, evaluate, pretrained, zoo
 from agents.stats import Estimate
 from curriculum.cli import main
 from curriculum.run_spec import make_env
@@ -92,6 +94,26 @@ def test_benchmark_and_record_take_a_zoo_name(capsys, tmp_path):
     assert main(["record", "zoo:D", "--task", "D", "--episodes", "1", "--out", str(out)]) == 0
     assert "recorded 1 episode(s) of zoo:D on task D" in capsys.readouterr().out
     assert out.stat().st_size > 0
+
+
+def test_train_takes_a_zoo_name_as_its_expert(tmp_path, capsys):
+    """A student copies the shipped policy (path 3 copies every layer, then consults it) and config.json
+    records the name it was given, so a re-run of the same command resumes."""
+    out = tmp_path / "d"
+    def args(expert, out):
+        return ["train", "--task", "D", "--preset", "pqn", "--set", "num_envs=4", "--expert", expert,
+                "--steps", "64", "--out", str(out), "--no-progress"]  # fmt: skip
+
+    assert main(args("zoo:C", out)) == 0
+    assert json.loads((out / "config.json").read_text())["transfer"]["expert"] == "zoo:C"
+    student = DQNAgent.load(out / "checkpoint.pt")
+    assert student.expert.source == str(zoo.weights("C"))
+    shipped = torch.load(zoo.weights("C"), weights_only=True)["q_net"]
+    held = student.expert.nets[0].state_dict()
+    assert all(torch.equal(held[k], v) for k, v in shipped.items())
+    assert main(args("zoo:C", out)) == 0  # the same command again: the run is done, nothing is retrained
+    assert main(args("zoo:nope", tmp_path / "e")) == 2
+    assert "unknown pretrained policy 'nope'; allowed: A, B, C, D" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("command", [["evaluate"], ["benchmark", "imazu"], ["record"]])

@@ -4,6 +4,7 @@
 
     marine-zoo train --task A --obs kinematics --preset cpu --steps 100000 --seed 0 --out runs/a
     marine-zoo train --task B --expert runs/a --path 3 --beta0 0.9 --t-trans 21000 --out runs/b
+    marine-zoo train --task D --preset pqn --expert zoo:C --out runs/d     # a shipped policy as the expert
     marine-zoo train --task D --learning-targets 2 --share all --steps 300000 --out runs/d-ships
 
 The run directory holds config.json (what was asked), metrics.csv (one row per episode),
@@ -50,6 +51,7 @@ from curriculum.commands import (
     add_reward,
     add_task,
     add_threads,
+    checkpoint_argument,
     learner_seed,
     non_negative_int,
     positive_int,
@@ -87,7 +89,10 @@ def register(subparsers) -> None:
     )
     p.add_argument("--seed", type=learner_seed, default=0, help="the learner's seed (default: 0)")
     p.add_argument("--out", required=True, type=Path, help="run directory")
-    p.add_argument("--expert", help="expert run directory or checkpoint (L-Path2/3)")
+    p.add_argument(
+        "--expert",
+        help=f"the expert (L-Path2/3): a run directory, checkpoint file, zoo:NAME (shipped) or {PLANNER}",
+    )
     p.add_argument(
         "--path",
         type=int,
@@ -164,6 +169,8 @@ def run_spec(args: argparse.Namespace) -> RunSpec:
     period)."""
     dqn = dqn_config(args)
     path = args.path or (3 if args.expert else 1)
+    if args.expert not in (None, PLANNER):  # refused now, not after the env and learner are built
+        checkpoint_argument(args.expert, "--expert", others=(PLANNER,))
     # Eq. 11's periods and the copied layers would be dropped without a word where they do not apply, and
     # T_expl stretched over a T_trans longer than it: refuse them, so that config.json is what was asked
     for flag, given, needs in (("--t-trans", args.t_trans, 3), ("--t-expl", args.t_expl, 3),
