@@ -28,6 +28,9 @@ PREFIX = "zoo:"
 SCORES = ("success_rate", "efficiency", "goal_time")
 #: the policies every entry's scores are given for: the zoo's own, then the references on the same seeds
 SCORED = ("policy", "planner", "straight")
+#: episodes of an entry's ``check``: the policy's scores on seeds 0..CHECK_EPISODES-1, what a quick
+#: re-evaluation (tests/test_zoo.py) is held to, like against like
+CHECK_EPISODES = 40
 
 
 @cache

@@ -10,7 +10,9 @@ in RUNS/NAME, one after another: the machine's cores are shared. A run that is a
 further (``marine-zoo train`` resumes), so an interrupted re-training picks up where it stopped. The
 final weights are saved without replay into OUT/NAME.pt, then evaluated by the protocol on seeds
 0..EPISODES-1 beside the planner and the straight policy on the same seeds (what ``marine-zoo evaluate
-zoo:NAME --episodes 500`` prints), and OUT/zoo.json gets the entry. The budgets are those of
+zoo:NAME --episodes 500`` prints) and on the first CHECK_EPISODES of those seeds alone (the entry's ``check``,
+what tests/test_zoo.py re-evaluates), and OUT/zoo.json gets the entry. ``--checks-only`` re-derives the
+checks of the shipped weights without training. The budgets are those of
 docs/results/learning-pqn, where PQN from scratch reaches its plateau on each task.
 """
 
@@ -26,7 +28,14 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from agents.zoo import FORMAT, INDEX_NAME, SCORED, SCORES, ZOO_DIR  # noqa: E402  (after the path)
+from agents.zoo import (  # noqa: E402  (after the path)
+    CHECK_EPISODES,
+    FORMAT,
+    INDEX_NAME,
+    SCORED,
+    SCORES,
+    ZOO_DIR,
+)
 
 #: name -> (task, steps): PQN's budgets in docs/results/learning-pqn
 ZOO = {"A": ("A", 300_000), "B": ("B", 300_000), "C": ("C", 1_000_000), "D": ("D", 1_500_000)}
@@ -67,7 +76,25 @@ def build(name: str, seed: int, runs: Path, out: Path, episodes: int) -> dict:
     scores = {who: {s: results[who].to_dict()[s] for s in SCORES} for who in SCORED}
     return {"file": f"{name}.pt", "task": task, "obs": OBS, "reward": REWARD, "preset": PRESET,
             "seed": seed, "steps": agent.step, "train_command": shlex.join(command),
-            "scores": scores}  # fmt: skip
+            "scores": scores, "check": check(agent, env)}  # fmt: skip
+
+
+def check(agent, env) -> dict:
+    """The policy's scores on seeds 0..CHECK_EPISODES-1, as the zoo's test re-evaluates it."""
+    from agents import evaluate
+
+    result = evaluate(agent, env, episodes=CHECK_EPISODES, seed=0).to_dict()
+    return {"episodes": CHECK_EPISODES, "seed": 0, **{s: result[s] for s in SCORES}}
+
+
+def write_index(path: Path, policies: dict, episodes: int) -> None:
+    from marine_zoo.fileio import write_json
+
+    index = {"format": FORMAT,
+             "evaluation": {"episodes": episodes, "seed": 0,
+                            "command": f"marine-zoo evaluate zoo:NAME --episodes {episodes}"},
+             "policies": {n: policies[n] for n in ZOO if n in policies}}  # fmt: skip
+    write_json(path, index)
 
 
 def main() -> None:
@@ -83,21 +110,35 @@ def main() -> None:
         "--out", type=Path, default=ZOO_DIR, help=f"weights and {INDEX_NAME} (default: {ZOO_DIR})"
     )
     parser.add_argument("--episodes", type=int, default=500, help="evaluation episodes (default: 500)")
+    parser.add_argument(
+        "--checks-only", action="store_true", help="re-derive the checks of OUT's weights, train nothing"
+    )
     args = parser.parse_args()
 
-    from marine_zoo.fileio import read_json, write_json
+    from marine_zoo.fileio import read_json
 
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / INDEX_NAME
     # the entries of names not re-trained now are kept, so that one policy can be re-trained alone
     policies = read_json(path, "zoo index")["policies"] if path.is_file() else {}
+    if args.checks_only:
+        import torch
+
+        from agents import DQNAgent
+        from curriculum.run_spec import make_env
+
+        torch.set_num_threads(1)
+        for name in args.names:
+            e = policies[name]
+            env = make_env(e["task"], obs_type=e["obs"], reward=e["reward"])
+            e["check"] = check(DQNAgent.load(args.out / e["file"], env=env, device="cpu"), env)
+            print(f"{name}: check success {e['check']['success_rate']['value']:.3f} efficiency "
+                  f"{e['check']['efficiency']['value']:.4f}", flush=True)  # fmt: skip
+        write_index(path, policies, read_json(path, "zoo index")["evaluation"]["episodes"])
+        return
     for name in args.names:
         policies[name] = build(name, args.seed, args.runs, args.out, args.episodes)
-        index = {"format": FORMAT,
-                 "evaluation": {"episodes": args.episodes, "seed": 0,
-                                "command": f"marine-zoo evaluate zoo:NAME --episodes {args.episodes}"},
-                 "policies": {n: policies[n] for n in ZOO if n in policies}}  # fmt: skip
-        write_json(path, index)  # after every policy: an interrupted re-training keeps what it finished
+        write_index(path, policies, args.episodes)  # after every policy: an interrupted run keeps the rest
         s = policies[name]["scores"]
         print(" ".join(f"{name}: {who} success {s[who]['success_rate']['value']:.3f} efficiency "
                        f"{s[who]['efficiency']['value']:.3f};" for who in SCORED), flush=True)  # fmt: skip

@@ -7,7 +7,6 @@ from pathlib import Path
 
 import pytest
 import tomllib
-
 import torch
 
 from agents import DQNAgent, evaluate, pretrained, zoo
@@ -17,8 +16,6 @@ from curriculum.run_spec import make_env
 
 ROOT = Path(__file__).resolve().parent.parent
 NAMES = zoo.names()
-#: episodes of the re-evaluation: seeds 0..39, the first of the documented 500
-EPISODES = 40
 MAX_BYTES = 500_000
 
 
@@ -36,15 +33,19 @@ def test_the_zoo_ships_one_policy_per_task():
 
 @pytest.mark.parametrize("name", NAMES)
 def test_a_shipped_policy_holds_its_documented_scores(name):
-    """40 episodes, batched, against the documented 500: their 95% intervals must overlap, for success
-    (Wilson) and for efficiency (t); a policy that lost its skill, or weights that do not match the
-    index, fail this."""
+    """Re-evaluated, batched, on the seeds of its documented check (0..39), a policy scores inside that
+    check's 95% intervals (Wilson for success, t for efficiency), and the check overlaps the documented
+    500 episodes. A policy that lost its skill, or weights that do not match the index, fail this; the
+    intervals leave room for another CPU's last bits flipping an action."""
     e = zoo.entry(name)
+    check = e["check"]
+    assert (check["episodes"], check["seed"]) == (zoo.CHECK_EPISODES, 0)
     env = make_env(e["task"], obs_type=e["obs"], reward=e["reward"])
-    result = evaluate(pretrained(name, env=env), env, episodes=EPISODES, seed=0)
-    documented = e["scores"]["policy"]
-    assert overlaps(result.success_rate, documented["success_rate"]), (result.success_rate, documented)
-    assert overlaps(result.efficiency, documented["efficiency"]), (result.efficiency, documented)
+    result = evaluate(pretrained(name, env=env), env, episodes=zoo.CHECK_EPISODES, seed=0)
+    for score in ("success_rate", "efficiency"):
+        now = getattr(result, score)
+        assert check[score]["lo"] <= now.value <= check[score]["hi"] + 1e-12, (score, now, check[score])
+        assert overlaps(Estimate(**check[score]), e["scores"]["policy"][score]), (score, e)
 
 
 def test_the_documented_scores_sit_beside_the_references_on_the_same_seeds():
