@@ -32,7 +32,7 @@ from agents import checkpoint
 from agents.dqn_batched import learn_dqn_batched
 from agents.dqn_config import DQNConfig
 from agents.metrics_log import MetricsLog, Progress
-from agents.networks import build_q_network, double_dqn_target
+from agents.networks import acting_q, build_q_network, double_dqn_target
 from agents.pqn import learn_pqn
 from agents.replay import make_replay
 from agents.schedule import (
@@ -192,12 +192,8 @@ class DQNAgent:
 
     @torch.inference_mode()
     def q_values(self, x: torch.Tensor) -> torch.Tensor:
-        """The Q-values the agent acts on for an input batch: its network's, or with two learners
-        (``double="two_networks"``) the sum of both."""
-        q = self.q_net(x)
-        if self.two_networks:
-            q = q + self.target_net(x)
-        return q
+        """The Q-values the agent acts on for an input batch (`agents.networks.acting_q`)."""
+        return acting_q((self.q_net, self.target_net) if self.two_networks else (self.q_net,), x)
 
     def _greedy(self, x: torch.Tensor) -> torch.Tensor:
         return self.q_values(x).argmax(dim=1)

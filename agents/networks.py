@@ -141,6 +141,15 @@ def copy_layers(source: QNetwork, target: QNetwork, n: int | None = None) -> Non
             d.load_state_dict(s.state_dict())
 
 
+def acting_q(nets, x: torch.Tensor) -> torch.Tensor:
+    """The Q-values a policy acts on: its one network's, or with two learners (``double="two_networks"``:
+    each network learns and the pair acts on the sum) the sum of both."""
+    q = nets[0](x)
+    for net in nets[1:]:
+        q = q + net(x)
+    return q
+
+
 def double_dqn_target(
     rewards: torch.Tensor,
     terminated: torch.Tensor,

@@ -25,7 +25,7 @@ from gymnasium import spaces
 
 from agents import checkpoint
 from agents.dqn_config import DQNConfig
-from agents.networks import QNetwork, build_q_network, copy_layers
+from agents.networks import QNetwork, acting_q, build_q_network, copy_layers
 from agents.schedule import BETA0, T_TRANS_FRACTION, BeliefSchedule
 from marine_zoo.validation import check_positive_int
 
@@ -155,10 +155,7 @@ class Expert:
 
     @torch.inference_mode()
     def greedy(self, x: torch.Tensor) -> torch.Tensor:
-        q = self.nets[0](x)
-        for net in self.nets[1:]:
-            q = q + net(x)
-        return q.argmax(dim=1)
+        return acting_q(self.nets, x).argmax(dim=1)
 
     def check_student(
         self, observation_space: spaces.Space, action_space: spaces.Space, config: DQNConfig
