@@ -4,14 +4,14 @@ checking the env, choosing every world's action by the belief schedule, the worl
 
 from __future__ import annotations
 
-from collections import deque
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from agents import checkpoint
-from agents.metrics_log import MetricsLog, Progress
+from agents.metrics_log import MetricsLog
+from agents.run_shell import RunShell
 from agents.schedule import DISAGREE, EXPLORE, TRANSFER, action_source
 
 
@@ -77,10 +77,9 @@ class Episodes:
             self.loss_sum += loss
             self.loss_n += 1
 
-    def finish(self, agent, done: np.ndarray, info: dict, log, recent, callback) -> bool:
-        """The metrics rows of worlds ``done`` (from the batched env's end infos); True if the callback
-        asks to stop."""
-        stop = False
+    def finish(self, agent, done: np.ndarray, info: dict, log, ended) -> None:
+        """The metrics rows of worlds ``done`` (from the batched env's end infos), each written to ``log`` and
+        given to ``ended`` (`agents.run_shell.RunShell.ended`)."""
         for i in done:
             event = info["event"][i]
             loss = self.loss_sum[i] / self.loss_n[i] if self.loss_n[i] else None
@@ -89,13 +88,11 @@ class Episodes:
                 efficiency=float(info["efficiency"][i]) if event == "goal" else 0.0, loss=loss,
             )  # fmt: skip
             agent.episode += 1
-            recent.append(row["success"])
             if log is not None:
                 log.write(row)
-            stop = (callback is not None and callback(agent, row) is False) or stop
+            ended(row)
         for a in (self.ret, self.length, self.counts, self.loss_sum, self.loss_n):
             a[done] = 0
-        return stop
 
     _FIELDS = ("ret", "length", "counts", "loss_sum", "loss_n")
 
@@ -121,8 +118,8 @@ class Episodes:
         return saved["obs"].numpy().copy()
 
 
-class BatchedRun:
-    """One `learn` on a batched env, its bookkeeping in one place::
+class BatchedRun(RunShell):
+    """One `learn` on a batched env: the `RunShell` around its steps, and the worlds::
 
         with BatchedRun(agent, envs, total_steps, run_dir, callback, progress, checkpoint_every) as run:
             while run.going():
@@ -131,55 +128,37 @@ class BatchedRun:
                 run.checkpoint()     # at the learner's boundary between steps
 
     It starts the worlds (from the agent's checkpointed ``rollout``, else ``envs.reset(seed=agent.seed)``),
-    writes a metrics row per finished episode, shows the progress line, and saves a resumable checkpoint at
-    the first boundary past each ``checkpoint_every`` steps and at a clean end. ``extra()`` gives the
-    learner's own part of a checkpoint (tensors, numbers, lists and dicts of them)."""
+    writes a metrics row per finished episode, and saves a resumable checkpoint at the first boundary past
+    each ``checkpoint_every`` steps and at a clean end, the worlds and their episodes in progress included.
+    ``extra()`` gives the learner's own part of a checkpoint (tensors, numbers, lists and dicts of them)."""
 
     def __init__(self, agent, envs, total_steps, run_dir, callback, progress, checkpoint_every, extra=dict):
-        self.agent, self.envs, self.total_steps, self.callback, self.extra = (
-            agent, envs, total_steps, callback, extra,
-        )  # fmt: skip
+        self.envs, self.extra = envs, extra
         self.episodes = Episodes(envs.num_envs)
         restored = agent.rollout is not None
         self.obs = self.episodes.restore(envs, agent.rollout) if restored else envs.reset(seed=agent.seed)[0]
-        self.run_dir = Path(run_dir) if run_dir is not None else None
-        self.log = MetricsLog(self.run_dir, agent.step) if self.run_dir is not None else None
-        self.bar = Progress(agent.step, total_steps, progress)
-        self.recent: deque = deque(maxlen=100)
-        self.stop = False
+        self.log = MetricsLog(Path(run_dir), agent.step) if run_dir is not None else None
+        super().__init__(agent, total_steps, run_dir, callback, progress, [self.log] if self.log else [])
         self.every = checkpoint_every
         self.next_checkpoint = (agent.step // checkpoint_every + 1) * checkpoint_every
-
-    def going(self) -> bool:
-        return self.agent.step < self.total_steps and not self.stop
 
     def report(self, ended: np.ndarray, infos: dict) -> None:
         """The rows of the episodes that ended this step (and the callback's word), then the progress line."""
         if ended.any():
             done = np.flatnonzero(ended)
-            stop = self.episodes.finish(
-                self.agent, done, infos["final_info"], self.log, self.recent, self.callback
-            )
-            self.stop = stop or self.stop
-        self.bar.update(self.agent.step, self.agent.episode, self.recent)
+            self.episodes.finish(self.learner, done, infos["final_info"], self.log, self.ended)
+        self.tick()
 
     def checkpoint(self) -> None:
-        if self.run_dir is not None and self.agent.step >= self.next_checkpoint:
-            self._save()
-            self.next_checkpoint = (self.agent.step // self.every + 1) * self.every
+        if self.run_dir is not None and self.learner.step >= self.next_checkpoint:
+            self.save()
+            self.next_checkpoint = (self.learner.step // self.every + 1) * self.every
 
-    def _save(self) -> None:
-        self.agent.rollout = self.episodes.state(self.envs, self.obs, **self.extra())
-        self.agent.save(self.run_dir / checkpoint.RESUME_NAME)
+    def save(self) -> None:
+        self.learner.rollout = self.episodes.state(self.envs, self.obs, **self.extra())
+        super().save()
 
-    def __enter__(self) -> BatchedRun:
-        return self
-
-    def __exit__(self, error, *_) -> None:
-        self.agent.rollout = self.episodes.state(self.envs, self.obs, **self.extra())
-        self.bar.update(self.agent.step, self.agent.episode, self.recent, force=True)
-        self.bar.close()
-        if self.log is not None:
-            self.log.close()
-        if error is None and self.run_dir is not None:
-            self._save()
+    def __exit__(self, error, *rest) -> None:
+        # the worlds stay with the agent, saved or not: a later learn() on them goes on from here
+        self.learner.rollout = self.episodes.state(self.envs, self.obs, **self.extra())
+        super().__exit__(error, *rest)

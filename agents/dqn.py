@@ -19,7 +19,6 @@ an increment), so re-running the same command after a crash or a load continues 
 from __future__ import annotations
 
 import warnings
-from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,10 +30,11 @@ from gymnasium import spaces
 from agents import checkpoint
 from agents.dqn_batched import learn_dqn_batched
 from agents.dqn_config import DQNConfig
-from agents.metrics_log import MetricsLog, Progress
+from agents.metrics_log import MetricsLog
 from agents.networks import acting_q, build_q_network, double_dqn_target
 from agents.pqn import learn_pqn
 from agents.replay import make_replay
+from agents.run_shell import RunShell
 from agents.schedule import (
     COUNTERS,
     DISAGREE,
@@ -293,14 +293,12 @@ class DQNAgent:
             self.expert.bind(env)
         cfg = self.config
         self.prepare_learning(_symmetry(env))
-        run_dir = Path(run_dir) if run_dir is not None else None
-        log = MetricsLog(run_dir, self.step) if run_dir is not None else None
-        bar = Progress(self.step, total_steps, progress)
-        recent = deque(maxlen=100)
+        log = MetricsLog(Path(run_dir), self.step) if run_dir is not None else None
         obs = self._resume_episode(env)
         ep = self._episode
-        try:
-            while self.step < total_steps:
+        ep.obs = obs
+        with RunShell(self, total_steps, run_dir, callback, progress, [log] if log else []) as shell:
+            while shell.going():
                 p1, p2, _ = self.schedule.probabilities(self.step)
                 action = self._select(obs, p1, p2, ep.counts)
                 next_obs, reward, terminated, truncated, info = env.step(action)
@@ -308,32 +306,19 @@ class DQNAgent:
                 ep.actions.append(action)
                 ep.ret += float(reward)
                 ep.add_loss(self.learn_step(total_steps))
-
-                stop = False
                 if terminated or truncated:
                     row = self._finish_episode(info, truncated)
-                    recent.append(row["success"])
                     if log is not None:
                         log.write(row)
                     obs = self._start_episode(env)
                     ep = self._episode
-                    stop = callback is not None and callback(self, row) is False
+                    shell.ended(row)
                 else:
                     obs = next_obs
-                if run_dir is not None and self.step % checkpoint_every == 0:
-                    ep.obs = obs
-                    self.save(run_dir / checkpoint.RESUME_NAME)
-                bar.update(self.step, self.episode, recent)
-                if stop:
-                    break
-        finally:
-            ep.obs = obs
-            bar.update(self.step, self.episode, recent, force=True)
-            bar.close()
-            if log is not None:
-                log.close()
-        if run_dir is not None:
-            self.save(run_dir / checkpoint.RESUME_NAME)
+                ep.obs = obs  # what a checkpoint's replay of the episode is checked against
+                if self.step % checkpoint_every == 0:
+                    shell.save()
+                shell.tick()
         return self
 
     def learn_step(self, total_steps: int, clock: int | None = None) -> torch.Tensor | None:

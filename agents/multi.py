@@ -46,7 +46,6 @@ other learning ships are then assumed to act mirror-symmetrically, which the sha
 from __future__ import annotations
 
 import warnings
-from collections import deque
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field, fields, is_dataclass
 from pathlib import Path
@@ -57,7 +56,8 @@ import torch
 from agents import checkpoint
 from agents.dqn import DQNAgent, EpisodeInProgress, episode_seed
 from agents.dqn_config import DQNConfig
-from agents.metrics_log import MetricsLog, Progress
+from agents.metrics_log import MetricsLog
+from agents.run_shell import RunShell
 from agents.transfer import PlannerExpert, TransferConfig
 from marine_zoo.fileio import atomic_write
 from marine_zoo.validation import check_choice, check_non_negative_int, check_positive_int
@@ -214,14 +214,12 @@ class ParallelLearner:
         symmetry = _symmetry(env)
         for learner in self.networks.values():
             learner.prepare_learning(symmetry)
-        run_dir = Path(run_dir) if run_dir is not None else None
-        logs = {a: MetricsLog(run_dir / a, self.step) for a in self.agents} if run_dir is not None else {}
-        bar = Progress(self.step, total_steps, progress)
-        recent = deque(maxlen=100)  # all-ships success of the last env episodes
+        logs = {} if run_dir is None else {a: MetricsLog(Path(run_dir) / a, self.step) for a in self.agents}
         obs = self._resume_episode(env)
         ep = self._episode
-        try:
-            while self.step < total_steps:
+        ep.obs = obs
+        with RunShell(self, total_steps, run_dir, callback, progress, logs.values()) as shell:
+            while shell.going():
                 actions = self._act(env.agents, obs, ep)
                 next_obs, rewards, terminations, truncations, infos = env.step(actions)
                 self.step += 1
@@ -238,28 +236,15 @@ class ParallelLearner:
                     if agent in logs:
                         logs[agent].write(row)
                 obs = {a: next_obs[a] for a in env.agents}
-
-                stop = False
                 if not env.agents:
                     row = self._finish_episode(ep)
-                    recent.append(row["success"])
                     obs = self._start_episode(env)
                     ep = self._episode
-                    stop = callback is not None and callback(self, row) is False
-                if run_dir is not None and self.step % checkpoint_every == 0:
-                    ep.obs = obs
-                    self.save(run_dir / checkpoint.RESUME_NAME)
-                bar.update(self.step, self.episode, recent)
-                if stop:
-                    break
-        finally:
-            ep.obs = obs
-            bar.update(self.step, self.episode, recent, force=True)
-            bar.close()
-            for log in logs.values():
-                log.close()
-        if run_dir is not None:
-            self.save(run_dir / checkpoint.RESUME_NAME)
+                    shell.ended(row)  # all-ships success of the env episode
+                ep.obs = obs  # what a checkpoint's replay of the episode is checked against
+                if self.step % checkpoint_every == 0:
+                    shell.save()
+                shell.tick()
         return self
 
     def _book(self, ep, obs, actions, next_obs, rewards, terminations, truncations, infos, store=True):

@@ -118,14 +118,14 @@ def test_a_rehearsing_stage_killed_midway_resumes_as_the_same_run(rehearsed, tmp
     class Killed(BaseException):  # not an Exception: nothing on the way may catch it
         pass
 
-    save = BatchedRun._save
+    save = BatchedRun.save
 
     def save_then_die(self):
         save(self)
-        if self.run_dir.name == "C" and self.agent.step < config.steps:
+        if self.run_dir.name == "C" and self.learner.step < config.steps:
             raise Killed
 
-    monkeypatch.setattr(BatchedRun, "_save", save_then_die)
+    monkeypatch.setattr(BatchedRun, "save", save_then_die)
     with pytest.raises(Killed):
         run(config, tmp_path, progress=False)
     monkeypatch.undo()
