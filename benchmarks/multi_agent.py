@@ -1,4 +1,4 @@
-"""Multi-ship learning benchmark (issue 14's target): ships that learn together on Task D.
+"""Multi-ship learning benchmark: ships that learn together on Task D (docs/multi-agent.md).
 
 One process trains one seed: `agents.learn_parallel` with the ``cpu`` preset on Task D with 2 learning
 targets (3 ships, each with its own goal edge; ``end_on_own_done=False``), one shared network, one torch
