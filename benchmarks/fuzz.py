@@ -656,7 +656,7 @@ class Tally:
 #: where the project's own refusals are raised: a ValueError or TypeError from anywhere else (numpy, pymunk,
 #: Python's unpacking) is an error that escaped its checks
 OUR_RAISERS = tuple(
-    f"marine_zoo/{m}.py" for m in ("validation", "scenario", "spec", "env", "actions", "vector", "own_ship")
+    f"marine_zoo/{m}.py" for m in ("validation", "placements", "spec", "env", "actions", "vector", "own_ship")
 ) + ("marine_zoo/observations/base.py", "marine_zoo/observations/kinematics.py",
      "marine_zoo/observations/lidar.py", "marine_zoo/observations/pixels.py", "marine_zoo/rewards.py",
      "marine_zoo/behaviors.py")  # fmt: skip
