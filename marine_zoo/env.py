@@ -98,7 +98,7 @@ from marine_zoo.observations import make_observation
 from marine_zoo.observations.base import pose
 from marine_zoo.placements import check_capacity, parse_scenario, sample_placement
 from marine_zoo.rewards import make_reward
-from marine_zoo.rules import EVENTS, event_code, swept_gap
+from marine_zoo.rules import EVENTS, straight_run, swept_gap
 from marine_zoo.scenarios import IMAZU_CASES, IMAZU_TASK, imazu
 from marine_zoo.spec import MAX_SPEED, TaskSpec, get_task
 from marine_zoo.validation import (
@@ -108,9 +108,8 @@ from marine_zoo.validation import (
     check_options,
     check_positive_int,
 )
-from marine_zoo.world import Obstacle, World
+from marine_zoo.world import OWN, World
 
-OWN = "own_ship"
 RESET_OPTIONS = ("scenario", "task")
 # Global state slots: per ship present, x, y, cos, sin, speed, turn, radius; per obstacle present, x, y, r.
 _SHIP_STATE, _OBSTACLE_STATE = 8, 4
@@ -248,9 +247,9 @@ class MarineZooEnv(ParallelEnv):
         self.steps = 0
         n = len(self.possible_agents)
         self.min_distance = [math.inf] * n
-        # Steps a straight run at top speed needs from the start to the goal band: the efficiency yardstick.
+        w = self.world
         self.straight_steps = [
-            max(1, math.ceil(self.world.goal_distance(self.world.ships[i]) / MAX_SPEED)) for i in range(n)
+            straight_run(s.x, s.y, s.goal, s.goal_fraction, w.width, w.height, MAX_SPEED) for s in w.ships[:n]
         ]
         self.obs_type.reset(self.world)
         self._ships = {a: self.world.ships[i] for a, i in self.agent_index.items()}
@@ -287,22 +286,21 @@ class MarineZooEnv(ParallelEnv):
         for agent in self.agents:
             ship = self._ships[agent]
             i = ship.index
-            gap, hit = w.closest_approach(ship)
+            gap, hit, remaining, deviation, code = w.outcome(ship)
             if gap < self.min_distance[i]:
                 self.min_distance[i] = gap
-            remaining = w.remaining(ship)
-            event = EVENTS[event_code(gap, remaining, ship.goal_fraction, w.out_of_bounds(ship))]
+            event = EVENTS[code]
             port = 0.0
             if self._colreg:  # judged by the situations the action was chosen in, not those it led to
                 port = port_turn(ship.turn, (e for e, _ in self._encounters[agent].values()))
-            reward, components = self.reward_fn(event, remaining, w.deviation(ship), port)
+            reward, components = self.reward_fn(event, remaining, deviation, port)
             rewards[agent] = reward
             terminations[agent] = event is not None
             truncations[agent] = event is None and truncate_all
             infos[agent] = {
                 "reward_components": components,
                 "event": "truncated" if truncations[agent] else event,
-                "hit": self._name(hit) if event == "collision" else None,
+                "hit": hit.name if event == "collision" else None,
                 "steps": self.steps,
                 "min_distance": self.min_distance[i],
             }
@@ -367,7 +365,7 @@ class MarineZooEnv(ParallelEnv):
         step) into its compliance log and ``info["encounters"]``."""
         ship = self._ships[agent]
         encounters = {
-            self._name(o): (
+            o.name: (
                 encounter(ship, o),
                 swept_gap(ship.prev_x - o.prev_x, ship.prev_y - o.prev_y, ship.x - o.x, ship.y - o.y,
                            ship.radius + o.radius),
@@ -378,12 +376,6 @@ class MarineZooEnv(ParallelEnv):
         self._encounters[agent] = encounters
         self._logs[agent].update(self.steps, ship, encounters)
         info["encounters"] = {name: e._asdict() for name, (e, _) in encounters.items()}
-
-    @staticmethod
-    def _name(what) -> str:
-        if isinstance(what, Obstacle):
-            return f"obstacle_{what.index}"
-        return OWN if what.index == 0 else f"target_{what.index - 1}"
 
     # ------------------------------------------------------------------ views
     def state(self) -> np.ndarray:

@@ -1,16 +1,21 @@
-"""The batched env's compiled loops (`marine_zoo.vector`): each world's start, step and observation.
+"""The compiled world procedures: each world's start, step and observation, for the batched env's N worlds
+(`marine_zoo.vector`) and the single env's one circle world (`marine_zoo.world.World`).
 
 The loops run over worlds and objects and call the rules marked `marine_zoo.rules.rule` (in
 `marine_zoo.rules`, `marine_zoo.observations.base` and `marine_zoo.observations.kinematics`), which numba
-compiles from the very source the single env runs: one implementation of each rule. What is written here
-is the bookkeeping the single env does with Python objects: which ships are alive, the K nearest in
-order, rows of arrays.
+compiles from the very source the Python code runs: one implementation of each rule. The procedures of one
+world are written here once, over "world i, ship a", and both envs call them: the start (`_start_ships`),
+one ship's motion and boundary (`_move_ship`), an agent's closest approach and event (`_contact`,
+`_outcome`) and its kinematics observation rows, the K nearest in order (`_observe`). The batch's loops
+(`_step_worlds`, `_reset_worlds`) drive them for the own ship of every world, the single env's
+(`_step_world`) for every agent of its world (the own ship and learning targets, each with its goal).
 
-State is the batched env's arrays, passed as they are: ``ships``, a tuple of (num_envs, ships) float
-arrays in `SHIP_FIELDS` order (the own ship in column 0); ``alive`` beside it; ``obstacles``, a tuple of
-(num_envs, obstacles) arrays x, y, radius; ``counters``, (num_envs,) arrays steps, straight steps and
-least gap; the task's constants in `Constants`; ``states``, one `marine_zoo.pcg64` generator row per world
-(random starts draw from world i's own stream, the numbers ``np.random.default_rng`` would draw).
+State is the envs' arrays, passed as they are: ``ships``, a tuple of (num_envs, ships) float arrays in
+`SHIP_FIELDS` order (the own ship in column 0); ``alive`` beside it; ``obstacles``, a tuple of
+(num_envs, obstacles) arrays x, y, radius; ``boundary``, each ship's (`AGENT`, `REFLECT`, `LEAVE`);
+``counters``, (num_envs,) arrays steps, straight steps and least gap; the task's constants in `Constants`
+(the single env's: `Frame`); ``states``, one `marine_zoo.pcg64` generator row per world (random starts
+draw from world i's own stream, the numbers ``np.random.default_rng`` would draw).
 
 numba compiles the loops on their first call (about 10 s) and keeps them in its disk cache (``__pycache__``
 beside this file, or numba's cache directory), keyed by the package's source (`_cached_entry_points`):
@@ -44,6 +49,7 @@ from marine_zoo.rules import (
     reflected_cpa,
     remaining,
     shaped_terms,
+    straight_run,
     swept_gap,
 )
 
@@ -51,14 +57,23 @@ from marine_zoo.rules import (
 #: only drops the zero check that Python semantics put on every division)
 OPTIONS = {"error_model": "numpy"}
 _jit = numba.njit(**OPTIONS)
+#: the per-ship procedures the loops call for every ship, inlined into them by numba: left to LLVM, a call
+#: passes the 11 ship arrays with their reference counts each time (the batch ran about 20% slower)
+_inline = numba.njit(inline="always", **OPTIONS)
 for _rule in rules.RULES:  # every module that marks rules is imported above
     register_jitable(**OPTIONS)(_rule)
 
 SHIP_FIELDS = ("x", "y", "px", "py", "heading", "speed", "turn", "vx", "vy", "cruise", "radius")
 OBSTACLE_FIELDS = ("ox", "oy", "orad")
 COUNTER_FIELDS = ("steps", "straight_steps", "min_distance")
-#: a row of the kinematics observation: presence, then `object_row`'s eight features
-_ROW = 1 + 8
+#: the length of a kinematics observation's row: presence, then `object_row`'s features
+ROW = len(kinematics.OBJECT_FEATURES)
+#: a ship's boundary: an agent's is none (leaving the area is its event), a scripted ship reflects off it
+#: or leaves the water there
+AGENT, REFLECT, LEAVE = range(3)
+#: the goal edges by index (`World.load` writes a ship's index; the rules read one without a goal as bound
+#: for the last, "left", as `marine_zoo.rules.goal_axis` does)
+GOALS = ("top", "bottom", "right", "left")
 #: draws per object before a random start gives up
 MAX_TRIES = 10_000
 
@@ -79,15 +94,26 @@ class Starts(NamedTuple):
     max_tries: int
 
 
-#: A task's constants, as the loops read them (`MarineZooVectorEnv.constants` builds them): the world's, the
-#: kinematics observation's (``observes``: whether the loops write it at all, which a pixel batch does not
-#: need; ``scales``: `KinematicsObservation.scales`), then those of `Starts`, so that `_sample` reads
-#: either. One flat tuple: numba types a nested one at each call, a cost on every step.
+#: A task's constants, as the loops read them (`MarineZooVectorEnv.constants` builds them; the targets'
+#: boundary is each ship's ``boundary``): the world's, the kinematics observation's (``observes``: whether
+#: the loops write it at all, which a pixel batch does not need; ``scales``: `KinematicsObservation.scales`),
+#: then those of `Starts`, so that `_sample` reads either. One flat tuple: numba types a nested one at each
+#: call, a cost on every step.
 Constants = NamedTuple(
     "Constants",
-    [("goal_fraction", float), ("reflects", bool), ("max_speed", float), ("observes", bool),
-     ("k_nearest", int), ("scales", tuple), *Starts.__annotations__.items()],
+    [("goal_fraction", float), ("max_speed", float), ("observes", bool), ("k_nearest", int),
+     ("scales", tuple), *Starts.__annotations__.items()],
 )  # fmt: skip
+
+
+class Frame(NamedTuple):
+    """The single env's constants, as `_step_world` reads them: the area, and the kinematics observation's
+    K (0: no rows) and scales (`KinematicsObservation.scales`)."""
+
+    width: float
+    height: float
+    k_nearest: int
+    scales: tuple
 
 
 def starts(task) -> Starts:
@@ -104,8 +130,9 @@ def starts(task) -> Starts:
 
 # --------------------------------------------------------------------------------------- one world
 @_jit
-def _start(i, ships, alive, counters, c):
-    """The rest of world i's start from its positions, headings, speeds and radii (`World.load`)."""
+def _start_ships(i, ships, alive):
+    """The rest of world i's ships' start from their positions, headings, speeds and radii: what both envs
+    derive from a placement (the single env's `marine_zoo.world.World.load` too)."""
     x, y, px, py, heading, speed, turn, vx, vy, cruise, _ = ships
     for k in range(x.shape[1]):
         h = heading[i, k] % TAU
@@ -115,10 +142,16 @@ def _start(i, ships, alive, counters, c):
         turn[i, k] = 0.0
         cruise[i, k] = speed[i, k]  # a constant target's command (`behaviors.Behavior.reset`)
         alive[i, k] = True
+
+
+@_jit
+def _start(i, ships, alive, counters, c):
+    """World i's start from its positions, headings, speeds and radii, and its counters."""
+    _start_ships(i, ships, alive)
+    x, y = ships[0], ships[1]
     steps, straight_steps, min_distance = counters
     steps[i], min_distance[i] = 0, INF
-    to_goal = (remaining(x[i, 0], y[i, 0], "top", c.width, c.height) - c.goal_fraction) * c.height
-    straight_steps[i] = max(1, math.ceil(to_goal / c.max_speed))
+    straight_steps[i] = straight_run(x[i, 0], y[i, 0], "top", c.goal_fraction, c.width, c.height, c.max_speed)
 
 
 @_jit
@@ -188,70 +221,90 @@ def _sample(i, states, ships, obstacles, placed, c):
     return -1
 
 
-@_jit
-def _move(i, cmd_v, cmd_w, ships, alive, gains, c):
-    """Dynamics, motion and the boundary of world i (`World.step`): position plus velocity is pymunk's
-    step (p + v dt, dt = 1, no forces), to the bit."""
-    x, y, px, py, heading, speed, turn, vx, vy, cruise, radius = ships
-    speed_gain, turn_gain = gains
-    for k in range(x.shape[1]):
-        if not alive[i, k]:
-            continue  # a ship that left stays still (`World.remove`)
-        v, w = (cmd_v, cmd_w) if k == 0 else (cruise[i, k], 0.0)
-        s, t, h = follow(speed[i, k], turn[i, k], heading[i, k], v, w, speed_gain[k], turn_gain[k])
+@_inline
+def _move_ship(i, k, v, w, ships, alive, gains, boundary, c):
+    """Ship k of world i through one step under the command (v, w): dynamics, motion and its `boundary`
+    (`AGENT`: none, the env judges its leaving; `REFLECT`; `LEAVE`: it leaves the water at the edge, as
+    `World.remove`). Position plus velocity is pymunk's step (p + v dt, dt = 1, no forces), to the bit."""
+    x, y, px, py, heading, speed, turn, vx, vy, _, radius = ships
+    s, t, h = follow(speed[i, k], turn[i, k], heading[i, k], v, w, gains[0][k], gains[1][k])
+    svx, svy = s * math.cos(h), s * math.sin(h)
+    px[i, k], py[i, k] = x[i, k], y[i, k]
+    nx, ny = x[i, k] + svx, y[i, k] + svy
+    if boundary == REFLECT and not inside(nx, ny, radius[i, k], c.width, c.height):
+        nx, ny, h = mirror_back(nx, ny, h, radius[i, k], c.width, c.height)
         svx, svy = s * math.cos(h), s * math.sin(h)
-        px[i, k], py[i, k] = x[i, k], y[i, k]
-        nx, ny = x[i, k] + svx, y[i, k] + svy
-        if k > 0 and c.reflects and not inside(nx, ny, radius[i, k], c.width, c.height):
-            nx, ny, h = mirror_back(nx, ny, h, radius[i, k], c.width, c.height)
-            svx, svy = s * math.cos(h), s * math.sin(h)
-        elif k > 0 and not c.reflects and out_of_bounds(nx, ny, c.width, c.height):
-            alive[i, k] = False  # a target that does not reflect leaves the water at the edge
-            s, svx, svy = 0.0, 0.0, 0.0
-        x[i, k], y[i, k], heading[i, k], speed[i, k], turn[i, k] = nx, ny, h, s, t
-        vx[i, k], vy[i, k] = svx, svy
+    elif boundary == LEAVE and out_of_bounds(nx, ny, c.width, c.height):
+        alive[i, k] = False
+        s, svx, svy = 0.0, 0.0, 0.0
+    x[i, k], y[i, k], heading[i, k], speed[i, k], turn[i, k] = nx, ny, h, s, t
+    vx[i, k], vy[i, k] = svx, svy
 
 
 @_jit
-def _contact(i, ships, alive, obstacles):
-    """The own ship's least edge-to-edge gap during world i's step to any live target or obstacle, and
-    what (targets 0.., then obstacles from n_targets; first of equals: `World.closest_approach`)."""
+def _move(i, cmd_v, cmd_w, ships, alive, gains, boundary, c):
+    """Every live ship of batched world i through one step: the own ship under its command, the targets
+    at their cruise (a ship that left stays still)."""
+    cruise = ships[9]
+    for k in range(cruise.shape[1]):
+        if alive[i, k]:
+            v, w = (cmd_v, cmd_w) if k == 0 else (cruise[i, k], 0.0)
+            _move_ship(i, k, v, w, ships, alive, gains, boundary[k], c)
+
+
+@_inline
+def _contact(i, a, ships, alive, obstacles):
+    """Ship a's least edge-to-edge gap during world i's step to any other live ship or obstacle, and what
+    (ships by index, then obstacles from the number of ships; first of equals)."""
     x, y, px, py, _, _, _, _, _, _, radius = ships
     ox, oy, orad = obstacles
-    x0, y0, px0, py0, r0 = x[i, 0], y[i, 0], px[i, 0], py[i, 0], radius[i, 0]
+    x0, y0, px0, py0, r0 = x[i, a], y[i, a], px[i, a], py[i, a], radius[i, a]
     best, what = INF, -1
-    for k in range(1, x.shape[1]):
-        if alive[i, k]:
+    for k in range(x.shape[1]):
+        if k != a and alive[i, k]:
             gap = swept_gap(px0 - px[i, k], py0 - py[i, k], x0 - x[i, k], y0 - y[i, k], r0 + radius[i, k])
             if gap < best:
-                best, what = gap, k - 1
+                best, what = gap, k
     for j in range(ox.shape[1]):
         gap = swept_gap(px0 - ox[i, j], py0 - oy[i, j], x0 - ox[i, j], y0 - oy[i, j], r0 + orad[i, j])
         if gap < best:
-            best, what = gap, x.shape[1] - 1 + j
+            best, what = gap, x.shape[1] + j
     return best, what
 
 
 @_jit
-def _observe(i, obs, ships, alive, obstacles, c, near_gap, near):
-    """World i's own-ship kinematics observation into ``obs[i]`` (`KinematicsObservation.observe`): own
-    state, then the K nearest live objects (targets, then obstacles; among equal gaps in that order), each
-    a row. ``near_gap`` / ``near`` are (K,) scratch."""
+def _outcome(i, a, goal, goal_fraction, ships, alive, obstacles, c):
+    """How agent a's step in world i ended: (its least gap, what it came closest to (`_contact`), the
+    remaining distance and deviation the reward reads, the event code), for its ``goal`` edge and goal band
+    (``goal_fraction``)."""
+    gap, hit = _contact(i, a, ships, alive, obstacles)
+    x, y = ships[0][i, a], ships[1][i, a]
+    rem = remaining(x, y, goal, c.width, c.height)
+    event = event_code(gap, rem, goal_fraction, out_of_bounds(x, y, c.width, c.height))
+    return gap, hit, rem, deviation(x, y, goal, c.width, c.height), event
+
+
+@_jit
+def _observe(i, a, goal, out, ships, alive, obstacles, boundary, c, near_gap, near):
+    """Ship a's kinematics observation in world i into the row ``out`` (`KinematicsObservation`): its own
+    state for its ``goal`` edge, then the K nearest other live ships and obstacles (among equal gaps in
+    that order), each a row; a ship whose `boundary` is `REFLECT` is read on its folded path. ``near_gap`` /
+    ``near`` are (K,) scratch."""
     x, y, _, _, heading, speed, turn, vx, vy, _, radius = ships
     ox, oy, orad = obstacles
-    sx, sy, h = x[i, 0], y[i, 0], heading[i, 0]
+    sx, sy, h = x[i, a], y[i, a], heading[i, a]
     cs, sn = math.cos(h), math.sin(h)
-    own = base.own_features(sx, sy, cs, sn, speed[i, 0], turn[i, 0], "top", c.width, c.height)
+    own = base.own_features(sx, sy, cs, sn, speed[i, a], turn[i, a], goal, c.width, c.height)
     for f in range(len(own)):
-        obs[i, f] = own[f]
-    nt, k, found = x.shape[1] - 1, c.k_nearest, 0
-    for j in range(nt + ox.shape[1]):  # insertion into the nearest-first list: stable, O(n K)
-        if j < nt:
-            if not alive[i, j + 1]:
+        out[f] = own[f]
+    ns, k, found = x.shape[1], c.k_nearest, 0
+    for j in range(ns + ox.shape[1]):  # insertion into the nearest-first list: stable, O(n K)
+        if j < ns:
+            if j == a or not alive[i, j]:
                 continue
-            gap = kinematics.center_gap(x[i, j + 1] - sx, y[i, j + 1] - sy, radius[i, j + 1])
+            gap = kinematics.center_gap(x[i, j] - sx, y[i, j] - sy, radius[i, j])
         else:
-            gap = kinematics.center_gap(ox[i, j - nt] - sx, oy[i, j - nt] - sy, orad[i, j - nt])
+            gap = kinematics.center_gap(ox[i, j - ns] - sx, oy[i, j - ns] - sy, orad[i, j - ns])
         if found == k and gap >= near_gap[k - 1]:
             continue
         p = min(found, k - 1)
@@ -260,42 +313,65 @@ def _observe(i, obs, ships, alive, obstacles, c, near_gap, near):
             p -= 1
         near_gap[p], near[p] = gap, j
         found = min(found + 1, k)
-    svx, svy, sr = vx[i, 0], vy[i, 0], radius[i, 0]
+    svx, svy, sr = vx[i, a], vy[i, a], radius[i, a]
     start = len(own)
     for row in range(k):
-        at = start + row * _ROW
+        at = start + row * ROW
         if row >= found:
-            obs[i, at : at + _ROW] = 0.0
+            out[at : at + ROW] = 0.0
             continue
         j = near[row]
-        if j < nt:
-            bx, by, bvx, bvy, br, moving = (
-                x[i, j + 1],
-                y[i, j + 1],
-                vx[i, j + 1],
-                vy[i, j + 1],
-                radius[i, j + 1],
-                1.0,
-            )
+        if j < ns:
+            bx, by, bvx, bvy, br, moving = x[i, j], y[i, j], vx[i, j], vy[i, j], radius[i, j], 1.0
         else:
-            bx, by, bvx, bvy, br, moving = ox[i, j - nt], oy[i, j - nt], 0.0, 0.0, orad[i, j - nt], 0.0
+            bx, by, bvx, bvy, br, moving = ox[i, j - ns], oy[i, j - ns], 0.0, 0.0, orad[i, j - ns], 0.0
         dx, dy, dvx, dvy = bx - sx, by - sy, bvx - svx, bvy - svy
-        if j < nt and c.reflects:
+        if j < ns and boundary[j] == REFLECT:
             tcpa, dcpa = reflected_cpa(
                 sx, sy, svx, svy, sr, bx, by, bvx, bvy, br, c.width, c.height, c.scales[3]
             )
         else:
             tcpa, dcpa = closest_point_of_approach(dx, dy, dvx, dvy, br + sr)
         feats = kinematics.object_row(dx, dy, dvx, dvy, br, moving, tcpa, dcpa, cs, sn, *c.scales)
-        obs[i, at] = 1.0
+        out[at] = 1.0
         for f in range(len(feats)):
-            obs[i, at + 1 + f] = feats[f]
+            out[at + 1 + f] = feats[f]
+
+
+@_jit
+def _step_world(moving, ships, alive, obstacles, gains, commands, kinds, fractions, c, rows, outcomes, codes):
+    """The single env's world (world 0 of one) through one step (``moving``), or observed where it stands:
+    every live ship moves, agents (`kinds` row 0, their boundary, `AGENT`) under ``commands`` (v, w), the
+    scripted ones at their cruise; then each live agent's outcome (`_outcome` into ``outcomes``: gap,
+    remaining, deviation; ``codes``: what it came closest to, event) and, where ``c.k_nearest`` > 0, each
+    live ship's kinematics row (agents only once moved), for its goal (`kinds` row 1, an index into
+    `GOALS`) and goal band (``fractions``)."""
+    boundary, goals = kinds[0], kinds[1]
+    n = boundary.shape[0]
+    if moving:
+        cruise = ships[9]
+        for k in range(n):
+            if alive[0, k]:
+                agent = boundary[k] == AGENT
+                v, w = (commands[0, k], commands[1, k]) if agent else (cruise[0, k], 0.0)
+                _move_ship(0, k, v, w, ships, alive, gains, boundary[k], c)
+    near_gap, near = np.empty(max(c.k_nearest, 1)), np.empty(max(c.k_nearest, 1), np.int64)
+    for a in range(n):
+        if not alive[0, a] or (moving and boundary[a] != AGENT):
+            continue
+        goal = GOALS[goals[a]]
+        if moving:
+            gap, hit, rem, dev, event = _outcome(0, a, goal, fractions[a], ships, alive, obstacles, c)
+            outcomes[0, a], outcomes[1, a], outcomes[2, a] = gap, rem, dev
+            codes[0, a], codes[1, a] = hit, event
+        if c.k_nearest:
+            _observe(0, a, goal, rows[a], ships, alive, obstacles, boundary, c, near_gap, near)
 
 
 # ------------------------------------------------------------------------------------------ batches
 @_jit
-def _step_worlds(waiting, cmd_v, cmd_w, ships, alive, obstacles, gains, counters, c, states, obs, events,
-                 hits, gaps, remain, dev):  # fmt: skip
+def _step_worlds(waiting, cmd_v, cmd_w, ships, alive, obstacles, gains, boundary, counters, c, states, obs,
+                 events, hits, gaps, remain, dev):  # fmt: skip
     """One step of every world: those ``waiting`` (their episode ended at the last step) start anew
     instead (event NO_EVENT); every other moves, meets what it meets (``gaps``, ``hits``, ``events``,
     ``remain`` / ``dev`` for the reward) and counts the step. Then each is observed. Returns the first
@@ -305,7 +381,6 @@ def _step_worlds(waiting, cmd_v, cmd_w, ships, alive, obstacles, gains, counters
     m = alive.shape[1] + obstacles[0].shape[1]
     placed = (np.empty(m), np.empty(m), np.empty(m))
     steps, _, min_distance = counters
-    x, y = ships[0], ships[1]
     failed = -1
     for i in range(n):
         if waiting[i]:
@@ -314,21 +389,19 @@ def _step_worlds(waiting, cmd_v, cmd_w, ships, alive, obstacles, gains, counters
             _start(i, ships, alive, counters, c)
             events[i], hits[i], gaps[i] = NO_EVENT, -1, INF
         else:
-            _move(i, cmd_v[i], cmd_w[i], ships, alive, gains, c)
+            _move(i, cmd_v[i], cmd_w[i], ships, alive, gains, boundary, c)
             steps[i] += 1
-            gap, hits[i] = _contact(i, ships, alive, obstacles)
+            gap, hits[i], remain[i], dev[i], events[i] = _outcome(
+                i, 0, "top", c.goal_fraction, ships, alive, obstacles, c
+            )
             gaps[i], min_distance[i] = gap, min(min_distance[i], gap)
-            rem = remaining(x[i, 0], y[i, 0], "top", c.width, c.height)
-            remain[i], dev[i] = rem, deviation(x[i, 0], y[i, 0], "top", c.width, c.height)
-            out = out_of_bounds(x[i, 0], y[i, 0], c.width, c.height)
-            events[i] = event_code(gap, rem, c.goal_fraction, out)
         if c.observes:
-            _observe(i, obs, ships, alive, obstacles, c, near_gap, near)
+            _observe(i, 0, "top", obs[i], ships, alive, obstacles, boundary, c, near_gap, near)
     return failed
 
 
 @_jit
-def _reset_worlds(idx, sample, ships, alive, obstacles, counters, c, states, obs):
+def _reset_worlds(idx, sample, ships, alive, obstacles, boundary, counters, c, states, obs):
     """Start worlds ``idx`` anew, from a random start (``sample``) or from the positions, headings, speeds
     and radii already in ``ships`` / ``obstacles`` (a scenario), and observe them. Returns the first
     world whose random start found no place, or -1."""
@@ -341,7 +414,7 @@ def _reset_worlds(idx, sample, ships, alive, obstacles, counters, c, states, obs
             failed = i
         _start(i, ships, alive, counters, c)
         if c.observes:
-            _observe(i, obs, ships, alive, obstacles, c, near_gap, near)
+            _observe(i, 0, "top", obs[i], ships, alive, obstacles, boundary, c, near_gap, near)
     return failed
 
 
@@ -355,22 +428,23 @@ def _source_digest() -> str:
 
 
 def _cached_entry_points(digest: str):
-    """`step_worlds`, `reset_worlds` and `sample_world`, compiled once and kept in numba's disk cache. numba
+    """The entry points (the batch's `step_worlds`, `reset_worlds`; the single env's `sample_world`,
+    `start_world`, `step_world`), compiled once and kept in numba's disk cache. numba
     keys a cached function by its own file and bytecode, not by the rules and constants compiled into it from
     other modules; these close over ``digest`` (`_source_digest`), and numba's key holds a function's
     closure, so an edited rule compiles anew instead of running stale."""
 
     @numba.njit(cache=True, **OPTIONS)
-    def step_worlds(waiting, cmd_v, cmd_w, ships, alive, obstacles, gains, counters, c, states, obs, events,
-                    hits, gaps, remain, dev):  # fmt: skip
+    def step_worlds(waiting, cmd_v, cmd_w, ships, alive, obstacles, gains, boundary, counters, c, states, obs,
+                    events, hits, gaps, remain, dev):  # fmt: skip
         digest  # noqa: B018  (in the cache key: see above)
-        return _step_worlds(waiting, cmd_v, cmd_w, ships, alive, obstacles, gains, counters, c, states, obs,
-                            events, hits, gaps, remain, dev)  # fmt: skip
+        return _step_worlds(waiting, cmd_v, cmd_w, ships, alive, obstacles, gains, boundary, counters, c,
+                            states, obs, events, hits, gaps, remain, dev)  # fmt: skip
 
     @numba.njit(cache=True, **OPTIONS)
-    def reset_worlds(idx, sample, ships, alive, obstacles, counters, c, states, obs):
+    def reset_worlds(idx, sample, ships, alive, obstacles, boundary, counters, c, states, obs):
         digest  # noqa: B018
-        return _reset_worlds(idx, sample, ships, alive, obstacles, counters, c, states, obs)
+        return _reset_worlds(idx, sample, ships, alive, obstacles, boundary, counters, c, states, obs)
 
     @numba.njit(cache=True, **OPTIONS)
     def sample_world(states, ships, obstacles, placed, starts):
@@ -383,10 +457,30 @@ def _cached_entry_points(digest: str):
         ships = (s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10])
         return _sample(0, states, ships, (o[0], o[1], o[2]), (p[0], p[1], p[2]), Starts(*starts))
 
-    return step_worlds, reset_worlds, sample_world
+    @numba.njit(cache=True, **OPTIONS)
+    def start_world(ships, alive):
+        """`_start_ships` of the single env's world: ``ships`` as `sample_world`'s, ``alive`` (1, ships)."""
+        digest  # noqa: B018
+        s = ships
+        _start_ships(0, (s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10]), alive)
+
+    @numba.njit(cache=True, **OPTIONS)
+    def step_world(moving, ships, alive, obstacles, gains, commands, kinds, fractions, frame, rows, outcomes,
+                   codes):  # fmt: skip
+        """`_step_world`, with whole arrays (``ships`` and ``obstacles`` as `sample_world`'s; ``gains``,
+        ``commands``, ``outcomes`` (3, ships) float, ``kinds`` and ``codes`` (2, ships) int, ``rows``
+        (ships, observation) float32) and ``frame`` the float array width, height, K, then the 5 scales."""
+        digest  # noqa: B018
+        s, o, f = ships, obstacles, frame
+        ships = (s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10])
+        c = Frame(f[0], f[1], int(f[2]), (f[3], f[4], f[5], f[6], f[7]))
+        _step_world(moving, ships, alive, (o[0], o[1], o[2]), gains, commands, kinds, fractions, c, rows,
+                    outcomes, codes)  # fmt: skip
+
+    return step_worlds, reset_worlds, sample_world, start_world, step_world
 
 
-step_worlds, reset_worlds, sample_world = _cached_entry_points(_source_digest())
+step_worlds, reset_worlds, sample_world, start_world, step_world = _cached_entry_points(_source_digest())
 
 
 def compiled(rule):

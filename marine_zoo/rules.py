@@ -136,6 +136,15 @@ def remaining(x, y, goal, width, height):
 
 
 @rule
+def straight_run(x, y, goal, goal_fraction, width, height, max_speed):
+    """The steps a straight run at ``max_speed`` needs from (x, y) into the ``goal`` edge's band (depth
+    ``goal_fraction`` of the area's size along its axis), at least 1: the efficiency yardstick."""
+    axis, _ = goal_axis(goal)
+    to_goal = (remaining(x, y, goal, width, height) - goal_fraction) * (width if axis == 0 else height)
+    return max(1, math.ceil(to_goal / max_speed))
+
+
+@rule
 def deviation(x, y, goal, width, height):
     """x_dev of Eq. 10 generalised: |lateral / size - 1/2| across the ship's goal direction."""
     if goal == "top" or goal == "bottom":

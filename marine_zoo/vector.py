@@ -13,10 +13,9 @@ that the single env calls, here compiled by numba inside the loops of `marine_zo
 same placements (``reset(options={"scenarios": [...]})``) the batch equals N single envs step for step
 (tests/test_vector.py, every task).
 
-What differs is where motion is integrated: the single env's ships are pymunk bodies; here position plus
-velocity is one addition, the same bits as pymunk's step (p + v dt with dt = 1 and no forces). pymunk
-steps one space at a time and its Python calls cost about 2 us a body, so it cannot serve N worlds at a
-compiled loop's cost (docs/benchmarks.md, "Batched env").
+The world procedures themselves (start, motion and boundary, contacts and events, the kinematics rows) are
+those the single env's circle worlds step through (`marine_zoo.kernels`: `_start_ships`, `_move_ship`,
+`_outcome`, `_observe`); what the batch adds is the loop over N worlds, their counters and autoresets.
 
 - **Tasks**: ships and circle obstacles with ``constant`` traffic: A-D and their Large twins, or a
   `TaskSpec` like them. Not ``Coast`` (polygons), ``Imazu`` (scenarios), ``Encounters`` (its starts) or
@@ -78,6 +77,7 @@ from marine_zoo.validation import (
     check_positive_int,
     check_real,
 )
+from marine_zoo.world import object_names
 
 OBS_TYPES = ("kinematics", "pixels")
 AUTORESET_MODES = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP}
@@ -159,6 +159,8 @@ class MarineZooVectorEnv(VectorEnv):
             np.array([own_gains[0]] + [target_gains[0]] * t.n_targets),
             np.array([own_gains[1]] + [target_gains[1]] * t.n_targets),
         )
+        targets = kernels.REFLECT if t.target_boundary == "reflect" else kernels.LEAVE
+        self._boundary = np.array([kernels.AGENT] + [targets] * t.n_targets)
         self._obs = np.zeros((n, *kinematic.space.shape), dtype=np.float32)
         self._done = np.zeros(n, dtype=bool)  # next_step mode: these reset at the next step
         # what a step's loop writes for every world: event, what was hit, the least gap, and the reward's
@@ -171,7 +173,6 @@ class MarineZooVectorEnv(VectorEnv):
         self._commands = ACTIONS.astype(np.float64)
         self.constants = kernels.Constants(
             t.goal_band / t.height,
-            t.target_boundary == "reflect",
             MAX_SPEED,
             self._pixels is None,
             kinematic.k,
@@ -181,9 +182,7 @@ class MarineZooVectorEnv(VectorEnv):
         #: the mirror x -> W - x of every world (as `OwnShipEnv.symmetry`), for ``DQNConfig.mirror_augment``
         self.symmetry = Symmetry(self.obs_type.mirror, self.actions_type.mirror) if self._discrete else None
         #: what a collision hit, by the loop's index (the single env's names)
-        self._hit_names = np.array(
-            [f"target_{k}" for k in range(t.n_targets)] + [f"obstacle_{k}" for k in range(o)]
-        )
+        self._hit_names = np.array(object_names(s, o))
         self._bind()
 
     def _bind(self) -> None:
@@ -280,9 +279,8 @@ class MarineZooVectorEnv(VectorEnv):
         """Start worlds ``idx`` anew and observe them: from random starts (``sample``), each object
         rejection-sampled as the single env does (`marine_zoo.kernels`), or from what `_place` put there."""
         ships, alive, obstacles, counters = self._arrays
-        failed = kernels.reset_worlds(
-            idx, sample, ships, alive, obstacles, counters, self.constants, self._generators(), self._obs
-        )
+        failed = kernels.reset_worlds(idx, sample, ships, alive, obstacles, self._boundary, counters,
+                                      self.constants, self._generators(), self._obs)  # fmt: skip
         self._check_placed(failed)
         if self._pixels is not None:
             self._pixels.start(idx, self._drawn(), alive, obstacles)
@@ -350,8 +348,9 @@ class MarineZooVectorEnv(VectorEnv):
         waiting = self._done  # next_step mode: worlds that ended last step start now, reward 0
         events = self._events
         failed = kernels.step_worlds(
-            waiting, cmd_v, cmd_w, ships, alive, obstacles, self._gains, counters, self.constants,
-            self._rng, self._obs, events, self._hits, self._gaps, self._remaining, self._deviation,
+            waiting, cmd_v, cmd_w, ships, alive, obstacles, self._gains, self._boundary, counters,
+            self.constants, self._rng, self._obs, events, self._hits, self._gaps, self._remaining,
+            self._deviation,
         )  # fmt: skip
         self._check_placed(failed)
         if self._pixels is not None:  # the waiting worlds have just started anew

@@ -1,11 +1,19 @@
-"""The physical world: a pymunk space holding every ship and obstacle, with their state as plain floats.
+"""The physical world: every ship's state in the kernels' arrays (`marine_zoo.kernels`, one world of one),
+mirrored in small ``Ship`` objects, and a pymunk space for the static shapes.
 
-pymunk owns the bodies and integrates their motion; each ship's state is mirrored in a small ``Ship``
-object that observations, rewards and the renderer read (for a handful of objects, Python floats beat
-numpy's per-call overhead). Ship 0 is the own ship; ships 1.. are the target ships in placement order.
-From `BATCH_SHIPS` ships on, velocities go to pymunk and positions come back in one `pymunk.batch` call each.
-Static obstacles of every shape (circles, convex polygons, segments) are shapes on the space's static
-body, held in pymunk's spatial index.
+A world starts as the batched env's worlds start (`marine_zoo.kernels`' `start_world`). A circle world
+(circle obstacles only, every scripted ship at a constant command) then steps as they step too: one
+compiled call a step (`step_world`) moves every ship, judges each agent's step (its closest approach,
+what it came closest to, its event) and writes each agent's kinematics observation rows, and the ``Ship``
+objects that observations, rewards and the renderer read are written back from the arrays (for a handful
+of objects, Python floats beat numpy's per-call overhead); setting their fields changes nothing in the
+world. Ship 0 is the own ship; ships 1.. are the target ships in placement order.
+
+Any other world (polygons or segments, behaviours that read the world mid-step) steps through pymunk:
+its ships are pymunk bodies, their ``Ship`` objects the state. From `BATCH_SHIPS` ships on, velocities go
+to pymunk and positions come back in one `pymunk.batch` call each. Static obstacles of every shape
+(circles, convex polygons, segments) are shapes on the space's static body, held in pymunk's spatial
+index.
 
 Collisions are exact: pymunk has no continuous collision detection, so every step each agent's closest
 approach to every other object over the step's straight-line motion is found, and a touch at any moment
@@ -23,11 +31,13 @@ from typing import NamedTuple
 import numpy as np
 import pymunk
 
-from marine_zoo.behaviors import make_behavior
+from marine_zoo import kernels
+from marine_zoo.behaviors import Behavior, make_behavior
+from marine_zoo.kernels import OBSTACLE_FIELDS, SHIP_FIELDS
 from marine_zoo.rules import (
     GOAL_AXES,
-    TAU,
     deviation,
+    event_code,
     follow,
     out_of_bounds,
     reflect,
@@ -36,6 +46,7 @@ from marine_zoo.rules import (
 )
 from marine_zoo.spec import DYNAMICS, ObstacleShape, Placement, ShipPlacement
 
+OWN = "own_ship"
 # pymunk categories: ships and circle obstacles (judged in closed form) and the other static shapes, so a
 # query can ask for the latter alone (a shape's default category, every bit, would match any mask).
 _CLOSED_FORM, _SHAPES = 0b01, 0b10
@@ -43,10 +54,10 @@ _CLOSED_FORM_FILTER = pymunk.ShapeFilter(categories=_CLOSED_FORM)
 _SHAPES_FILTER = pymunk.ShapeFilter(categories=_SHAPES)
 #: a query filter that sees the polygons and segments only
 SHAPES_ONLY = pymunk.ShapeFilter(mask=_SHAPES)
-#: From this many live ships on, a step sets every velocity and reads every position back through
-#: `pymunk.batch`, one call each way, rather than body by body (about 2 us a body through pymunk's attribute
-#: checks): measured here, the batched step is as fast at 2-3 ships and 1.3x to 2x faster from 4 to 12.
-#: Both move the same floats (tests/test_scale.py runs a world both ways).
+#: From this many live ships on, a pymunk world's step sets every velocity and reads every position back
+#: through `pymunk.batch`, one call each way, rather than body by body (about 2 us a body through pymunk's
+#: attribute checks): measured here, the batched step is as fast at 2-3 ships and 1.3x to 2x faster from 4
+#: to 12. Both move the same floats (tests/test_scale.py runs a world both ways).
 BATCH_SHIPS = 4
 try:  # pymunk calls its batch module experimental: without it (or with another API) worlds step body by body
     from pymunk.batch import BodyFields, Buffer, get_space_bodies, set_space_bodies
@@ -54,24 +65,35 @@ try:  # pymunk calls its batch module experimental: without it (or with another 
     _VELOCITY, _POSITION, _BODY_ID = BodyFields.VELOCITY, BodyFields.POSITION, BodyFields.BODY_ID
 except (ImportError, AttributeError):  # pragma: no cover
     BATCH_SHIPS = math.inf
+#: the ``Ship`` fields written back from the kernels' arrays, in `SHIP_FIELDS` order (its first ones)
+_MIRRORED = ("x", "y", "prev_x", "prev_y", "heading", "speed", "turn", "vx", "vy")
+#: a placement's fields as the kernels' arrays hold them, and those a ship taken out of the water zeroes
+_PLACED = [SHIP_FIELDS.index(k) for k in ("x", "y", "heading", "speed", "radius")]
+_STOPPED = [SHIP_FIELDS.index(k) for k in ("speed", "vx", "vy")]
+
+
+def object_names(n_ships: int, n_obstacles: int) -> list[str]:
+    """Every object's name by the kernels' index (`marine_zoo.kernels._contact`): the own ship, the target
+    ships, then the obstacles (the names ``info["hit"]`` gives)."""
+    targets = [f"target_{k}" for k in range(n_ships - 1)]
+    return [OWN, *targets, *(f"obstacle_{j}" for j in range(n_obstacles))]
 
 
 class Ship:
-    """One ship's kinematic state (plain floats: a handful of ships is faster in Python than numpy)."""
+    """One ship's kinematic state (plain floats: a handful of ships is faster in Python than numpy): a
+    compiled world's written back after every step, a pymunk world's own."""
 
     __slots__ = (
-        "index", "x", "y", "prev_x", "prev_y", "heading", "speed", "turn", "vx", "vy", "radius",
+        "index", "name", "x", "y", "prev_x", "prev_y", "heading", "speed", "turn", "vx", "vy", "radius",
         "cmd_v", "cmd_w", "speed_gain", "turn_gain", "behavior", "goal", "goal_fraction", "alive", "body",
         "slot",
     )  # fmt: skip
 
-    def __init__(self, index: int, p: ShipPlacement) -> None:
-        self.index = index
-        self.x, self.y = float(p.position[0]), float(p.position[1])
-        self.prev_x, self.prev_y = self.x, self.y
-        self.heading = float(p.heading) % TAU
-        self.speed, self.turn = float(p.speed), 0.0
-        self.vx, self.vy = self.speed * math.cos(self.heading), self.speed * math.sin(self.heading)
+    def __init__(self, index: int, name: str, p: ShipPlacement, state: list[float]) -> None:
+        """Ship ``index`` of placement ``p``, its kinematic state (`_MIRRORED`) ``state``."""
+        self.index, self.name = index, name
+        for field, value in zip(_MIRRORED, state, strict=True):
+            setattr(self, field, value)
         self.radius = float(p.radius)
         self.cmd_v, self.cmd_w = self.speed, 0.0
         self.speed_gain, self.turn_gain = DYNAMICS[p.dynamics].gains()
@@ -79,8 +101,7 @@ class Ship:
         self.goal = p.goal
         self.goal_fraction = 0.0  # the goal band's depth over the area's size along the goal axis (by World)
         self.alive = True
-        self.body = pymunk.Body(1.0, float("inf"))  # dynamic, so pymunk integrates its velocity
-        self.body.position = (self.x, self.y)
+        self.body = None  # its pymunk body, in a world stepped through pymunk
         self.slot = 0  # its record in the space's native body order (`World._order_bodies`)
 
 
@@ -89,10 +110,10 @@ class Obstacle:
     vertices and radius; ``x``, ``y``, ``radius`` are its bounding circle (a circle's own), so code that
     reads every obstacle as a circle stays on the safe side; ``shape`` is its pymunk shape."""
 
-    __slots__ = ("index", "kind", "vertices", "edge_radius", "x", "y", "radius", "shape")
+    __slots__ = ("index", "name", "kind", "vertices", "edge_radius", "x", "y", "radius", "shape")
 
-    def __init__(self, index: int, spec: ObstacleShape, shape: pymunk.Shape) -> None:
-        self.index = index
+    def __init__(self, index: int, name: str, spec: ObstacleShape, shape: pymunk.Shape) -> None:
+        self.index, self.name = index, name
         self.kind, self.vertices, self.edge_radius = spec.kind, spec.vertices, spec.radius
         self.x, self.y, self.radius = spec.bounds()
         self.shape = shape
@@ -116,6 +137,11 @@ def add_static(space: pymunk.Space, spec: ObstacleShape) -> pymunk.Shape:
     return shape
 
 
+def _steady(behavior) -> bool:
+    """Whether a ship's commands never change (an agent's come from the env): a compiled step keeps them."""
+    return behavior is None or type(behavior).command is Behavior.command
+
+
 class World:
     """Bodies, their kinematic state, and the per-step physics (dynamics, motion, reflection, contacts)."""
 
@@ -124,34 +150,103 @@ class World:
         self.size = (self.width, self.height)
 
     def load(self, placement: Placement, np_random) -> None:
-        """Build a fresh pymunk space holding the placement's objects."""
+        """Start the placement's ships (`kernels.start_world`) and build a pymunk space of its obstacles."""
+        placed = [placement.own, *placement.targets]
+        n = len(placed)
+        self._state = np.zeros((len(SHIP_FIELDS), 1, n))
+        self._state[_PLACED, 0] = np.array(
+            [(*p.position, p.heading, p.speed, p.radius) for p in placed], dtype=np.float64
+        ).T
+        self._alive = np.ones((1, n), dtype=bool)
+        kernels.start_world(self._state, self._alive)
+        names = object_names(n, len(placement.obstacles))
+        state = self._state[: len(_MIRRORED), 0].T.tolist()
+        self.ships = [Ship(i, names[i], p, state[i]) for i, p in enumerate(placed)]
         self.space = pymunk.Space()  # no gravity: ships are driven by their commanded velocity
-        self.ships = [Ship(i, p) for i, p in enumerate([placement.own, *placement.targets])]
-        hulls = []
-        for s in self.ships:
-            shape = pymunk.Circle(s.body, s.radius)
-            shape.sensor = True  # contacts are ours to judge exactly (see closest_approach)
-            self.space.add(s.body, shape)
-            hulls.append(shape)
         self.obstacles = [
-            Obstacle(k, o, add_static(self.space, o)) for k, o in enumerate(placement.obstacles)
+            Obstacle(k, names[n + k], o, add_static(self.space, o)) for k, o in enumerate(placement.obstacles)
         ]
         #: the circle obstacles (closed-form contacts, numpy lidar) and the rest (pymunk queries)
         self.circles = [o for o in self.obstacles if o.kind == "circle"]
         self.shapes = [o for o in self.obstacles if o.kind != "circle"]
-        if self.shapes:  # keep ships and circles out of SHAPES_ONLY queries (a world of circles makes none)
-            for shape in hulls + [o.shape for o in self.circles]:
-                shape.filter = _CLOSED_FORM_FILTER
         for s in self.ships:
             if s.goal is not None:
                 s.goal_fraction = self.goal_band / self.size[GOAL_AXES[s.goal][0]]
         self.n_ships = len(self.ships)
         self.np_random = np_random
         self.live = list(self.ships)
-        self._order_bodies()
+        #: whether the world steps compiled (`step_world`); else through pymunk
+        self.compiled = not self.shapes and all(_steady(s.behavior) for s in self.ships)
+        if self.compiled:
+            self._compile()
+        else:
+            self._add_bodies()
         for s in self.ships:
             if s.behavior is not None:
                 s.behavior.reset(self, s)
+
+    def _compile(self) -> None:
+        """The arrays `kernels.step_world` reads and writes besides the ships' state."""
+        n = self.n_ships
+        self._circles = np.zeros((len(OBSTACLE_FIELDS), 1, len(self.circles)))  # C order: one compiled type
+        for o in self.circles:
+            self._circles[:, 0, o.index] = o.x, o.y, o.radius
+        self._gains = np.array([(s.speed_gain, s.turn_gain) for s in self.ships], np.float64).T.copy()
+        self._commands = np.zeros((2, n))
+        boundary = [
+            kernels.AGENT if s.behavior is None else kernels.REFLECT if s.behavior.reflects else kernels.LEAVE
+            for s in self.ships
+        ]
+        goals = [kernels.GOALS.index(s.goal or "left") for s in self.ships]  # none: "left" (`kernels.GOALS`)
+        self._kinds = np.array([boundary, goals], np.int64)
+        self._fractions = np.array([s.goal_fraction for s in self.ships])
+        self._outcomes, self._codes = np.zeros((3, n)), np.zeros((2, n), np.int64)
+        self._frame = np.array([self.width, self.height, 0.0, 1.0, 1.0, 1.0, 1.0, 1.0])
+        #: the kinematics rows of each live agent after every step (`observe_with`), by ship index
+        self.rows = np.zeros((n, 0), np.float32)
+        self.observer = None
+        self._rows_current = False  # a removal leaves the rows written before it
+        self._objects = self.ships + self.obstacles  # by the kernels' index (`outcome`)
+        self._agents = [s for s in self.ships if s.behavior is None]
+        self._leavers = [s for s in self.ships if s.behavior is not None and not s.behavior.reflects]
+
+    def _add_bodies(self) -> None:
+        """Every ship as a pymunk body, for a world stepped through pymunk."""
+        hulls = []
+        for s in self.ships:
+            s.body = pymunk.Body(1.0, float("inf"))  # dynamic, so pymunk integrates its velocity
+            s.body.position = (s.x, s.y)
+            shape = pymunk.Circle(s.body, s.radius)
+            shape.sensor = True  # contacts are ours to judge exactly (see closest_approach)
+            self.space.add(s.body, shape)
+            hulls.append(shape)
+        if self.shapes:  # keep ships and circles out of SHAPES_ONLY queries (a world of circles makes none)
+            for shape in hulls + [o.shape for o in self.circles]:
+                shape.filter = _CLOSED_FORM_FILTER
+        self._order_bodies()
+
+    def observe_with(self, observer) -> None:
+        """Write ``observer``'s kinematics rows (a `KinematicsObservation`: its K and scales) into `rows`
+        from now on, each live agent's after every step; now, every live ship's."""
+        self.observer = observer
+        self._frame[2:] = (observer.k, *observer.scales)
+        self.rows = np.zeros((self.n_ships, observer.space.shape[0]), np.float32)
+        self._compiled_step(False)
+        self._rows_current = True
+
+    def kinematics(self, observer, s: Ship) -> np.ndarray:
+        """Ship s's kinematics observation now by ``observer``: the row the last step wrote, or written now
+        (`observe_with`) where that one is not s's (another observer's, a scripted ship's, from before a
+        removal)."""
+        if observer is not self.observer or not self._rows_current or s.behavior is not None:
+            self.observe_with(observer)
+        return self.rows[s.index].copy()
+
+    def _compiled_step(self, moving: bool) -> None:
+        kernels.step_world(
+            moving, self._state, self._alive, self._circles, self._gains, self._commands, self._kinds,
+            self._fractions, self._frame, self.rows, self._outcomes, self._codes,
+        )  # fmt: skip
 
     def _order_bodies(self) -> None:
         """Where each live ship's record lies in `pymunk.batch`'s buffers (the space's native body order,
@@ -173,11 +268,28 @@ class World:
 
     # ------------------------------------------------------------------ stepping
     def step(self) -> None:
-        """Advance one decision step: dynamics, motion through pymunk, boundary reflection (or removal of
-        a scripted ship whose behaviour does not reflect, once its centre is outside).
+        """Advance one decision step: dynamics, motion, boundary reflection (or removal of a scripted ship
+        whose behaviour does not reflect, once its centre is outside), and in a compiled world each agent's
+        outcome (`outcome`) and kinematics rows.
 
         Agents' ``cmd_v``/``cmd_w`` are set by the env before the call; scripted ships ask their behaviour.
         """
+        if not self.compiled:
+            self._step_pymunk()
+            return
+        commands = self._commands
+        for s in self._agents:
+            commands[0, s.index], commands[1, s.index] = s.cmd_v, s.cmd_w
+        self._compiled_step(True)
+        state = self._state[: len(_MIRRORED), 0].T.tolist()
+        for s in self.live:
+            s.x, s.y, s.prev_x, s.prev_y, s.heading, s.speed, s.turn, s.vx, s.vy = state[s.index]
+        for s in self._leavers:
+            if s.alive and not self._alive[0, s.index]:
+                self.remove(s)  # it left the water at the edge
+        self._rows_current = self.observer is not None  # written with the leavers gone already
+
+    def _step_pymunk(self) -> None:
         batch = self._batch
         velocities = self._velocities if batch else None
         for s in self.live:
@@ -225,9 +337,28 @@ class World:
         """Take a ship out of the water (a learning target that finished, a scripted ship that left)."""
         s.alive = False
         s.speed = s.vx = s.vy = 0.0
-        self.space.remove(s.body, *s.body.shapes)
         self.live = [t for t in self.ships if t.alive]
-        self._order_bodies()
+        if self.compiled:
+            self._alive[0, s.index] = False
+            self._rows_current = False
+            self._state[_STOPPED, 0, s.index] = 0.0
+            self._agents = [t for t in self._agents if t.alive]
+        else:
+            self.space.remove(s.body, *s.body.shapes)
+            self._order_bodies()
+
+    def outcome(self, s: Ship) -> tuple[float, Ship | Obstacle | None, float, float, int]:
+        """How agent s's last step ended: (its closest approach to any other live object, that object,
+        its remaining distance and deviation (`remaining`, `deviation`), its event code
+        (`marine_zoo.rules.event_code`)): in a compiled world as the step judged it
+        (`marine_zoo.kernels._outcome`)."""
+        if self.compiled:
+            gap, rem, dev = self._outcomes[:, s.index].tolist()
+            hit, event = self._codes[:, s.index].tolist()
+            return gap, self._objects[hit] if hit >= 0 else None, rem, dev, event
+        gap, what = self.closest_approach(s)
+        rem = self.remaining(s)
+        return gap, what, rem, self.deviation(s), event_code(gap, rem, s.goal_fraction, self.out_of_bounds(s))
 
     def snapshot(self) -> WorldSnapshot:
         """Every ship's and obstacle's state now, as immutable records (a planner's view of the world)."""
@@ -316,10 +447,6 @@ class World:
     def deviation(self, s: Ship) -> float:
         """x_dev of Eq. 10 generalised: |lateral / size - 1/2| across the ship's goal direction."""
         return deviation(s.x, s.y, s.goal, self.width, self.height)
-
-    def goal_distance(self, s: Ship) -> float:
-        """Pixels from the ship's centre to its goal band (<= 0 once inside it)."""
-        return (self.remaining(s) - s.goal_fraction) * self.size[GOAL_AXES[s.goal][0]]
 
     def out_of_bounds(self, s: Ship) -> bool:
         return out_of_bounds(s.x, s.y, self.width, self.height)

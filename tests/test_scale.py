@@ -206,11 +206,38 @@ def test_task_counts_must_be_whole_numbers():
 
 
 def test_a_batched_world_step_moves_the_ships_as_one_body_at_a_time(monkeypatch):
+    """A world stepped through pymunk (shapes, or behaviours that read the world mid-step) moves the same
+    floats whether its bodies go through `pymunk.batch` or one at a time."""
     task = TASKS["D"].replace(n_targets=6)
+    monkeypatch.setattr(marine_zoo.world, "_steady", lambda behavior: False)  # through pymunk, not compiled
+    env = marine_zoo.parallel_env(task=task, learning_targets=2)
+    env.reset(seed=0)
+    assert not env.world.compiled
     monkeypatch.setattr(marine_zoo.world, "BATCH_SHIPS", 1)  # every world through pymunk.batch
     batched = fingerprint(steps=100, task=task, learning_targets=2)
     monkeypatch.setattr(marine_zoo.world, "BATCH_SHIPS", 10**9)  # none
     assert fingerprint(steps=100, task=task, learning_targets=2) == batched
+
+
+@pytest.mark.parametrize(
+    ("task", "kwargs"),
+    [
+        (TASKS["D"].replace(n_targets=8, target_boundary="leave"), {"learning_targets": 2}),
+        (BUSY, {"learning_targets": 3, "obs_options": {"k_nearest": 6}, "reward": "enhanced"}),
+        (DENSE, {"learning_targets": 10}),
+    ],
+)
+def test_a_circle_world_steps_compiled_as_it_steps_through_pymunk(monkeypatch, task, kwargs):
+    """The compiled world procedure (`marine_zoo.kernels._step_world`: motion, boundary, contacts, events,
+    kinematics rows, for every agent) against the pymunk world and the Python observation, bit for bit."""
+    env = marine_zoo.parallel_env(task=task, **kwargs)
+    env.reset(seed=0)
+    assert env.world.compiled
+    compiled = fingerprint(steps=150, task=task, **kwargs)
+    monkeypatch.setattr(marine_zoo.world, "_steady", lambda behavior: False)  # every world through pymunk
+    env.reset(seed=0)
+    assert not env.world.compiled
+    assert fingerprint(steps=150, task=task, **kwargs) == compiled
 
 
 def _every_row(kin, w, ship, c, s, x, y, vx, vy, r, moving, reflects):

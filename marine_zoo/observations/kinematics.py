@@ -25,6 +25,10 @@ A polygon or segment obstacle reads as the disc that touches it at its nearest p
 its centre lies that far behind the nearest point along the surface normal. The row's gap, offsets and
 TCPA/DCPA are then those of that disc: its edge-to-edge gap is the exact distance to the shape, and it
 follows the surface near the nearest point. Circle obstacles read as themselves, exactly as before.
+
+A circle world (`marine_zoo.world.World.compiled`) writes its agents' rows in its compiled step
+(`marine_zoo.kernels._observe`, the rules below, the batched env's own procedure); `nearest` and `_features`
+observe the worlds that step through pymunk.
 """
 
 from __future__ import annotations
@@ -92,7 +96,13 @@ class KinematicsObservation(ObservationType):
         obs *= self._mirror_scale
         obs += self._mirror_offset
 
+    def reset(self, world) -> None:
+        if world.compiled:  # its steps write the rows (`marine_zoo.kernels._observe`)
+            world.observe_with(self)
+
     def observe(self, world, ship) -> np.ndarray:
+        if world.compiled:
+            return world.kinematics(self, ship)
         values = own_state(world, ship)
         h = ship.heading
         c, s = math.cos(h), math.sin(h)
