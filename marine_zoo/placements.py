@@ -13,7 +13,7 @@ An obstacle without ``shape`` is a circle. The first ``learning_targets`` target
 ``behavior`` is ignored and their ``goal`` edge defaults to the edge opposite the one they start nearest to.
 
 Overlap at the start is judged with the shapes' own geometry (pymunk's point queries for polygons and
-segments): no ship may touch anything, and circle obstacles may not touch each other, as before; polygons
+segments): no ship may touch anything, and circle obstacles may not touch each other; polygons
 and segments may touch or overlap other obstacles (a pier runs out from the shore it joins).
 """
 

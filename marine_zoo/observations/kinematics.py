@@ -24,7 +24,7 @@ A polygon or segment obstacle reads as the disc that touches it at its nearest p
 ``radius_scale`` (a coast reads as the largest obstacle the row can show, a small rock as a small one),
 its centre lies that far behind the nearest point along the surface normal. The row's gap, offsets and
 TCPA/DCPA are then those of that disc: its edge-to-edge gap is the exact distance to the shape, and it
-follows the surface near the nearest point. Circle obstacles read as themselves, exactly as before.
+follows the surface near the nearest point. Circle obstacles read as themselves.
 
 A circle world (`marine_zoo.world.World.compiled`) writes its agents' rows in its compiled step
 (`marine_zoo.kernels._observe`, the rules below, the batched env's own procedure); `nearest` and `_features`
