@@ -37,10 +37,13 @@ from marine_zoo import pcg64, rules
 from marine_zoo.observations import base, kinematics
 from marine_zoo.rules import (
     INF,
+    LEARNING_EDGES,
+    LEARNING_SPAWN_ALONG,
     NO_EVENT,
     TAU,
     closest_point_of_approach,
     deviation,
+    edge_spawn,
     event_code,
     follow,
     inside,
@@ -92,6 +95,7 @@ class Starts(NamedTuple):
     obstacle_top: float  # the goal band's lower edge: an obstacle's, plus clearance, stays below it
     spawn_clearance: float
     max_tries: int
+    fixed: int  # the first obstacles, the task's fixed circles: given in the obstacle arrays, not drawn
 
 
 #: A task's constants, as the loops read them (`MarineZooVectorEnv.constants` builds them; the targets'
@@ -124,7 +128,7 @@ def starts(task) -> Starts:
         float(t.width), float(t.height), tuple(float(v) for v in own), float(t.target_radius),
         float(t.target_speed), float(t.target_min_start_distance), float(t.obstacle_radius),
         tuple(float(v) for v in t.obstacle_region), float(t.height - t.goal_band), float(t.spawn_clearance),
-        MAX_TRIES,
+        MAX_TRIES, len(t.fixed_obstacles),
     )  # fmt: skip
 
 
@@ -185,10 +189,26 @@ def _draw(row, x0, x1, y0, y1, r, clearance, top, far, placed, n, c):
 
 
 @_jit
-def _sample(i, states, ships, obstacles, placed, c):
+def _draw_on_edge(row, edge, r, placed, n, c):
+    """A learning target's place on its start edge (`marine_zoo.rules.edge_spawn`) by rejection, drawn
+    from ``row``: (found, x, y, heading), the fraction along the edge uniform in LEARNING_SPAWN_ALONG until
+    it keeps clear of the n circles placed."""
+    lo, hi = LEARNING_SPAWN_ALONG
+    xs, ys, rs = placed
+    for _ in range(c.max_tries):
+        cx, cy, h = edge_spawn(edge, pcg64.uniform(row, lo, hi), c.width, c.height)
+        if _free(cx, cy, r, 0.0, xs, ys, rs, n):
+            return True, cx, cy, h
+    return False, 0.0, 0.0, 0.0
+
+
+@_jit
+def _sample(i, states, ships, obstacles, placed, edges, c):
     """A random start for world i from its generator ``states[i]``, each object rejection-sampled:
-    obstacles in their region, clear of the goal band, then targets anywhere, far enough from the own ship
-    (x, y, then heading); nothing overlaps. The single env samples its circle worlds here too
+    obstacles in their region, clear of the goal band (after the ``c.fixed`` given ones), then targets:
+    the first ``len(edges)``, learning ones, on an edge drawn (its index into LEARNING_EDGES written to
+    ``edges``) and heading into the area at rest, the rest anywhere, far enough from the own ship (x, y,
+    then heading); nothing overlaps. The single env samples its circle worlds here too
     (`marine_zoo.placements.sample_placement`). ``c``: `Starts` or `Constants`; ``placed`` is scratch:
     (objects + 1,) arrays x, y, r. Returns the index of the first object that found no place (obstacles
     0.., then targets), or -1."""
@@ -199,22 +219,30 @@ def _sample(i, states, ships, obstacles, placed, c):
     sx, sy, sh, sv, sr = c.own_start
     xs[0], ys[0], rs[0] = sx, sy, sr
     n = 1
+    for k in range(c.fixed):
+        xs[n], ys[n], rs[n] = ox[i, k], oy[i, k], orad[i, k]
+        n += 1
     x0, x1, y0, y1 = c.obstacle_region
     ro, rt = c.obstacle_radius, c.target_radius
-    for k in range(ox.shape[1]):  # obstacles in their region, clear of the goal band
+    for k in range(c.fixed, ox.shape[1]):  # obstacles in their region, clear of the goal band
         ok, cx, cy = _draw(row, x0, x1, y0, y1, ro, c.spawn_clearance, c.obstacle_top, 0.0, placed, n, c)
         if not ok:
             return n - 1
         ox[i, k], oy[i, k], orad[i, k] = cx, cy, ro
         xs[n], ys[n], rs[n] = cx, cy, ro
         n += 1
-    for k in range(1, x.shape[1]):  # targets anywhere, far enough from the own ship
-        ok, cx, cy = _draw(row, rt, c.width - rt, rt, c.height - rt, rt, 0.0, INF,
-                           c.target_min_start_distance, placed, n, c)  # fmt: skip
+    for k in range(1, x.shape[1]):
+        if k <= edges.shape[0]:  # a learning target: its edge, then its place on it
+            edge = pcg64.integers(row, len(LEARNING_EDGES))
+            ok, cx, cy, h = _draw_on_edge(row, edge, rt, placed, n, c)
+            edges[k - 1], v = edge, 0.0
+        else:  # a scripted one anywhere, far enough from the own ship
+            ok, cx, cy = _draw(row, rt, c.width - rt, rt, c.height - rt, rt, 0.0, INF,
+                               c.target_min_start_distance, placed, n, c)  # fmt: skip
+            h, v = (pcg64.uniform(row, 0.0, TAU) if ok else 0.0), c.target_speed
         if not ok:
             return n - 1
-        x[i, k], y[i, k], heading[i, k] = cx, cy, pcg64.uniform(row, 0.0, TAU)
-        speed[i, k], radius[i, k] = c.target_speed, rt
+        x[i, k], y[i, k], heading[i, k], speed[i, k], radius[i, k] = cx, cy, h, v, rt
         xs[n], ys[n], rs[n] = cx, cy, rt
         n += 1
     x[i, 0], y[i, 0], heading[i, 0], speed[i, 0], radius[i, 0] = sx, sy, sh, sv, sr
@@ -380,11 +408,12 @@ def _step_worlds(waiting, cmd_v, cmd_w, ships, alive, obstacles, gains, boundary
     near_gap, near = np.empty(k), np.empty(k, np.int64)
     m = alive.shape[1] + obstacles[0].shape[1]
     placed = (np.empty(m), np.empty(m), np.empty(m))
+    no_learning = np.empty(0, np.int64)  # the batch's targets are all scripted
     steps, _, min_distance = counters
     failed = -1
     for i in range(n):
         if waiting[i]:
-            if _sample(i, states, ships, obstacles, placed, c) >= 0 and failed < 0:
+            if _sample(i, states, ships, obstacles, placed, no_learning, c) >= 0 and failed < 0:
                 failed = i
             _start(i, ships, alive, counters, c)
             events[i], hits[i], gaps[i] = NO_EVENT, -1, INF
@@ -408,9 +437,10 @@ def _reset_worlds(idx, sample, ships, alive, obstacles, boundary, counters, c, s
     near_gap, near = np.empty(c.k_nearest), np.empty(c.k_nearest, np.int64)
     m = alive.shape[1] + obstacles[0].shape[1]
     placed = (np.empty(m), np.empty(m), np.empty(m))
+    no_learning = np.empty(0, np.int64)  # the batch's targets are all scripted
     failed = -1
     for i in idx:
-        if sample and _sample(i, states, ships, obstacles, placed, c) >= 0 and failed < 0:
+        if sample and _sample(i, states, ships, obstacles, placed, no_learning, c) >= 0 and failed < 0:
             failed = i
         _start(i, ships, alive, counters, c)
         if c.observes:
@@ -447,15 +477,16 @@ def _cached_entry_points(digest: str):
         return _reset_worlds(idx, sample, ships, alive, obstacles, boundary, counters, c, states, obs)
 
     @numba.njit(cache=True, **OPTIONS)
-    def sample_world(states, ships, obstacles, placed, starts):
+    def sample_world(states, ships, obstacles, placed, edges, starts):
         """`_sample` of world 0, the single env's random start: ``ships`` a (len(SHIP_FIELDS), 1, ships)
-        array, ``obstacles`` (3, 1, obstacles), ``placed`` (3, objects + 1) and ``starts`` the plain tuple of
-        a `Starts`. numba types whole arrays and plain tuples at a call in a third of the time it takes for
-        tuples of arrays and named tuples, a tenth of a reset's sampling."""
+        array, ``obstacles`` (3, 1, obstacles), ``placed`` (3, objects + 1), ``edges`` (learning targets,)
+        int and ``starts`` the plain tuple of a `Starts`. numba types whole arrays and plain tuples at a call
+        in a third of the time it takes for tuples of arrays and named tuples, a tenth of a reset's
+        sampling."""
         digest  # noqa: B018
         s, o, p = ships, obstacles, placed
         ships = (s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10])
-        return _sample(0, states, ships, (o[0], o[1], o[2]), (p[0], p[1], p[2]), Starts(*starts))
+        return _sample(0, states, ships, (o[0], o[1], o[2]), (p[0], p[1], p[2]), edges, Starts(*starts))
 
     @numba.njit(cache=True, **OPTIONS)
     def start_world(ships, alive):

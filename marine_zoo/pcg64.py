@@ -5,12 +5,14 @@ unboxes one in about 48 us a call, too much for a reset).
 PCG64 is the XSL-RR 128/64 generator: a 128-bit LCG, ``state = state * MULTIPLIER + inc`` (mod 2**128), whose
 output is the 64-bit ``rotr64(high ^ low, high >> 58)`` of the new state. A state row is `WORDS` uint64: the
 state and the increment as (high, low) halves, then numpy's buffered 32-bit draw (``has_uint32``,
-``uinteger``), which `next_double` neither reads nor changes but which `to_state` gives back, so a
-Generator's state survives the round trip whole. numba has no 128-bit integers: the product is built from
-64-bit halves, and its high half from 32-bit limbs.
+``uinteger``: the upper half of a 64-bit draw whose lower half `next32` gave, given at its next call), which
+`next_double` neither reads nor changes; `to_state` gives it back, so a Generator's state survives the round
+trip whole. numba has no 128-bit integers: the product is built from 64-bit halves, and its high half from
+32-bit limbs.
 
     row = pcg64.from_state(rng.bit_generator.state)   # or seeded_rows([seed]) / fresh_rows(n)
     u = pcg64.uniform(row, 0.0, 10.0)                 # in compiled code: rng.uniform(0.0, 10.0)
+    k = pcg64.integers(row, 3)                        # in compiled code: rng.integers(3)
     rng.bit_generator.state = pcg64.to_state(row)     # rng goes on where the row left off
 """
 
@@ -26,6 +28,8 @@ WORDS = 6
 _MULT_HI = np.uint64(0x2360ED051FC65DA4)
 _MULT_LO = np.uint64(0x4385DF649FCCF645)
 _LOW32 = np.uint64(0xFFFFFFFF)
+#: the largest ``n`` of `integers`: numpy draws wider ranges from 64-bit draws, which `integers` does not
+MAX_BOUND = 1 << 32
 _MASK64 = (1 << 64) - 1
 # shift counts as uint64: numba types an int literal as int64, and uint64 mixed with int64 is float64
 _U11, _U32, _U58, _U63 = np.uint64(11), np.uint64(32), np.uint64(58), np.uint64(63)
@@ -67,6 +71,37 @@ def uniform(row, low, high):
     """``Generator.uniform(low, high)`` of two scalars, to the bit: numpy's ``random_uniform`` computes
     ``low + (high - low) * next_double``."""
     return low + (high - low) * next_double(row)
+
+
+@numba.njit
+def next32(row):
+    """The next 32 random bits (numpy's ``pcg64_next32``): the buffered upper half of the last 64-bit draw if
+    one is held, else the lower half of a new one, whose upper half is held."""
+    if row[HAS_UINT32]:
+        row[HAS_UINT32] = 0
+        return row[UINTEGER]  # ``uinteger`` keeps its value: numpy's state dict shows it after use too
+    bits = next64(row)
+    row[HAS_UINT32], row[UINTEGER] = 1, bits >> _U32
+    return bits & _LOW32
+
+
+@numba.njit
+def integers(row, n):
+    """``Generator.integers(n)`` for a scalar 1 <= n <= `MAX_BOUND`, to the bit and the state: numpy's
+    ``buffered_bounded_lemire_uint32`` (Lemire's multiply-shift of a 32-bit draw, redrawn while the product's
+    low half falls below ``2**32 mod n``, so that every value is equally likely); n = 1 draws nothing, n =
+    2**32 is the draw itself."""
+    m = np.uint64(n)
+    if m == _ONE:
+        return 0
+    if m == np.uint64(MAX_BOUND):
+        return np.int64(next32(row))
+    product = next32(row) * m  # both below 2**32: no bit is lost
+    if product & _LOW32 < m:  # n bounds the threshold: only then is it worth its division
+        threshold = (np.uint64(MAX_BOUND) - m) % m
+        while product & _LOW32 < threshold:
+            product = next32(row) * m
+    return np.int64(product >> _U32)
 
 
 def from_state(state: dict) -> np.ndarray:

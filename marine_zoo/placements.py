@@ -29,6 +29,12 @@ from marine_zoo import kernels, pcg64
 from marine_zoo.behaviors import BEHAVIORS
 from marine_zoo.encounters import sample_encounters
 from marine_zoo.kernels import MAX_TRIES, OBSTACLE_FIELDS, SHIP_FIELDS
+from marine_zoo.rules import (  # LEARNING_SPAWN_INSET: still importable from here
+    LEARNING_EDGES,
+    LEARNING_SPAWN_ALONG,
+    LEARNING_SPAWN_INSET,  # noqa: F401
+    edge_spawn,
+)
 from marine_zoo.spec import (
     BOUNDARIES,
     DYNAMICS,
@@ -47,9 +53,6 @@ from marine_zoo.spec import (
 from marine_zoo.validation import InputTypeError, check_choice, check_point, check_real
 from marine_zoo.world import add_static
 
-#: learning targets spawn this far inside their start edge, in the middle 60% of it
-LEARNING_SPAWN_INSET = 15.0
-
 _FIELDS = {
     "own_ship": ({"position"}, {"heading", "radius", "dynamics", "speed"}),
     "obstacles": ({"position", "radius"}, {"shape"}),  # a circle
@@ -60,15 +63,15 @@ _SHAPE_FIELDS = {"polygon": ({"shape", "vertices"}, set()), "segment": ({"shape"
 
 
 def sample_placement(task: TaskSpec, learning_targets: int, rng: np.random.Generator) -> Placement:
-    """A random placement of the task: obstacles and scripted targets rejection-sampled, no overlaps; an
-    encounter task's (``task.encounters``) drawn by `marine_zoo.encounters`. ``rng`` is left where the
-    draws end.
+    """A random placement of the task: obstacles and targets rejection-sampled, no overlaps (the first
+    ``learning_targets`` targets on an edge, `marine_zoo.rules.edge_spawn`); an encounter task's
+    (``task.encounters``) drawn by `marine_zoo.encounters`. ``rng`` is left where the draws end.
 
-    A circle world (sampled circle obstacles, scripted targets, no fixed obstacles) is placed by the batched
-    env's compiled procedure (`marine_zoo.kernels`, `_sample_circles`): world i of a batch seeded s places
-    what this places with ``np.random.default_rng(s + i)``. The numpy procedure here serves only what that
-    one cannot: fixed polygons and segments (pymunk's point queries), learning targets' edge spawns, and
-    generators other than PCG64. It draws the same numbers by the same rules.
+    A circle world (circle obstacles only, sampled or fixed) is placed by the batched env's compiled
+    procedure (`marine_zoo.kernels`, `_sample_circles`): world i of a batch seeded s places what this places
+    with ``np.random.default_rng(s + i)``. The numpy procedure here serves only what that one cannot: fixed
+    polygons and segments (pymunk's point queries) and generators other than PCG64. It draws the same
+    numbers by the same rules.
     """
     if task.encounters:
         return sample_encounters(task, learning_targets, rng)
@@ -76,16 +79,19 @@ def sample_placement(task: TaskSpec, learning_targets: int, rng: np.random.Gener
         task.own_start, task.own_heading, task.own_speed, task.own_radius, task.dynamics, None, "top"
     )
     learning = min(learning_targets, task.n_targets)
-    pcg = isinstance(getattr(rng, "bit_generator", None), np.random.PCG64)
-    if pcg and not learning and not task.fixed_obstacles:
-        return _sample_circles(task, own, rng)
     fixed = list(task.fixed_obstacles)
-    land = [shape for _, shape in _shapes_of(fixed)]
-    # Every circle placed so far (fixed circles, the own ship, then each one sampled), as columns x, y, r:
-    # a candidate is tested against all of them in one numpy pass, not a Python loop per circle (dense
-    # tasks sample tens of circles, each after several tries).
-    cx, cy, cr = np.empty((3, len(fixed) + 1 + task.n_obstacles + task.n_targets))
-    placed = 0
+    land, circles = [], np.empty((3, 0))  # the fixed polygons and segments; the fixed circles' x, y, r
+    if fixed:
+        land = [shape for _, shape in _shapes_of(fixed)]
+        circles = np.array([(*o.vertices[0], o.radius) for o in fixed if o.kind == "circle"]).reshape(-1, 3).T
+        if not _clear(own.position, own.radius, 0.0, *circles, land):
+            raise ValueError(f"task {task.name!r}: a fixed obstacle overlaps the own ship's start")
+    if isinstance(getattr(rng, "bit_generator", None), np.random.PCG64) and not land:
+        return _sample_circles(task, own, learning, rng)
+    # Every circle placed so far (fixed circles, the own ship, then each one sampled), as columns x, y, r
+    placed = circles.shape[1]
+    cx, cy, cr = np.empty((3, placed + 1 + task.n_obstacles + task.n_targets))
+    cx[:placed], cy[:placed], cr[:placed] = circles
 
     def add(p, r: float) -> None:
         nonlocal placed
@@ -93,16 +99,8 @@ def sample_placement(task: TaskSpec, learning_targets: int, rng: np.random.Gener
         placed += 1
 
     def free(p: np.ndarray, r: float, clearance: float = 0.0) -> bool:
-        n = placed
-        return bool((np.hypot(p[0] - cx[:n], p[1] - cy[:n]) > (r + cr[:n]) + clearance).all()) and all(
-            shape.point_query(tuple(p)).distance > r + clearance for shape in land
-        )
+        return _clear(p, r, clearance, cx[:placed], cy[:placed], cr[:placed], land)
 
-    for o in fixed:
-        if o.kind == "circle":
-            add(o.vertices[0], o.radius)
-    if fixed and not free(np.asarray(own.position), own.radius):
-        raise ValueError(f"task {task.name!r}: a fixed obstacle overlaps the own ship's start")
     add(own.position, own.radius)
     obstacles = fixed
     x0, x1, y0, y1 = task.obstacle_region
@@ -124,11 +122,16 @@ def sample_placement(task: TaskSpec, learning_targets: int, rng: np.random.Gener
     rt = task.target_radius
     start = np.asarray(task.own_start)
     for i in range(task.n_targets):
-        if i < learning_targets:
-            edge = ("left", "right", "top")[rng.integers(3)]
-            p = _rejection(lambda e=edge: _edge_spawn(task, e, rng), lambda p: free(p, rt), "target", task)
-            heading = _inward_heading(edge)
-            ship = ShipPlacement((float(p[0]), float(p[1])), heading, 0.0, rt, "small", None, OPPOSITE[edge])
+        if i < learning:
+            e = int(rng.integers(len(LEARNING_EDGES)))
+            spawn = _rejection(
+                lambda e=e: edge_spawn(e, rng.uniform(*LEARNING_SPAWN_ALONG), task.width, task.height),
+                lambda p: free(p[:2], rt),
+                "target",
+                task,
+            )
+            p, heading, goal = spawn[:2], float(spawn[2]), OPPOSITE[LEARNING_EDGES[e]]
+            ship = ShipPlacement((float(p[0]), float(p[1])), heading, 0.0, rt, "small", None, goal)
         else:
             p = _rejection(
                 lambda: _uniform_point(rng, rt, task.width - rt, rt, task.height - rt),
@@ -151,25 +154,33 @@ def sample_placement(task: TaskSpec, learning_targets: int, rng: np.random.Gener
     return Placement(own, targets, obstacles)
 
 
-def _sample_circles(task: TaskSpec, own: ShipPlacement, rng: np.random.Generator) -> Placement:
-    """`sample_placement` of a circle world, by `marine_zoo.kernels`'s `_sample` (one world) drawing from
-    ``rng``'s PCG64 stream, which goes on where those draws end."""
-    s, o = 1 + task.n_targets, task.n_obstacles
-    ships, obstacles = np.zeros((len(SHIP_FIELDS), 1, s)), np.zeros((len(OBSTACLE_FIELDS), 1, o))
-    placed = np.empty((3, s + o))
+def _sample_circles(task: TaskSpec, own: ShipPlacement, learning: int, rng: np.random.Generator) -> Placement:
+    """`sample_placement` of a circle world with ``learning`` learning targets, by `marine_zoo.kernels`'s
+    `_sample` (one world) drawing from ``rng``'s PCG64 stream, which goes on where those draws end."""
+    fixed = task.fixed_obstacles
+    s, f, o = 1 + task.n_targets, len(fixed), task.n_obstacles
+    ships, obstacles = np.zeros((len(SHIP_FIELDS), 1, s)), np.zeros((len(OBSTACLE_FIELDS), 1, f + o))
+    for k, circle in enumerate(fixed):  # the given obstacles, which `_sample` places around
+        obstacles[:, 0, k] = *circle.vertices[0], circle.radius
+    placed, edges = np.empty((3, s + f + o)), np.empty(learning, np.int64)
     states = pcg64.from_state(rng.bit_generator.state)[None]
-    failed = kernels.sample_world(states, ships, obstacles, placed, tuple(kernels.starts(task)))
+    failed = kernels.sample_world(states, ships, obstacles, placed, edges, tuple(kernels.starts(task)))
     rng.bit_generator.state = pcg64.to_state(states[0])
     if failed >= 0:
-        _refuse("obstacle" if failed < o else "target", task)
-    ox, oy, _ = obstacles[:, 0].tolist()
+        _refuse("obstacle" if failed < f + o else "target", task)
+    ox, oy, _ = obstacles[:, 0, f:].tolist()
     r = task.obstacle_radius
-    circles = [ObstacleShape.circle((x, y), r) for x, y in zip(ox, oy, strict=True)]
+    circles = list(fixed) + [ObstacleShape.circle((x, y), r) for x, y in zip(ox, oy, strict=True)]
     x, y, h = (ships[SHIP_FIELDS.index(k), 0, 1:].tolist() for k in ("x", "y", "heading"))
+    starts = list(zip(zip(x, y, strict=True), h, strict=True))
     rt, behavior, boundary = task.target_radius, task.target_behavior, task.target_boundary
     targets = [
+        ShipPlacement(p, heading, 0.0, rt, "small", None, OPPOSITE[LEARNING_EDGES[e]])
+        for (p, heading), e in zip(starts, edges.tolist())  # zip stops at the learning ones
+    ]
+    targets += [
         ShipPlacement(p, heading, task.target_speed, rt, "small", behavior, boundary=boundary)
-        for p, heading in zip(zip(x, y, strict=True), h, strict=True)
+        for p, heading in starts[learning:]
     ]
     return Placement(own, targets, circles)
 
@@ -191,6 +202,15 @@ def _uniform_point(rng: np.random.Generator, x0: float, x1: float, y0: float, y1
     return np.array((rng.uniform(x0, x1), rng.uniform(y0, y1)))
 
 
+def _clear(p, r: float, clearance: float, cx, cy, cr, land) -> bool:
+    """Whether a circle of radius r at p keeps ``clearance`` from the circles (columns ``cx``, ``cy``,
+    ``cr``), tested in one numpy pass (dense tasks sample tens of circles, each after several tries), and
+    from the shapes ``land`` (pymunk's point queries)."""
+    return bool((np.hypot(p[0] - cx, p[1] - cy) > (r + cr) + clearance).all()) and all(
+        shape.point_query(tuple(p)).distance > r + clearance for shape in land
+    )
+
+
 def _rejection(draw, ok, what: str, task: TaskSpec) -> np.ndarray:
     for _ in range(MAX_TRIES):
         p = np.asarray(draw(), dtype=np.float64)
@@ -201,21 +221,6 @@ def _rejection(draw, ok, what: str, task: TaskSpec) -> np.ndarray:
 
 def _refuse(what: str, task: TaskSpec):
     raise ValueError(f"could not place a {what} in task {task.name!r} without overlap; enlarge its region")
-
-
-def _edge_spawn(task: TaskSpec, edge: str, rng: np.random.Generator) -> np.ndarray:
-    along = rng.uniform(0.2, 0.8)
-    inset = LEARNING_SPAWN_INSET
-    return {
-        "left": np.array([inset, along * task.height]),
-        "right": np.array([task.width - inset, along * task.height]),
-        "top": np.array([along * task.width, task.height - inset]),
-        "bottom": np.array([along * task.width, inset]),
-    }[edge]
-
-
-def _inward_heading(edge: str) -> float:
-    return {"left": 0.0, "right": math.pi, "top": -math.pi / 2 % (2 * math.pi), "bottom": math.pi / 2}[edge]
 
 
 def _nearest_edge(p: tuple[float, float], task: TaskSpec) -> str:

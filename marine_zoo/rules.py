@@ -32,6 +32,28 @@ def clip(v, lo, hi):
     return min(max(v, lo), hi)
 
 
+# ---------------------------------------------------------------------------------------------- starts
+#: the edges a learning target of a random start may start at, by the index drawn (``rng.integers(3)``)
+LEARNING_EDGES = ("left", "right", "top")
+#: learning targets spawn this far inside their start edge, in the middle 60% of it: at a fraction of its
+#: length drawn uniform in LEARNING_SPAWN_ALONG
+LEARNING_SPAWN_INSET = 15.0
+LEARNING_SPAWN_ALONG = (0.2, 0.8)
+#: the heading into the area from the top edge: -pi / 2 wrapped into [0, TAU), as headings are
+_INTO_FROM_TOP = -math.pi / 2 % TAU
+
+
+@rule
+def edge_spawn(edge, along, width, height):
+    """A learning target's start on the edge LEARNING_EDGES[edge], ``along`` (a fraction) of its length:
+    (x, y, its heading into the area)."""
+    if edge == 0:
+        return LEARNING_SPAWN_INSET, along * height, 0.0
+    if edge == 1:
+        return width - LEARNING_SPAWN_INSET, along * height, math.pi
+    return along * width, height - LEARNING_SPAWN_INSET, _INTO_FROM_TOP
+
+
 # ---------------------------------------------------------------------------------------------- motion
 @rule
 def follow(speed, turn, heading, cmd_v, cmd_w, speed_gain, turn_gain):

@@ -1,5 +1,6 @@
-"""`marine_zoo.pcg64`: numpy's PCG64 compiled, bit for bit: the draws of ``default_rng(seed).uniform``, the
-state after them (a Generator made from it goes on identically), and the state dict's round trip."""
+"""`marine_zoo.pcg64`: numpy's PCG64 compiled, bit for bit: the draws of ``default_rng(seed).uniform`` and
+``.integers(n)``, the state after them (a Generator made from it goes on identically), and the state dict's
+round trip."""
 
 import numba
 import numpy as np
@@ -69,3 +70,41 @@ def test_seeded_rows_are_default_rng_and_gymnasiums_seeding():
 def test_another_bit_generator_is_refused_by_name():
     with pytest.raises(ValueError, match="PCG64 generator's state, got 'MT19937'"):
         pcg64.from_state(np.random.Generator(np.random.MT19937(0)).bit_generator.state)
+
+
+@numba.njit
+def _mixed(row, bounds, kinds):
+    out = np.empty(len(kinds))
+    for k in range(len(kinds)):
+        if kinds[k] == 0:
+            out[k] = pcg64.integers(row, bounds[k])
+        elif kinds[k] == 1:
+            out[k] = pcg64.uniform(row, 0.2, 0.8)
+        else:
+            out[k] = pcg64.next_double(row)
+    return out
+
+
+@pytest.mark.parametrize("buffered", [False, True])
+def test_bounded_integers_are_numpys_to_the_bit_interleaved_with_uniforms(buffered):
+    """``integers(row, n)`` is ``rng.integers(n)``: 32-bit draws that use the buffered upper half (held
+    across uniform draws, which take 64 fresh bits), redrawn as numpy redraws (the bounds near 2**32 reject
+    up to half of the draws); the state dict, has_uint32 and uinteger included, is numpy's after each run."""
+    choose = np.random.default_rng(99)
+    bounds = [1, 2, 3, 5, 7, 10, 1000, 2**31 + 1, 3 * 2**30, 2**32 - 1, pcg64.MAX_BOUND]
+    for seed in range(300):
+        kinds, ns = choose.integers(0, 3, 40), choose.choice(bounds, 40)
+        rng = np.random.default_rng(seed)
+        if buffered:
+            rng.integers(0, 10, dtype=np.uint32)
+        row = pcg64.from_state(rng.bit_generator.state)
+        ours = _mixed(row, ns, kinds)
+        theirs = [
+            rng.integers(int(n)) if kind == 0 else rng.uniform(0.2, 0.8) if kind == 1 else rng.random()
+            for n, kind in zip(ns, kinds, strict=True)
+        ]
+        np.testing.assert_array_equal(_bits(ours), _bits(theirs), err_msg=f"seed {seed}")
+        assert pcg64.to_state(row) == rng.bit_generator.state
+    after = np.random.default_rng()
+    after.bit_generator.state = pcg64.to_state(row)
+    assert after.integers(3, size=100).tolist() == rng.integers(3, size=100).tolist()

@@ -9,7 +9,7 @@ import pytest
 import marine_zoo
 from marine_zoo import pcg64
 from marine_zoo.placements import sample_placement, to_scenario
-from marine_zoo.spec import TASKS, TaskSpec, get_task
+from marine_zoo.spec import TASKS, ObstacleShape, TaskSpec, get_task
 from marine_zoo.vector import MarineZooVectorEnv, batched_twin, vector_env
 
 OWN = "own_ship"
@@ -182,6 +182,28 @@ def test_the_single_envs_compiled_and_numpy_placements_are_the_same_numbers(task
         a, b = sample_placement(t, 0, compiled), sample_placement(t, 0, _NumpyOnly(numpy))
         assert a == b, f"seed {seed}"
         assert compiled.bit_generator.state == numpy.bit_generator.state, f"seed {seed}"
+
+
+#: a circle world with fixed circles (given, sampled around) and room for learning targets on its edges
+RINGED = TaskSpec(
+    "Ringed",
+    n_obstacles=2,
+    n_targets=3,
+    fixed_obstacles=(ObstacleShape.circle((100, 200), 20), ObstacleShape.circle((300, 120), 15)),
+)
+
+
+@pytest.mark.parametrize(("task", "learning"), [("D", 1), ("D", 2), (RINGED, 0), (RINGED, 2), (DENSE, 5)])
+def test_learning_targets_and_fixed_circles_are_placed_by_the_same_numbers_both_ways(task, learning):
+    """The compiled sampler's learning targets (an edge by ``integers(3)``, then a place on it) and fixed
+    circles are the numpy procedure's, placements and generator state."""
+    t = get_task(task)
+    for seed in range(300 if task is not DENSE else 30):
+        compiled, numpy = np.random.default_rng(seed), np.random.default_rng(seed)
+        a, b = sample_placement(t, learning, compiled), sample_placement(t, learning, _NumpyOnly(numpy))
+        assert a == b, f"seed {seed}"
+        assert compiled.bit_generator.state == numpy.bit_generator.state, f"seed {seed}"
+    assert a.obstacles[: len(t.fixed_obstacles)] == list(t.fixed_obstacles)
 
 
 @pytest.mark.parametrize("task", ["B", "D"])
