@@ -19,31 +19,64 @@ from marine_zoo.observations.pixels import COLOURS, COS_HALF, PixelsObservation
 from marine_zoo.rendering import GRAY_PALETTE
 
 
+@numba.njit(cache=True, inline="always")
+def _frame(i, fresh, ring, head, background, x, y, heading, radius, alive, kx, ky, height, colours, cos_half,
+           samples, work):  # fmt: skip
+    """World i's new frame, seen by its own ship (column 0), on ``background``, into its ring: a fresh
+    world's every slot, any other's next slot. Inlined into the loops below (a call would pass a dozen
+    arrays, with their reference counts, per world)."""
+    n_stack = ring.shape[1]
+    head[i] = n_stack - 1 if fresh else (head[i] + 1) % n_stack
+    frame = ring[i, head[i]]
+    raster.ships(frame, background, x[i], y[i], heading[i], radius[i], alive[i], 0, kx, ky, height, colours,
+                 cos_half, samples, work)  # fmt: skip
+    if fresh:
+        for f in range(n_stack - 1):
+            raster.copy(ring[i, f], frame)
+
+
+@numba.njit(cache=True, inline="always")
+def _stack(i, ring, head, out):
+    """World i's stack, oldest frame first, into ``out[i]``."""
+    n_stack = ring.shape[1]
+    for f in range(n_stack):
+        raster.copy(out[i, f], ring[i, (head[i] + 1 + f) % n_stack])
+
+
 @numba.njit(cache=True)
 def _draw(idx, fresh, ring, head, background, base, shared, x, y, heading, radius, alive, kx, ky, height,
           colours, cos_half, samples):  # fmt: skip
-    """Worlds ``idx``' new frames, each seen by its own ship (column 0), into their rings: a fresh world's
-    every slot, any other's next slot. ``shared``: every background is ``base`` (no obstacles), so frames
-    start from that one image, which stays in cache, rather than from each world's copy."""
-    n_stack = ring.shape[1]
+    """Worlds ``idx``' new frames (`_frame`). ``shared``: every background is ``base`` (no obstacles), so
+    frames start from that one image, which stays in cache, rather than from each world's copy."""
     work = raster.scratch(ring.shape[3], samples)
     for i in idx:
-        head[i] = n_stack - 1 if fresh[i] else (head[i] + 1) % n_stack
-        frame = ring[i, head[i]]
-        raster.ships(frame, base if shared else background[i], x[i], y[i], heading[i], radius[i], alive[i], 0,
-                     kx, ky, height, colours, cos_half, samples, work)  # fmt: skip
-        if fresh[i]:
-            for f in range(n_stack - 1):
-                raster.copy(ring[i, f], frame)
+        _frame(i, fresh[i], ring, head, base if shared else background[i], x, y, heading, radius, alive, kx,
+               ky, height, colours, cos_half, samples, work)  # fmt: skip
 
 
 @numba.njit(cache=True)
 def _assemble(idx, ring, head, out):
-    """Worlds ``idx``' stacks, oldest frame first, into ``out``."""
-    n_stack = ring.shape[1]
+    """Worlds ``idx``' stacks into ``out`` (`_stack`)."""
     for i in idx:
-        for f in range(n_stack):
-            raster.copy(out[i, f], ring[i, (head[i] + 1 + f) % n_stack])
+        _stack(i, ring, head, out)
+
+
+@numba.njit(cache=True)
+def _step(started, ring, head, background, base, ox, oy, orad, x, y, heading, radius, alive, kx, ky, height,
+          colours, cos_half, samples, out):  # fmt: skip
+    """A step of every world in one pass, its stack into ``out``: the ``started`` worlds' backgrounds
+    (``base`` and their obstacles), every world's new frame (`_draw`, ``shared`` as there) and stack
+    (`_assemble`). One call a step, and each world's frames are still in cache when its stack is copied."""
+    shared = ox.shape[1] == 0
+    work = raster.scratch(ring.shape[3], samples)
+    for i in range(len(started)):
+        if started[i]:
+            raster.copy(background[i], base)
+            # obstacles in the colour of every object but the own ship, as `raster.backgrounds` draws them
+            raster.obstacles(background[i], ox[i], oy[i], orad[i], kx, ky, height, colours[1], samples)
+        _frame(i, started[i], ring, head, base if shared else background[i], x, y, heading, radius, alive, kx,
+               ky, height, colours, cos_half, samples, work)  # fmt: skip
+        _stack(i, ring, head, out)
 
 
 class PixelStacks:
@@ -85,18 +118,14 @@ class PixelStacks:
                            self.samples)  # fmt: skip
         self._fresh[:] = False
         self._fresh[idx] = True
-        self._draw(idx, ships, alive, obstacles)
-
-    def step(self, started, ships, alive, obstacles) -> None:
-        """Every world has stepped, and those of the mask ``started`` have begun anew in it."""
-        idx = np.flatnonzero(started)
-        if len(idx):
-            raster.backgrounds(idx, self.base, self.background, *obstacles, *self.scale,
-                               GRAY_PALETTE["other"], self.samples)  # fmt: skip
-        self._fresh[:] = started
-        self._draw(self._every, ships, alive, obstacles)
-
-    def _draw(self, idx, ships, alive, obstacles) -> None:
         shared = obstacles[0].shape[1] == 0
         _draw(idx, self._fresh, self.ring, self.head, self.background, self.base, shared, *ships, alive,
               *self.scale, COLOURS, COS_HALF, self.samples)  # fmt: skip
+
+    def step(self, started, ships, alive, obstacles) -> np.ndarray:
+        """Every world has stepped, and those of the mask ``started`` have begun anew in it: the new stacks,
+        a new array (the caller may keep it; the rings are this object's)."""
+        out = np.empty(self.ring.shape, np.uint8)
+        _step(started, self.ring, self.head, self.background, self.base, *obstacles, *ships, alive,
+              *self.scale, COLOURS, COS_HALF, self.samples, out)  # fmt: skip
+        return out

@@ -28,6 +28,9 @@ import math
 
 import numba
 import numpy as np
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 #: the whole-pixel tests' relative margin: far above float rounding, in them and in the point tests (1e-16
 #: relative; 1e-8 in the slice test of a slice of almost no width)
@@ -43,13 +46,23 @@ def scratch(cols, samples):
     return np.empty((3, cols, max(samples, 6)))
 
 
-@numba.njit(cache=True)
-def copy(dst, src):
-    """``dst[:] = src`` for two C-contiguous arrays of one shape, as one loop over their flat views (numba's
-    slice assignment is over ten times slower, a loop over rows and columns three times)."""
-    d, s = dst.reshape(-1), src.reshape(-1)
-    for k in range(d.size):
-        d[k] = s[k]
+@intrinsic
+def copy(typingctx, dst, src):
+    """``dst[:] = src`` for two C-contiguous arrays of one shape and dtype, as one ``memcpy`` (LLVM's
+    intrinsic, so the compiled callers stay cacheable): numba's slice assignment is over twenty times
+    slower, a loop over the flat views a third slower (the batched env copies 35 KB a world a step)."""
+    arrays = (dst, src)
+    if not all(isinstance(a, types.Array) and a.layout == "C" and a.dtype == dst.dtype for a in arrays):
+        return None  # not C-contiguous arrays of one dtype: numba reports no matching signature
+
+    def codegen(context, builder, signature, args):
+        to, of = (
+            context.make_array(t)(context, builder, a) for t, a in zip(signature.args, args, strict=True)
+        )
+        itemsize = context.get_abi_sizeof(context.get_data_type(dst.dtype))
+        cgutils.raw_memcpy(builder, to.data, of.data, to.nitems, itemsize)
+
+    return types.void(dst, src), codegen
 
 
 @numba.njit(cache=True)

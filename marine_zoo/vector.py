@@ -46,6 +46,7 @@ import inspect
 import math
 from collections.abc import Mapping
 
+import numba
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
@@ -163,6 +164,9 @@ class MarineZooVectorEnv(VectorEnv):
         self._boundary = np.array([kernels.AGENT] + [targets] * t.n_targets)
         self._obs = np.zeros((n, *kinematic.space.shape), dtype=np.float32)
         self._done = np.zeros(n, dtype=bool)  # next_step mode: these reset at the next step
+        # where a step writes which worlds ended: in next_step mode it becomes `_done`, and the old `_done`
+        # this buffer, so the mask the step read stays whole while it writes the next (no array a step)
+        self._ended = np.zeros(n, dtype=bool)
         # what a step's loop writes for every world: event, what was hit, the least gap, and the reward's
         # remaining distance and deviation
         self._events, self._hits = np.zeros((2, n), dtype=np.int64)
@@ -171,6 +175,10 @@ class MarineZooVectorEnv(VectorEnv):
         self._rng: np.ndarray | None = None
         self._phase = "new"  # "new" (never reset), "running", "closed": `step` needs "running"
         self._commands = ACTIONS.astype(np.float64)
+        # every world's commanded (v, omega) of a discrete step, looked up into one buffer; the loops take
+        # its columns, views made once
+        self._command_rows = np.zeros((n, 2))
+        self._command_columns = self._command_rows[:, 0], self._command_rows[:, 1]
         self.constants = kernels.Constants(
             t.goal_band / t.height,
             MAX_SPEED,
@@ -181,8 +189,11 @@ class MarineZooVectorEnv(VectorEnv):
         )
         #: the mirror x -> W - x of every world (as `OwnShipEnv.symmetry`), for ``DQNConfig.mirror_augment``
         self.symmetry = Symmetry(self.obs_type.mirror, self.actions_type.mirror) if self._discrete else None
-        #: what a collision hit, by the loop's index (the single env's names)
-        self._hit_names = np.array(object_names(s, o))
+        # the infos' names by code, looked up for every world at once: an event by `EVENTS` index, and
+        # "truncated" after them; what a collision hit by the loop's index (the single env's names), and
+        # None (no collision) after them
+        self._event_names = np.array([*EVENTS, "truncated"], dtype=object)
+        self._hit_names = np.array([*object_names(s, o), None], dtype=object)
         self._bind()
 
     def _bind(self) -> None:
@@ -353,29 +364,32 @@ class MarineZooVectorEnv(VectorEnv):
             self._deviation,
         )  # fmt: skip
         self._check_placed(failed)
-        if self._pixels is not None:  # the waiting worlds have just started anew
-            self._pixels.step(waiting, self._drawn(), alive, obstacles)
+        if self._pixels is None:
+            obs = self._obs.copy()
+        else:  # the waiting worlds have just started anew
+            obs = self._pixels.step(waiting, self._drawn(), alive, obstacles)
         rewards = self.reward_fn.batch(events, self._remaining, self._deviation)
-        rewards[waiting] = 0.0
-        terminations = events != NO_EVENT
-        truncations = ~terminations & (self.steps >= self.max_cycles)
-        ended = terminations | truncations
-        obs = self._observation()
-        if not self._same_step:
-            self._done = ended
-        if not ended.any():
+        terminations, truncations = np.empty(self.num_envs, bool), np.empty(self.num_envs, bool)
+        ended = self._ended
+        if not _outcomes(events, self.steps, self.max_cycles, waiting, rewards, terminations, truncations,
+                         ended):  # fmt: skip
+            if not self._same_step:
+                self._done, self._ended = ended, waiting
             return obs, rewards, terminations, truncations, {}
+        infos = self._end_infos(ended, events, truncations)
+        if not self._same_step:
+            self._done, self._ended = ended, waiting
+            return obs, rewards, terminations, truncations, infos
         done = np.flatnonzero(ended)
-        infos = self._end_infos(done, events, truncations)
-        if self._same_step:
-            final = np.zeros_like(obs)
-            final[done] = obs[done]
-            infos = {"final_obs": final, "_final_obs": ended, "final_info": infos, "_final_info": ended}
-            self._start(done)
-            if self._pixels is None:
-                obs[done] = self._obs[done]
-            else:
-                self._pixels.observe(obs, done)
+        ended = ended.copy()  # the infos' mask is the caller's, the buffer this env's
+        final = np.zeros_like(obs)
+        final[done] = obs[done]
+        infos = {"final_obs": final, "_final_obs": ended, "final_info": infos, "_final_info": ended}
+        self._start(done)
+        if self._pixels is None:
+            obs[done] = self._obs[done]
+        else:
+            self._pixels.observe(obs, done)
         return obs, rewards, terminations, truncations, infos
 
     def _command(self, actions):
@@ -391,13 +405,12 @@ class MarineZooVectorEnv(VectorEnv):
             wanted = f"actions must be {n} ints in 0..{len(ACTIONS) - 1} (shape ({n},))"
             if a.dtype.kind not in "iu":
                 raise InputTypeError(f"{wanted}, got {_describe(actions, a)}")
-            if a.shape != (n,) or a.min() < 0 or a.max() >= len(ACTIONS):
+            if a.shape != (n,) or not _look_up(a, self._commands, self._command_rows):
                 raise ValueError(
                     f"{wanted}, got shape {a.shape} dtype {a.dtype}"
                     + (f" range {a.min()}..{a.max()}" if a.size else "")
                 )
-            cmd = self._commands[a]
-            return cmd[:, 0], cmd[:, 1]
+            return self._command_columns
         space = self.single_action_space
         wanted = (
             f"actions must be shape ({n}, 2), v in [0, {space.high[0]:g}] and omega in "
@@ -419,20 +432,43 @@ class MarineZooVectorEnv(VectorEnv):
     def close_extras(self, **kwargs) -> None:
         self._phase = "closed"
 
-    def _end_infos(self, done, events, truncations) -> dict:
-        n = self.num_envs
-        event = np.full(n, None, dtype=object)
-        event[done] = [EVENTS[e] for e in events[done]]
-        event[truncations] = "truncated"
-        what = np.full(n, None, dtype=object)
-        collided = events == COLLISION
-        what[collided] = self._hit_names[self._hits[collided]]
+    def _end_infos(self, ended, events, truncations) -> dict:
+        """The infos of a step in which the worlds of the mask ``ended`` ended."""
+        event = self._event_names[events + len(EVENTS) * truncations]  # None where no episode ended
+        what = self._hit_names[np.where(events == COLLISION, self._hits, len(self._hit_names) - 1)]
         efficiency = np.where(events == GOAL, self.straight_steps / np.maximum(self.steps, 1), 0.0)
-        mask = np.zeros(n, dtype=bool)
-        mask[done] = True
+        mask = ended.copy()
         infos = {"event": event, "hit": what, "steps": self.steps.copy(),
                  "min_distance": self.min_distance.copy(), "efficiency": efficiency}  # fmt: skip
         return {**infos, **{f"_{k}": mask for k in infos}}
+
+
+@numba.njit(cache=True)
+def _look_up(actions, table, rows) -> bool:
+    """Each world's row of ``table`` (v, omega) by its action, into ``rows``; False at the first action
+    outside the table. One compiled pass: the range check and the lookup cost a few numpy calls each."""
+    for i in range(len(actions)):
+        a = actions[i]
+        if a < 0 or a >= len(table):
+            return False
+        rows[i, 0], rows[i, 1] = table[a, 0], table[a, 1]
+    return True
+
+
+@numba.njit(cache=True)
+def _outcomes(events, steps, max_cycles, waiting, rewards, terminations, truncations, ended) -> int:
+    """A step's terminations (an event), truncations (none, and the step limit reached) and their union
+    ``ended`` of every world, the ``waiting`` worlds' rewards set to 0 (they started anew); how many ended.
+    One compiled pass in place of half a dozen numpy calls, each of which costs more than the pass."""
+    count = 0
+    for i in range(len(events)):
+        if waiting[i]:
+            rewards[i] = 0.0
+        terminated = events[i] != NO_EVENT
+        truncated = not terminated and steps[i] >= max_cycles
+        terminations[i], truncations[i], ended[i] = terminated, truncated, terminated or truncated
+        count += terminated or truncated
+    return count
 
 
 def _describe(actions, a: np.ndarray) -> str:
