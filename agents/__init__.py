@@ -52,7 +52,7 @@ _LAZY = {
     "format_multi_table": "agents.tables",
     "format_table": "agents.tables",
     "learn_parallel": "agents.multi",
-    "pretrained": "agents.zoo",
+    "pretrained": "agents.dqn",
 }
 
 __all__ = sorted(_LAZY)

@@ -27,7 +27,7 @@ import torch
 import torch.nn.functional as F
 from gymnasium import spaces
 
-from agents import checkpoint
+from agents import checkpoint, zoo
 from agents.dqn_batched import learn_dqn_batched
 from agents.dqn_config import DQNConfig
 from agents.metrics_log import MetricsLog
@@ -576,6 +576,12 @@ class DQNAgent:
             agent.replay.load_state_dict(saved.replay)
         agent.rollout = saved.rollout
         return agent
+
+
+def pretrained(name: str, env=None, device: str = "cpu") -> DQNAgent:
+    """The shipped policy ``name`` (`agents.zoo`): a `DQNAgent` with ``predict(obs, deterministic=True)``,
+    weights only; with ``env``, its spaces are checked against the policy's."""
+    return DQNAgent.load(zoo.weights(name), env=env, device=device)
 
 
 def _symmetry(env):

@@ -4,11 +4,13 @@
 >>> policy = pretrained("D")                  # a DQNAgent, weights only (no replay)
 >>> policy.predict(obs, deterministic=True)
 
-The weights are ``agents/zoo/NAME.pt`` (package data); ``agents/zoo/zoo.json`` is the index: per name
-its task, observation type, reward, preset, seed, steps, the command that trained it and its documented
-scores beside the planner's and the straight policy's on the same evaluation seeds. The index is read
-without torch, so that the command line can resolve ``zoo:NAME`` and list the zoo quickly;
-`benchmarks/train_zoo.py` re-trains the whole zoo and writes it.
+`agents.pretrained` (in `agents.dqn`, which this index-only module does not import) loads a policy;
+every checkpoint loader resolves ``zoo:NAME`` through `weights`. The weights are ``agents/zoo/NAME.pt``
+(package data); ``agents/zoo/zoo.json`` is the index: per name its task, observation type, reward, preset,
+seed, steps, the command that trained it, its documented scores beside the planner's and the straight
+policy's on the same evaluation seeds, and its 40-episode check. The index is read without torch, so that
+the command line can resolve ``zoo:NAME`` and list the zoo quickly; `benchmarks/train_zoo.py` re-trains the
+whole zoo and writes it.
 """
 
 from __future__ import annotations
@@ -65,11 +67,3 @@ def trained_on(name: str) -> dict:
     run directory, so that commands set up the env the policy was trained in."""
     e = entry(name)
     return {key: e[key] for key in ("task", "obs", "reward")}
-
-
-def pretrained(name: str, env=None, device: str = "cpu"):
-    """The shipped policy ``name`` (a `DQNAgent`: ``predict(obs, deterministic=True)``); with ``env``, its
-    spaces are checked against the policy's."""
-    from agents.dqn import DQNAgent  # torch only once a policy is loaded
-
-    return DQNAgent.load(weights(name), env=env, device=device)
