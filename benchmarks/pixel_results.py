@@ -7,7 +7,8 @@ policies on the same evaluation seeds (OUT/references/TASK.json), and the traini
 
 Each run is evaluated greedily (its final.pt) on seeds 0..episodes-1; ``train_seconds`` is the wall time the
 run's log printed (``--log`` files in the same order), else null. A run's curve is its training success over a
-moving window of 200 episodes, read from its metrics.csv.
+moving window of 200 episodes, read from its metrics.csv; the PNG shows every run of the label in OUT, those
+exported earlier included, so seeds can be exported as they finish.
 """
 
 from __future__ import annotations
@@ -57,7 +58,8 @@ def export(run: Path, label: str, preset: str, episodes: int, log: Path | None) 
     every = max(len(steps) // 200, 1)  # about 200 points a curve
     return {
         "label": label, "task": config["task"], "seed": config["seed"], "steps": config["steps"],
-        "preset": preset, "overrides": {}, "obs": config["obs_type"], "batched": False,
+        "preset": preset, "overrides": {}, "obs": config["obs_type"],
+        "batched": bool(config["dqn"].get("batched")) or config["dqn"]["algo"] == "pqn",
         "dqn": config["dqn"], "train_seconds": seconds, "probes": [], "best_probe": None, "last_probe": None,
         "final_probe": None, "collapse": None, "final": final.to_dict(),
         "curve_window": WINDOW, "curve": [steps[::every], rates[::every]],
@@ -76,7 +78,7 @@ def references(task: str, episodes: int) -> dict:
     return {name: evaluate(p, env, episodes, seed=0).to_dict() for name, p in reference_policies(env).items()}
 
 
-def figure(results: list[dict], path: Path) -> None:
+def figure(results: list[dict], path: Path, title: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -87,7 +89,7 @@ def figure(results: list[dict], path: Path) -> None:
         ax.plot(*r["curve"], label=f"{r['label']} {r['task']} seed {r['seed']}")
     ax.axhline(0.95, color="grey", lw=0.8, ls="--")
     ax.set(xlabel="env steps", ylabel=f"training success (moving {WINDOW} episodes)", ylim=(0, 1),
-           title="Learning from pixels (84 x 84 x 4, Mnih 2013 CNN, PQN)")  # fmt: skip
+           title=title)  # fmt: skip
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -102,7 +104,7 @@ def main() -> None:
     p.add_argument("--episodes", type=int, default=500)
     p.add_argument("--out", type=Path, default=Path("docs/results/pixels"))
     args = p.parse_args()
-    from marine_zoo.fileio import write_json
+    from marine_zoo.fileio import read_json, write_json
 
     args.out.mkdir(parents=True, exist_ok=True)
     logs = args.log + [None] * (len(args.runs) - len(args.log))
@@ -115,7 +117,11 @@ def main() -> None:
               f"{r['final']['efficiency']['value']:.3f}", flush=True)  # fmt: skip
     for task in sorted({r["task"] for r in results}):
         write_json(args.out / "references" / f"{task}.json", references(task, args.episodes))
-    figure(results, args.out / f"{args.label}-curves.png")
+    # every run of the label, those exported before included, so a later seed adds its curve to the others'
+    shown = [read_json(f, "pixel result") for f in sorted(args.out.glob(f"{args.label}-*-s*.json"))]
+    algo = "PQN" if results[0]["dqn"]["algo"] == "pqn" else "the replay DQN"
+    title = f"Learning from pixels (84 x 84 x 4, Mnih 2013 CNN, {algo})"
+    figure(shown, args.out / f"{args.label}-curves.png", title)
 
 
 if __name__ == "__main__":
