@@ -65,15 +65,13 @@ def _assemble(idx, ring, head, out):
 def _step(started, ring, head, background, base, ox, oy, orad, x, y, heading, radius, alive, kx, ky, height,
           colours, cos_half, samples, out):  # fmt: skip
     """A step of every world in one pass, its stack into ``out``: the ``started`` worlds' backgrounds
-    (``base`` and their obstacles), every world's new frame (`_draw`, ``shared`` as there) and stack
-    (`_assemble`). One call a step, and each world's frames are still in cache when its stack is copied."""
+    (``base`` and their obstacles), every world's new frame (`_frame`; ``shared`` as in `_draw`) and stack
+    (`_stack`). One call a step, and each world's frames are still in cache when its stack is copied."""
     shared = ox.shape[1] == 0
     work = raster.scratch(ring.shape[3], samples)
     for i in range(len(started)):
-        if started[i]:
-            raster.copy(background[i], base)
-            # obstacles in the colour of every object but the own ship, as `raster.backgrounds` draws them
-            raster.obstacles(background[i], ox[i], oy[i], orad[i], kx, ky, height, colours[1], samples)
+        if started[i]:  # obstacles in the colour of every object but the own ship, as `start` draws them
+            raster.background(background[i], base, ox[i], oy[i], orad[i], kx, ky, height, colours[1], samples)
         _frame(i, started[i], ring, head, base if shared else background[i], x, y, heading, radius, alive, kx,
                ky, height, colours, cos_half, samples, work)  # fmt: skip
         _stack(i, ring, head, out)

@@ -29,12 +29,7 @@ from marine_zoo import kernels, pcg64
 from marine_zoo.behaviors import BEHAVIORS
 from marine_zoo.encounters import sample_encounters
 from marine_zoo.kernels import MAX_TRIES, OBSTACLE_FIELDS, SHIP_FIELDS
-from marine_zoo.rules import (  # LEARNING_SPAWN_INSET: still importable from here
-    LEARNING_EDGES,
-    LEARNING_SPAWN_ALONG,
-    LEARNING_SPAWN_INSET,  # noqa: F401
-    edge_spawn,
-)
+from marine_zoo.rules import LEARNING_EDGES, LEARNING_SPAWN_ALONG, edge_spawn
 from marine_zoo.spec import (
     BOUNDARIES,
     DYNAMICS,

@@ -180,8 +180,14 @@ def obstacles(img, ox, oy, orad, kx, ky, height, colour, samples):
 
 
 @numba.njit(cache=True)
+def background(img, base, ox, oy, orad, kx, ky, height, colour, samples):
+    """One world's background into ``img``: ``base`` (water and goal band) and its obstacles."""
+    copy(img, base)
+    obstacles(img, ox, oy, orad, kx, ky, height, colour, samples)
+
+
+@numba.njit(cache=True)
 def backgrounds(idx, base, out, ox, oy, orad, kx, ky, height, colour, samples):
-    """Worlds ``idx``' backgrounds (``out[i]``): ``base`` (water and goal band) and their obstacles."""
+    """Worlds ``idx``' backgrounds (``out[i]``, `background`)."""
     for i in idx:
-        copy(out[i], base)
-        obstacles(out[i], ox[i], oy[i], orad[i], kx, ky, height, colour, samples)
+        background(out[i], base, ox[i], oy[i], orad[i], kx, ky, height, colour, samples)

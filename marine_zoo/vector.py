@@ -371,14 +371,14 @@ class MarineZooVectorEnv(VectorEnv):
         rewards = self.reward_fn.batch(events, self._remaining, self._deviation)
         terminations, truncations = np.empty(self.num_envs, bool), np.empty(self.num_envs, bool)
         ended = self._ended
-        if not _outcomes(events, self.steps, self.max_cycles, waiting, rewards, terminations, truncations,
-                         ended):  # fmt: skip
-            if not self._same_step:
-                self._done, self._ended = ended, waiting
+        n_ended = _outcomes(events, self.steps, self.max_cycles, waiting, rewards, terminations, truncations,
+                            ended)  # fmt: skip
+        if not self._same_step:  # the worlds that ended start at the next step; the old mask is the buffer
+            self._done, self._ended = ended, waiting
+        if not n_ended:
             return obs, rewards, terminations, truncations, {}
         infos = self._end_infos(ended, events, truncations)
         if not self._same_step:
-            self._done, self._ended = ended, waiting
             return obs, rewards, terminations, truncations, infos
         done = np.flatnonzero(ended)
         ended = ended.copy()  # the infos' mask is the caller's, the buffer this env's
