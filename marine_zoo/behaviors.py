@@ -10,6 +10,7 @@ import math
 from typing import TYPE_CHECKING
 
 from marine_zoo.colreg import GIVE_WAY, encounter
+from marine_zoo.rules import rule
 from marine_zoo.spec import BOUNDARIES, check_choice
 
 if TYPE_CHECKING:
@@ -78,11 +79,19 @@ class Colreg(Behavior):
                 if e.situation in GIVE_WAY or (other.index in self.giving_way and e.tcpa > 0.0):
                     keep.add(other.index)
         self.giving_way = keep
-        # Counting its own commands, not its heading, keeps its course through a reflection at a wall.
-        goal = -math.radians(self.alteration) if keep else 0.0
-        omega = min(max(goal - self.turned, -self.max_turn), self.max_turn)
+        omega = starboard_turn(bool(keep), self.turned, math.radians(self.alteration), self.max_turn)
         self.turned += omega
         return self.speed, omega
+
+
+@rule
+def starboard_turn(giving_way, turned, alteration, max_turn):
+    """A ``colreg`` ship's turn rate: towards ``alteration`` (rad) to starboard while it is ``giving_way``,
+    back to its course after, at most ``max_turn``; ``turned`` is the course change it has commanded so far.
+    Counting its own commands, not its heading, keeps its course through a reflection at a wall. One rule
+    for `Colreg.command` and the compiled traffic (`marine_zoo.kernels`)."""
+    goal = -alteration if giving_way else 0.0
+    return min(max(goal - turned, -max_turn), max_turn)
 
 
 BEHAVIORS: dict[str, type[Behavior]] = {cls.name: cls for cls in (Constant, RandomWalk, Colreg)}

@@ -35,14 +35,16 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from marine_zoo.rules import closest_point_of_approach
+from marine_zoo.rules import closest_point_of_approach, rule
 from marine_zoo.spec import MAX_TURN
 
 SITUATIONS = ("head-on", "crossing give-way", "crossing stand-on", "overtaking", "being overtaken", "none")
 #: short codes, as NTNU's colav-simulator names them (give-way GW, stand-on SO)
 CODES = {"head-on": "HO", "crossing give-way": "CRGW", "crossing stand-on": "CRSO",
          "overtaking": "OTGW", "being overtaken": "OTSO", "none": "-"}  # fmt: skip
-#: this ship must keep out of the way (Rules 13-15)
+#: the situations' indices, as `classify` returns them
+HEAD_ON, CROSSING_GIVE_WAY, CROSSING_STAND_ON, OVERTAKING, BEING_OVERTAKEN, NONE = range(len(SITUATIONS))
+#: this ship must keep out of the way (Rules 13-15; `gives_way`)
 GIVE_WAY = ("head-on", "crossing give-way", "overtaking")
 #: ... and turn to starboard to do it (Rules 14 and 15; an overtaking ship may pass on either side)
 STARBOARD = ("head-on", "crossing give-way")
@@ -69,6 +71,11 @@ class Thresholds:
     #: compliance: a relative speed change above this is a manoeuvre (Rule 17 keeps course and speed)
     speed_change: float = 0.2
 
+    @property
+    def gate(self) -> tuple[float, float, float, float, float]:
+        """What `classify` reads: head_on_bearing, head_on_course, abaft_beam, dcpa, tcpa."""
+        return self.head_on_bearing, self.head_on_course, self.abaft_beam, self.dcpa, self.tcpa
+
 
 THRESHOLDS = Thresholds()
 
@@ -93,39 +100,53 @@ class Encounter(NamedTuple):
     situation: str
 
 
-def _degrees(angle: float) -> float:
+@rule
+def clockwise_degrees(angle):
     """A clockwise angle in radians as degrees in [0, 360)."""
     return math.degrees(angle) % 360.0
+
+
+@rule
+def classify(dx, dy, own_heading, own_speed, other_heading, other_speed, reach, gate):
+    """The encounter of a ship with another ``(dx, dy)`` from it, edge to edge at ``reach`` (the sum of
+    their radii), from the first ship's bridge: (bearing, tcpa, dcpa, the situation's index into
+    `SITUATIONS`). ``gate``: `Thresholds.gate`. One rule for `encounter` and the compiled ``colreg``
+    traffic (`marine_zoo.kernels`)."""
+    head_on_bearing, head_on_course, aft, dcpa_gate, tcpa_gate = gate
+    dvx = other_speed * math.cos(other_heading) - own_speed * math.cos(own_heading)
+    dvy = other_speed * math.sin(other_heading) - own_speed * math.sin(own_heading)
+    tcpa, dcpa = closest_point_of_approach(dx, dy, dvx, dvy, reach)
+    direction = math.atan2(dy, dx)
+    bearing = clockwise_degrees(own_heading - direction)  # clockwise from own's bow
+    if not (0.0 < tcpa <= tcpa_gate and dcpa <= dcpa_gate):
+        return bearing, tcpa, dcpa, NONE
+    if aft <= clockwise_degrees(other_heading - direction - math.pi) <= 360.0 - aft:
+        return bearing, tcpa, dcpa, OVERTAKING
+    if aft <= bearing <= 360.0 - aft:
+        return bearing, tcpa, dcpa, BEING_OVERTAKEN
+    if (
+        min(bearing, 360.0 - bearing) <= head_on_bearing
+        and abs(clockwise_degrees(own_heading - other_heading) - 180.0) <= head_on_course
+    ):
+        return bearing, tcpa, dcpa, HEAD_ON
+    return bearing, tcpa, dcpa, CROSSING_GIVE_WAY if bearing < 180.0 else CROSSING_STAND_ON
+
+
+@rule
+def gives_way(code):
+    """Whether a ship in situation ``code`` (an index into `SITUATIONS`) must keep out of the way
+    (`GIVE_WAY`)."""
+    return code == HEAD_ON or code == CROSSING_GIVE_WAY or code == OVERTAKING
 
 
 def encounter(own, other, thresholds: Thresholds = THRESHOLDS) -> Encounter:
     """The encounter of ``own`` with ``other`` from ``own``'s bridge (see the module's table)."""
     dx, dy = other.x - own.x, other.y - own.y
-    dvx = other.speed * math.cos(other.heading) - own.speed * math.cos(own.heading)
-    dvy = other.speed * math.sin(other.heading) - own.speed * math.sin(own.heading)
     reach = own.radius + other.radius
-    tcpa, dcpa = closest_point_of_approach(dx, dy, dvx, dvy, reach)
-    gap = math.hypot(dx, dy) - reach
-    direction = math.atan2(dy, dx)
-    bearing = _degrees(own.heading - direction)  # clockwise from own's bow
-    if not (0.0 < tcpa <= thresholds.tcpa and dcpa <= thresholds.dcpa):
-        return Encounter(bearing, tcpa, dcpa, gap, "none")
-    aft = thresholds.abaft_beam
-    seen_from_other = _degrees(other.heading - direction - math.pi)
-    if aft <= seen_from_other <= 360.0 - aft:
-        situation = "overtaking"
-    elif aft <= bearing <= 360.0 - aft:
-        situation = "being overtaken"
-    elif (
-        min(bearing, 360.0 - bearing) <= thresholds.head_on_bearing
-        and abs(_degrees(own.heading - other.heading) - 180.0) <= thresholds.head_on_course
-    ):
-        situation = "head-on"
-    elif bearing < 180.0:
-        situation = "crossing give-way"
-    else:
-        situation = "crossing stand-on"
-    return Encounter(bearing, tcpa, dcpa, gap, situation)
+    bearing, tcpa, dcpa, code = classify(
+        dx, dy, own.heading, own.speed, other.heading, other.speed, reach, thresholds.gate
+    )
+    return Encounter(bearing, tcpa, dcpa, math.hypot(dx, dy) - reach, SITUATIONS[code])
 
 
 def port_turn(turn: float, encounters) -> float:

@@ -33,7 +33,7 @@ import numba
 import numpy as np
 from numba.extending import register_jitable
 
-from marine_zoo import pcg64, rules
+from marine_zoo import behaviors, colreg, pcg64, rules
 from marine_zoo.observations import base, kinematics
 from marine_zoo.rules import (
     INF,
@@ -74,6 +74,13 @@ ROW = len(kinematics.OBJECT_FEATURES)
 #: a ship's boundary: an agent's is none (leaving the area is its event), a scripted ship reflects off it
 #: or leaves the water there
 AGENT, REFLECT, LEAVE = range(3)
+#: where a single env ship's command comes from (`_step_world`): its cruise (a constant target), the
+#: ``commands`` given (an agent's, a random walker's drawn before the step), or the ``colreg`` traffic's
+#: decision in the step (`_colreg_turn`)
+CRUISE, GIVEN, COLREG = range(3)
+#: `marine_zoo.colreg.THRESHOLDS`' risk gate, as `marine_zoo.colreg.classify` reads it (the ``colreg``
+#: behaviour's, `marine_zoo.behaviors.Colreg`)
+GATE = colreg.THRESHOLDS.gate
 #: the goal edges by index (`World.load` writes a ship's index; the rules read one without a goal as bound
 #: for the last, "left", as `marine_zoo.rules.goal_axis` does)
 GOALS = ("top", "bottom", "right", "left")
@@ -250,12 +257,21 @@ def _sample(i, states, ships, obstacles, placed, edges, c):
 
 
 @_inline
-def _move_ship(i, k, v, w, ships, alive, gains, boundary, c):
-    """Ship k of world i through one step under the command (v, w): dynamics, motion and its `boundary`
-    (`AGENT`: none, the env judges its leaving; `REFLECT`; `LEAVE`: it leaves the water at the edge, as
-    `World.remove`). Position plus velocity is pymunk's step (p + v dt, dt = 1, no forces), to the bit."""
-    x, y, px, py, heading, speed, turn, vx, vy, _, radius = ships
-    s, t, h = follow(speed[i, k], turn[i, k], heading[i, k], v, w, gains[0][k], gains[1][k])
+def _steer(i, k, v, w, ships, gains):
+    """Ship k of world i's dynamics under the command (v, w): its speed, turn rate and heading."""
+    heading, speed, turn = ships[4], ships[5], ships[6]
+    speed[i, k], turn[i, k], heading[i, k] = follow(
+        speed[i, k], turn[i, k], heading[i, k], v, w, gains[0][k], gains[1][k]
+    )
+
+
+@_inline
+def _advance(i, k, ships, alive, boundary, c):
+    """Ship k of world i's motion at its speed and heading, then its `boundary` (`AGENT`: none, the env
+    judges its leaving; `REFLECT`; `LEAVE`: it leaves the water at the edge, as `World.remove`). Position
+    plus velocity is pymunk's step (p + v dt, dt = 1, no forces), to the bit."""
+    x, y, px, py, heading, speed, _, vx, vy, _, radius = ships
+    s, h = speed[i, k], heading[i, k]
     svx, svy = s * math.cos(h), s * math.sin(h)
     px[i, k], py[i, k] = x[i, k], y[i, k]
     nx, ny = x[i, k] + svx, y[i, k] + svy
@@ -265,8 +281,40 @@ def _move_ship(i, k, v, w, ships, alive, gains, boundary, c):
     elif boundary == LEAVE and out_of_bounds(nx, ny, c.width, c.height):
         alive[i, k] = False
         s, svx, svy = 0.0, 0.0, 0.0
-    x[i, k], y[i, k], heading[i, k], speed[i, k], turn[i, k] = nx, ny, h, s, t
+    x[i, k], y[i, k], heading[i, k], speed[i, k] = nx, ny, h, s
     vx[i, k], vy[i, k] = svx, svy
+
+
+@_inline
+def _move_ship(i, k, v, w, ships, alive, gains, boundary, c):
+    """Ship k of world i through one step under the command (v, w): dynamics (`_steer`), then motion and
+    boundary (`_advance`)."""
+    _steer(i, k, v, w, ships, gains)
+    _advance(i, k, ships, alive, boundary, c)
+
+
+@_inline
+def _colreg_turn(i, k, ships, alive, traffic, giving):
+    """``colreg`` ship k of world i's turn rate this step (`marine_zoo.behaviors.Colreg.command`, by the
+    same rules: `marine_zoo.colreg.classify`, `marine_zoo.behaviors.starboard_turn`): it gives way to each
+    live ship at risk in a give-way situation, and to those it gave way to until they pass (``giving[k]``,
+    by ship); ``traffic[:, k]``: the course change it has commanded so far (updated), its alteration (rad)
+    and its largest turn rate."""
+    x, y, _, _, heading, speed, _, _, _, _, radius = ships
+    keep = False
+    for j in range(x.shape[1]):
+        if j != k and alive[i, j]:
+            _, tcpa, _, code = colreg.classify(
+                x[i, j] - x[i, k], y[i, j] - y[i, k], heading[i, k], speed[i, k], heading[i, j], speed[i, j],
+                radius[i, k] + radius[i, j], GATE,
+            )  # fmt: skip
+            giving[k, j] = colreg.gives_way(code) or (giving[k, j] and tcpa > 0.0)
+            keep = keep or giving[k, j]
+        else:
+            giving[k, j] = False
+    omega = behaviors.starboard_turn(keep, traffic[0, k], traffic[1, k], traffic[2, k])
+    traffic[0, k] += omega
+    return omega
 
 
 @_jit
@@ -367,22 +415,32 @@ def _observe(i, a, goal, out, ships, alive, obstacles, boundary, c, near_gap, ne
 
 
 @_jit
-def _step_world(moving, ships, alive, obstacles, gains, commands, kinds, fractions, c, rows, outcomes, codes):
+def _step_world(moving, ships, alive, obstacles, gains, commands, kinds, fractions, traffic, giving, c, rows,
+                outcomes, codes):  # fmt: skip
     """The single env's world (world 0 of one) through one step (``moving``), or observed where it stands:
-    every live ship moves, agents (`kinds` row 0, their boundary, `AGENT`) under ``commands`` (v, w), the
-    scripted ones at their cruise; then each live agent's outcome (`_outcome` into ``outcomes``: gap,
-    remaining, deviation; ``codes``: what it came closest to, event) and, where ``c.k_nearest`` > 0, each
-    live ship's kinematics row (agents only once moved), for its goal (`kinds` row 1, an index into
-    `GOALS`) and goal band (``fractions``)."""
-    boundary, goals = kinds[0], kinds[1]
+    every live ship steers by its command (`kinds` row 2: its `CRUISE`, the ``commands`` (v, w) `GIVEN`, or
+    the `COLREG` decision, `_colreg_turn`, on ``traffic`` and ``giving``), in ship order, and then moves
+    (`kinds` row 0, its boundary: `AGENT` for an agent). A ``colreg`` ship so decides on every ship where it
+    stood, those before it already steered, as the world stepped through pymunk does. Then each live
+    agent's outcome (`_outcome` into ``outcomes``: gap, remaining, deviation; ``codes``: what it came
+    closest to, event) and, where ``c.k_nearest`` > 0, each live ship's kinematics row (agents only once
+    moved), for its goal (`kinds` row 1, an index into `GOALS`) and goal band (``fractions``)."""
+    boundary, goals, sources = kinds[0], kinds[1], kinds[2]
     n = boundary.shape[0]
     if moving:
         cruise = ships[9]
         for k in range(n):
             if alive[0, k]:
-                agent = boundary[k] == AGENT
-                v, w = (commands[0, k], commands[1, k]) if agent else (cruise[0, k], 0.0)
-                _move_ship(0, k, v, w, ships, alive, gains, boundary[k], c)
+                if sources[k] == GIVEN:
+                    v, w = commands[0, k], commands[1, k]
+                elif sources[k] == CRUISE:
+                    v, w = cruise[0, k], 0.0
+                else:
+                    v, w = cruise[0, k], _colreg_turn(0, k, ships, alive, traffic, giving)
+                _steer(0, k, v, w, ships, gains)
+        for k in range(n):
+            if alive[0, k]:
+                _advance(0, k, ships, alive, boundary[k], c)
     near_gap, near = np.empty(max(c.k_nearest, 1)), np.empty(max(c.k_nearest, 1), np.int64)
     for a in range(n):
         if not alive[0, a] or (moving and boundary[a] != AGENT):
@@ -496,17 +554,18 @@ def _cached_entry_points(digest: str):
         _start_ships(0, (s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10]), alive)
 
     @numba.njit(cache=True, **OPTIONS)
-    def step_world(moving, ships, alive, obstacles, gains, commands, kinds, fractions, frame, rows, outcomes,
-                   codes):  # fmt: skip
+    def step_world(moving, ships, alive, obstacles, gains, commands, kinds, fractions, traffic, giving, frame,
+                   rows, outcomes, codes):  # fmt: skip
         """`_step_world`, with whole arrays (``ships`` and ``obstacles`` as `sample_world`'s; ``gains``,
-        ``commands``, ``outcomes`` (3, ships) float, ``kinds`` and ``codes`` (2, ships) int, ``rows``
-        (ships, observation) float32) and ``frame`` the float array width, height, K, then the 5 scales."""
+        ``commands`` (2, ships), ``traffic``, ``outcomes`` (3, ships) float, ``kinds`` (3, ships) and
+        ``codes`` (2, ships) int, ``giving`` (ships, ships) bool, ``rows`` (ships, observation) float32) and
+        ``frame`` the float array width, height, K, then the 5 scales."""
         digest  # noqa: B018
         s, o, f = ships, obstacles, frame
         ships = (s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10])
         c = Frame(f[0], f[1], int(f[2]), (f[3], f[4], f[5], f[6], f[7]))
-        _step_world(moving, ships, alive, (o[0], o[1], o[2]), gains, commands, kinds, fractions, c, rows,
-                    outcomes, codes)  # fmt: skip
+        _step_world(moving, ships, alive, (o[0], o[1], o[2]), gains, commands, kinds, fractions, traffic,
+                    giving, c, rows, outcomes, codes)  # fmt: skip
 
     return step_worlds, reset_worlds, sample_world, start_world, step_world
 

@@ -2,14 +2,15 @@
 mirrored in small ``Ship`` objects, and a pymunk space for the static shapes.
 
 A world starts as the batched env's worlds start (`marine_zoo.kernels`' `start_world`). A circle world
-(circle obstacles only, every scripted ship at a constant command) then steps as they step too: one
-compiled call a step (`step_world`) moves every ship, judges each agent's step (its closest approach,
-what it came closest to, its event) and writes each agent's kinematics observation rows, and the ``Ship``
+(circle obstacles only; scripted ships ``constant``, ``random_walk`` or ``colreg``: `command_source`) then
+steps as they step too: one compiled call a step (`step_world`) steers and moves every ship, judges each
+agent's step (its closest approach, what it came closest to, its event) and writes each agent's kinematics
+observation rows, and the ``Ship``
 objects that observations, rewards and the renderer read are written back from the arrays (for a handful
 of objects, Python floats beat numpy's per-call overhead); setting their fields changes nothing in the
 world. Ship 0 is the own ship; ships 1.. are the target ships in placement order.
 
-Any other world (polygons or segments, behaviours that read the world mid-step) steps through pymunk:
+Any other world (polygons or segments, a behaviour the kernels do not know) steps through pymunk:
 its ships are pymunk bodies, their ``Ship`` objects the state. From `BATCH_SHIPS` ships on, velocities go
 to pymunk and positions come back in one `pymunk.batch` call each. Static obstacles of every shape
 (circles, convex polygons, segments) are shapes on the space's static body, held in pymunk's spatial
@@ -32,7 +33,7 @@ import numpy as np
 import pymunk
 
 from marine_zoo import kernels
-from marine_zoo.behaviors import Behavior, make_behavior
+from marine_zoo.behaviors import Behavior, Colreg, RandomWalk, make_behavior
 from marine_zoo.kernels import OBSTACLE_FIELDS, SHIP_FIELDS
 from marine_zoo.rules import (
     GOAL_AXES,
@@ -137,9 +138,20 @@ def add_static(space: pymunk.Space, spec: ObstacleShape) -> pymunk.Shape:
     return shape
 
 
-def _steady(behavior) -> bool:
-    """Whether a ship's commands never change (an agent's come from the env): a compiled step keeps them."""
-    return behavior is None or type(behavior).command is Behavior.command
+#: how a compiled world steers a scripted ship, by its behaviour's ``command``: at its cruise, by the
+#: command asked of it before the step (a random walk reads no ship), or by the ``colreg`` decision in the
+#: step. A behaviour with any other ``command`` steps through pymunk.
+_SOURCES = {
+    Behavior.command: kernels.CRUISE,
+    RandomWalk.command: kernels.GIVEN,
+    Colreg.command: kernels.COLREG,
+}
+
+
+def command_source(behavior) -> int | None:
+    """Where a compiled world takes a ship's commands from (`marine_zoo.kernels.CRUISE`, ``GIVEN``,
+    ``COLREG``); an agent's (``behavior`` None) are given by the env. None: it cannot step compiled."""
+    return kernels.GIVEN if behavior is None else _SOURCES.get(type(behavior).command)
 
 
 class World:
@@ -176,17 +188,19 @@ class World:
         self.np_random = np_random
         self.live = list(self.ships)
         #: whether the world steps compiled (`step_world`); else through pymunk
-        self.compiled = not self.shapes and all(_steady(s.behavior) for s in self.ships)
-        if self.compiled:
-            self._compile()
-        else:
-            self._add_bodies()
+        sources = [command_source(s.behavior) for s in self.ships]
+        self.compiled = not self.shapes and None not in sources
         for s in self.ships:
             if s.behavior is not None:
                 s.behavior.reset(self, s)
+        if self.compiled:
+            self._compile(sources)
+        else:
+            self._add_bodies()
 
-    def _compile(self) -> None:
-        """The arrays `kernels.step_world` reads and writes besides the ships' state."""
+    def _compile(self, sources: list[int]) -> None:
+        """The arrays `kernels.step_world` reads and writes besides the ships' state; ``sources``: each
+        ship's `command_source`."""
         n = self.n_ships
         self._circles = np.zeros((len(OBSTACLE_FIELDS), 1, len(self.circles)))  # C order: one compiled type
         for o in self.circles:
@@ -198,7 +212,15 @@ class World:
             for s in self.ships
         ]
         goals = [kernels.GOALS.index(s.goal or "left") for s in self.ships]  # none: "left" (`kernels.GOALS`)
-        self._kinds = np.array([boundary, goals], np.int64)
+        self._kinds = np.array([boundary, goals, sources], np.int64)
+        # colreg ships' course change so far, alteration (rad) and largest turn rate; whom each gives way to
+        self._traffic = np.array(
+            [
+                (0.0, math.radians(b.alteration), b.max_turn) if isinstance(b, Colreg) else (0.0, 0.0, 0.0)
+                for b in (s.behavior for s in self.ships)
+            ]
+        ).T.copy()
+        self._giving = np.zeros((n, n), dtype=bool)
         self._fractions = np.array([s.goal_fraction for s in self.ships])
         self._outcomes, self._codes = np.zeros((3, n)), np.zeros((2, n), np.int64)
         self._frame = np.array([self.width, self.height, 0.0, 1.0, 1.0, 1.0, 1.0, 1.0])
@@ -208,6 +230,7 @@ class World:
         self._rows_current = False  # a removal leaves the rows written before it
         self._objects = self.ships + self.obstacles  # by the kernels' index (`outcome`)
         self._agents = [s for s in self.ships if s.behavior is None]
+        self._asked = [s for s in self.ships if s.behavior is not None and sources[s.index] == kernels.GIVEN]
         self._leavers = [s for s in self.ships if s.behavior is not None and not s.behavior.reflects]
 
     def _add_bodies(self) -> None:
@@ -245,7 +268,7 @@ class World:
     def _compiled_step(self, moving: bool) -> None:
         kernels.step_world(
             moving, self._state, self._alive, self._circles, self._gains, self._commands, self._kinds,
-            self._fractions, self._frame, self.rows, self._outcomes, self._codes,
+            self._fractions, self._traffic, self._giving, self._frame, self.rows, self._outcomes, self._codes,
         )  # fmt: skip
 
     def _order_bodies(self) -> None:
@@ -280,6 +303,9 @@ class World:
         commands = self._commands
         for s in self._agents:
             commands[0, s.index], commands[1, s.index] = s.cmd_v, s.cmd_w
+        for s in self._asked:  # in ship order, so random walkers draw as they draw stepping through pymunk
+            if s.alive:
+                commands[0, s.index], commands[1, s.index] = s.behavior.command(self, s)
         self._compiled_step(True)
         state = self._state[: len(_MIRRORED), 0].T.tolist()
         for s in self.live:

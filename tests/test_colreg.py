@@ -201,3 +201,28 @@ def test_encounters_in_info_only_where_asked():
     e = infos["own_ship"]["encounters"]["target_0"]
     assert set(e) == {"bearing", "tcpa", "dcpa", "range", "situation"} and e["situation"] in SITUATIONS
     assert all(type(v) is float for k, v in e.items() if k != "situation")
+
+
+def test_the_compiled_traffic_classifies_encounters_as_encounter_does():
+    """`classify` is one rule: compiled for the ``colreg`` traffic of a circle world, it gives the bearing,
+    TCPA, DCPA and situation `encounter` gives, to the bit, over every situation."""
+    from marine_zoo import kernels
+    from marine_zoo.colreg import GIVE_WAY, THRESHOLDS, classify, gives_way
+
+    compiled, gives = kernels.compiled(classify), kernels.compiled(gives_way)
+    rng = np.random.default_rng(0)
+    seen = set()
+    for _ in range(4000):
+        own = Vessel(200.0, 200.0, rng.uniform(0, 2 * math.pi), rng.uniform(0.5, 4), 5.0)
+        d, b = rng.uniform(10, 80), rng.uniform(0, 2 * math.pi)
+        # aimed near the own ship, or sailing its way, so that every situation, risk or none, comes up
+        heading = b + math.pi if rng.random() < 0.5 else own.heading
+        other = Vessel(200 + d * math.cos(b), 200 + d * math.sin(b), heading + rng.normal(0, 0.4),
+                       rng.uniform(0.5, 4), 5.0)  # fmt: skip
+        e = encounter(own, other)
+        got = compiled(other.x - own.x, other.y - own.y, own.heading, own.speed, other.heading, other.speed,
+                       own.radius + other.radius, THRESHOLDS.gate)  # fmt: skip
+        assert got == (e.bearing, e.tcpa, e.dcpa, SITUATIONS.index(e.situation))
+        assert gives(got[3]) == (e.situation in GIVE_WAY)
+        seen.add(e.situation)
+    assert seen == set(SITUATIONS)

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 import marine_zoo
+import marine_zoo.behaviors
 import marine_zoo.world
 from marine_zoo.scenarios import harbour
 from marine_zoo.spec import BENCHMARK_TASKS, TASKS, TaskSpec
@@ -206,10 +207,10 @@ def test_task_counts_must_be_whole_numbers():
 
 
 def test_a_batched_world_step_moves_the_ships_as_one_body_at_a_time(monkeypatch):
-    """A world stepped through pymunk (shapes, or behaviours that read the world mid-step) moves the same
-    floats whether its bodies go through `pymunk.batch` or one at a time."""
+    """A world stepped through pymunk (shapes, or a behaviour the kernels do not know) moves the same floats
+    whether its bodies go through `pymunk.batch` or one at a time."""
     task = TASKS["D"].replace(n_targets=6)
-    monkeypatch.setattr(marine_zoo.world, "_steady", lambda behavior: False)  # through pymunk, not compiled
+    monkeypatch.setattr(marine_zoo.world, "command_source", lambda behavior: None)  # through pymunk
     env = marine_zoo.parallel_env(task=task, learning_targets=2)
     env.reset(seed=0)
     assert not env.world.compiled
@@ -225,19 +226,45 @@ def test_a_batched_world_step_moves_the_ships_as_one_body_at_a_time(monkeypatch)
         (TASKS["D"].replace(n_targets=8, target_boundary="leave"), {"learning_targets": 2}),
         (BUSY, {"learning_targets": 3, "obs_options": {"k_nearest": 6}, "reward": "enhanced"}),
         (DENSE, {"learning_targets": 10}),
+        (COLREG_5, {}),
+        (
+            TASKS["D"].replace(target_behavior="colreg", n_targets=7, target_boundary="leave"),
+            {"learning_targets": 1},
+        ),
+        (DENSE.replace(target_behavior="colreg"), {"learning_targets": 2}),
+        (TASKS["D"].replace(target_behavior="random_walk", n_targets=6), {"learning_targets": 1}),
+        (DENSE.replace(target_behavior="random_walk", target_boundary="leave"), {}),
     ],
 )
 def test_a_circle_world_steps_compiled_as_it_steps_through_pymunk(monkeypatch, task, kwargs):
-    """The compiled world procedure (`marine_zoo.kernels._step_world`: motion, boundary, contacts, events,
-    kinematics rows, for every agent) against the pymunk world and the Python observation, bit for bit."""
+    """The compiled world procedure (`marine_zoo.kernels._step_world`: scripted commands, motion, boundary,
+    contacts, events, kinematics rows, for every agent) against the pymunk world and the Python observation,
+    bit for bit, ``colreg`` and ``random_walk`` traffic included."""
     env = marine_zoo.parallel_env(task=task, **kwargs)
     env.reset(seed=0)
     assert env.world.compiled
     compiled = fingerprint(steps=150, task=task, **kwargs)
-    monkeypatch.setattr(marine_zoo.world, "_steady", lambda behavior: False)  # every world through pymunk
+    monkeypatch.setattr(marine_zoo.world, "command_source", lambda behavior: None)  # through pymunk
     env.reset(seed=0)
     assert not env.world.compiled
     assert fingerprint(steps=150, task=task, **kwargs) == compiled
+
+
+class _Drifting(marine_zoo.behaviors.Behavior):
+    """A behaviour of a user's own: the kernels do not know its command."""
+
+    def command(self, world, ship):
+        return self.speed, 0.01
+
+
+def test_a_behaviour_the_kernels_do_not_know_steps_through_pymunk(monkeypatch):
+    monkeypatch.setitem(marine_zoo.behaviors.BEHAVIORS, "constant", _Drifting)
+    env = marine_zoo.parallel_env(task="D")
+    env.reset(seed=0)
+    assert not env.world.compiled
+    heading = env.world.ships[1].heading
+    env.step({"own_ship": 3})
+    assert env.world.ships[1].turn > 0.0 and env.world.ships[1].heading != heading  # its command was asked
 
 
 def _every_row(kin, w, ship, c, s, x, y, vx, vy, r, moving, reflects):
