@@ -35,13 +35,13 @@ def check_batched_env(agent, envs, needs: str) -> None:
         raise ValueError(
             f"{needs} needs autoreset_mode='same_step' (every step a real transition), got {mode}"
         )
-    if agent.expert is not None and getattr(agent.expert, "costly", False):
-        raise ValueError("the planner expert plays one env at a time; consult it on the own-ship env")
 
 
 def choose(agent, q: torch.Tensor, x: torch.Tensor, episodes: Episodes) -> np.ndarray:
     """Every world's action from one draw each (Eq. 11 at the global step): the expert's greedy action with
-    probability p1, a random one with p2, else the greedy one of ``q``; tallied in ``episodes``."""
+    probability p1, a random one with p2, else the greedy one of ``q``; tallied in ``episodes``. A network
+    expert is asked for every world (disagreement counts every step); a costly one, the planner, only for
+    the worlds it steers (disagreement counts those), as on one env."""
     n = len(q)
     p1, p2, _ = agent.schedule.probabilities(agent.step)
     u = agent.rng.random(n)
@@ -50,7 +50,13 @@ def choose(agent, q: torch.Tensor, x: torch.Tensor, episodes: Episodes) -> np.nd
     greedy = q.argmax(dim=1).cpu().numpy()
     actions = np.where(source == EXPLORE, random_actions, greedy)
     episodes.counts[np.arange(n), source] += 1
-    if agent.expert is not None:
+    if agent.expert is not None and agent.expert.costly:
+        asked = np.flatnonzero(source == TRANSFER)
+        if asked.size:
+            expert = agent.expert.act_worlds(asked)
+            actions[asked] = expert
+            episodes.counts[asked, DISAGREE] += expert != greedy[asked]
+    elif agent.expert is not None:
         expert = agent.expert.greedy(x).cpu().numpy()
         actions = np.where(source == TRANSFER, expert, actions)
         episodes.counts[:, DISAGREE] += expert != greedy
@@ -127,13 +133,16 @@ class BatchedRun(RunShell):
                 run.report(ended, infos)
                 run.checkpoint()     # at the learner's boundary between steps
 
-    It starts the worlds (from the agent's checkpointed ``rollout``, else ``envs.reset(seed=agent.seed)``),
-    writes a metrics row per finished episode, and saves a resumable checkpoint at the first boundary past
-    each ``checkpoint_every`` steps and at a clean end, the worlds and their episodes in progress included.
+    It binds a planner expert to the worlds, starts them (from the agent's checkpointed ``rollout``, else
+    ``envs.reset(seed=agent.seed)``), writes a metrics row per finished episode, and saves a resumable
+    checkpoint at the first boundary past each ``checkpoint_every`` steps and at a clean end, the worlds and
+    their episodes in progress included.
     ``extra()`` gives the learner's own part of a checkpoint (tensors, numbers, lists and dicts of them)."""
 
     def __init__(self, agent, envs, total_steps, run_dir, callback, progress, checkpoint_every, extra=dict):
         self.envs, self.extra = envs, extra
+        if agent.expert is not None and agent.expert.costly:
+            agent.expert.bind(envs)  # the planner reads the worlds' states (`MarineZooVectorEnv.snapshot`)
         self.episodes = Episodes(envs.num_envs)
         restored = agent.rollout is not None
         self.obs = self.episodes.restore(envs, agent.rollout) if restored else envs.reset(seed=agent.seed)[0]

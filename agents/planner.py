@@ -60,7 +60,7 @@ from marine_zoo.rule_scores import RULE_PARAMETERS
 from marine_zoo.rules import GOAL, GOAL_AXES, NO_EVENT, TAU, follow, reflect
 from marine_zoo.spec import ACTIONS, MAX_SPEED, STRAIGHT_ACTION
 from marine_zoo.validation import check_bool, check_finite, check_positive_int
-from marine_zoo.world import capsule_gaps
+from marine_zoo.world import OWN, capsule_gaps
 
 #: the cost of a plan that fails (a collision or leaving the area), less its time
 FAIL_COST = 1e6
@@ -107,10 +107,18 @@ class PlannerPolicy:
         base = getattr(env, "unwrapped", env)
         if not callable(getattr(base, "snapshot", None)):
             raise ValueError(f"PlannerPolicy needs a marine_zoo env with snapshot(), got {env!r}")
-        par = getattr(base, "par", base)  # the own-ship env wraps a ParallelEnv
-        if agent not in par.possible_agents:
-            raise ValueError(f"unknown agent {agent!r}; allowed: {par.possible_agents}")
-        space = par.action_space(agent)
+        if hasattr(base, "single_action_space"):  # a batched env: it steers every world's own ship
+            if agent != OWN or colreg:
+                raise ValueError(
+                    f"on a batched env the planner steers the own ship without COLREG memory (agent "
+                    f"{OWN!r}, colreg=False), got agent={agent!r}, colreg={colreg!r}: use the single env"
+                )
+            space, index = base.single_action_space, 0
+        else:
+            par = getattr(base, "par", base)  # the own-ship env wraps a ParallelEnv
+            if agent not in par.possible_agents:
+                raise ValueError(f"unknown agent {agent!r}; allowed: {par.possible_agents}")
+            space, index = par.action_space(agent), par.agent_index[agent]
         if not (isinstance(space, spaces.Discrete) and space.n == len(ACTIONS)):
             raise ValueError(
                 f"PlannerPolicy needs the Discrete({len(ACTIONS)}) Table 1 actions, got {space!r}"
@@ -120,7 +128,7 @@ class PlannerPolicy:
         check_finite("margin (px)", margin, 0.0)
         self.colreg = check_bool("colreg", colreg)
         self.name = "planner-colreg" if colreg else "planner"
-        self.env, self.index = base, par.agent_index[agent]
+        self.env, self.index = base, index
         self.horizon, self.margin = horizon, float(margin)
         self.plans = _plans(horizon, max_hold, stand_on=colreg)
         self._memories = weakref.WeakKeyDictionary()  # world -> `_duties`' memory of its episode
@@ -136,6 +144,11 @@ class PlannerPolicy:
         flight."""
         bases = [getattr(env, "unwrapped", env) for env in envs]
         return self.act_batch([base.snapshot() for base in bases], [self._memory(base) for base in bases])
+
+    def predict_worlds(self, idx) -> np.ndarray:
+        """`predict` for worlds ``idx`` of the bound batched env (`MarineZooVectorEnv.snapshot`), all their
+        plans searched at once: each world's action is the one the single env in its state gets."""
+        return np.array(self.act_batch([self.env.snapshot(int(i)) for i in idx]), dtype=np.int64)
 
     def _memory(self, base) -> _Memory | None:
         """The COLREG planner's memory of the episode ``base`` (an unwrapped env) is in (`_duties`), kept per

@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import numpy as np
 import torch
 from gymnasium import spaces
 
@@ -183,7 +184,8 @@ class Expert:
 
 
 class PlannerExpert:
-    """The privileged planner as a consult-only expert; ``bind(env)`` before asking it."""
+    """The privileged planner as a consult-only expert; ``bind(env)`` (one env or a batched env) before
+    asking it: `greedy` for one env, `act_worlds` for worlds of a batched env."""
 
     source = PLANNER
     costly = True  # asked on transfer steps only
@@ -196,10 +198,17 @@ class PlannerExpert:
 
         self.policy = PlannerPolicy(env)
 
-    def greedy(self, x: torch.Tensor) -> torch.Tensor:
+    def _bound(self):
         if self.policy is None:
             raise RuntimeError("the planner expert is bound to its env by learn(); call bind(env) first")
-        return torch.tensor([self.policy.predict(None)])
+        return self.policy
+
+    def greedy(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.tensor([self._bound().predict(None)])
+
+    def act_worlds(self, idx: np.ndarray) -> np.ndarray:
+        """The planner's action in each of worlds ``idx`` of the bound batched env."""
+        return self._bound().predict_worlds(idx)
 
     def state_dict(self) -> dict:
         return {"source": PLANNER}

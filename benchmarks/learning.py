@@ -12,6 +12,8 @@ that final probe (the no-collapse check: <= 0.03).
         --probe-every 250000 --out docs/results/learning-pqn       # PQN on the batched env (agents.pqn)
     .venv/bin/python benchmarks/learning.py --batched --set num_envs=16 train_freq=16 --label dqn16-tf16 ...
                                                     # the replay DQN on 16 batched worlds, 1/8 of the updates
+    .venv/bin/python benchmarks/learning.py --preset pqn --transfer path=3 expert="'planner'" ...
+                                                    # consulting the planner (a TransferConfig, Eq. 11)
 
 Writes ``OUT/LABEL-TASK-sSEED.json`` per run (probe curve, final evaluation) and prints a summary; runs
 whose JSON exists are skipped, so an interrupted sweep resumes. ``--report DIR`` prints the Markdown table
@@ -41,7 +43,7 @@ def train_one(job: dict) -> dict:
     import gymnasium as gym
 
     import marine_zoo  # (registers the ids)
-    from agents import DQNAgent, DQNConfig, evaluate
+    from agents import DQNAgent, DQNConfig, TransferConfig, evaluate
     from agents.probes import StopWhenMastered
 
     env_id = f"marine_zoo/Task{job['task']}-v0"
@@ -56,9 +58,11 @@ def train_one(job: dict) -> dict:
         )
     else:
         env = gym.make(env_id, obs_type=job["obs"], **reward)
+    transfer = TransferConfig(**job["transfer"]) if job["transfer"] else None
     agent = DQNAgent(
-        probe_env.observation_space, probe_env.action_space, config, seed=job["seed"], device="cpu"
-    )
+        probe_env.observation_space, probe_env.action_space, config, seed=job["seed"], device="cpu",
+        transfer=transfer,
+    )  # fmt: skip
     probe = StopWhenMastered(
         probe_env, threshold=None, every=job["probe_every"], episodes=job["probe_episodes"]
     )
@@ -88,6 +92,7 @@ def train_one(job: dict) -> dict:
                 "batched",
                 "reward",
                 "reward_options",
+                "transfer",
             )
         },
         "train_seconds": round(seconds, 1),
@@ -155,6 +160,7 @@ def main() -> None:
     p.add_argument(
         "--batched", action="store_true", help="DQN on the batched env too, with the config's num_envs worlds"
     )
+    p.add_argument("--transfer", nargs="*", default=[], help="TransferConfig fields, key=value (literals)")
     p.add_argument("--probe-every", type=int, default=25_000)
     p.add_argument("--probe-episodes", type=int, default=200)
     p.add_argument("--episodes", type=int, default=500, help="final evaluation episodes (seeds 0..)")
@@ -173,7 +179,7 @@ def main() -> None:
          "overrides": overrides, "obs": args.obs, "probe_every": args.probe_every,
          "probe_episodes": args.probe_episodes, "episodes": args.episodes, "out": str(args.out),
          "save": args.save, "batched": args.batched, "reward": args.reward,
-         "reward_options": parse_overrides(args.reward_set)}
+         "reward_options": parse_overrides(args.reward_set), "transfer": parse_overrides(args.transfer)}
         for t in args.tasks for s in args.seeds
         if not (args.out / f"{args.label}-{t}-s{s}.json").exists()
     ]  # fmt: skip

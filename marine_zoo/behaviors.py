@@ -60,7 +60,11 @@ class Colreg(Behavior):
     crossing give-way, overtaking), it turns to starboard by ``alteration`` degrees at ``max_turn``
     rad/step, a change large enough to be readily apparent (Rule 8), and holds it until every ship it gives
     way to has passed its closest point of approach (TCPA <= 0) or left; then it turns back to its course.
-    Its speed stays the same. Expected: straight on at its current heading."""
+    Its speed stays the same. Expected: straight on at its current heading.
+
+    A circle world steps it compiled (`marine_zoo.world.command_source`): there the step decides by the same
+    rules (`marine_zoo.kernels._colreg_turn`) on the world's arrays, and ``turned`` / ``giving_way`` here
+    keep their start values."""
 
     name = "colreg"
     max_turn = 0.1

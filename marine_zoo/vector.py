@@ -78,7 +78,7 @@ from marine_zoo.validation import (
     check_positive_int,
     check_real,
 )
-from marine_zoo.world import object_names
+from marine_zoo.world import ObstacleState, ShipState, WorldSnapshot, object_names
 
 OBS_TYPES = ("kinematics", "pixels")
 AUTORESET_MODES = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetMode.SAME_STEP}
@@ -429,6 +429,30 @@ class MarineZooVectorEnv(VectorEnv):
                              f"[{a[:, 1].min():g}, {a[:, 1].max():g}]")  # fmt: skip
         return a[:, 0], a[:, 1]
 
+    # ------------------------------------------------------------------ a planner's view
+    def snapshot(self, i: int = 0) -> WorldSnapshot:
+        """World i now as the single env's ``snapshot()`` gives it (`marine_zoo.world.WorldSnapshot`): what
+        a privileged planner sees (``agents.PlannerPolicy.predict_worlds``). Changing it changes nothing."""
+        if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i < self.num_envs:
+            raise ValueError(f"world index must be an int in 0..{self.num_envs - 1}, got {i!r}")
+        t, gains = self.task, self._gains
+        ships = tuple(
+            ShipState(
+                k, bool(self.alive[i, k]), *(float(getattr(self, f)[i, k]) for f in _SNAPSHOT_FIELDS),
+                float(gains[0][k]), float(gains[1][k]),
+                "top" if k == 0 else None,  # the own ship's goal edge; targets have none
+                None if k == 0 else "constant",
+                None if k == 0 else (float(self.cruise[i, k]), 0.0),  # `Behavior.expected_command`
+                k > 0 and self._boundary[k] == kernels.REFLECT,
+            )
+            for k in range(1 + t.n_targets)
+        )  # fmt: skip
+        obstacles = tuple(
+            ObstacleState(j, float(self.ox[i, j]), float(self.oy[i, j]), float(self.orad[i, j]))
+            for j in range(t.n_obstacles)
+        )
+        return WorldSnapshot(float(t.width), float(t.height), float(t.goal_band), ships, obstacles)
+
     def close_extras(self, **kwargs) -> None:
         self._phase = "closed"
 
@@ -441,6 +465,10 @@ class MarineZooVectorEnv(VectorEnv):
         infos = {"event": event, "hit": what, "steps": self.steps.copy(),
                  "min_distance": self.min_distance.copy(), "efficiency": efficiency}  # fmt: skip
         return {**infos, **{f"_{k}": mask for k in infos}}
+
+
+#: the `ShipState` fields after ``index`` and ``alive``, as the batch's arrays hold them
+_SNAPSHOT_FIELDS = ("x", "y", "heading", "speed", "turn", "vx", "vy", "radius")
 
 
 @numba.njit(cache=True)

@@ -295,7 +295,9 @@ class World:
         whose behaviour does not reflect, once its centre is outside), and in a compiled world each agent's
         outcome (`outcome`) and kinematics rows.
 
-        Agents' ``cmd_v``/``cmd_w`` are set by the env before the call; scripted ships ask their behaviour.
+        Agents' ``cmd_v``/``cmd_w`` are set by the env before the call; scripted ships ask their behaviour
+        (in a compiled world a ``constant`` ship keeps its cruise and a ``colreg`` one decides in the step:
+        `command_source`).
         """
         if not self.compiled:
             self._step_pymunk()

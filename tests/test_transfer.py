@@ -145,6 +145,60 @@ def test_a_student_resumes_without_the_experts_file(expert_file, tmp_path):
     assert resumed.totals["transfer"] > s.totals["transfer"]
 
 
+def test_a_batched_worlds_snapshot_is_its_single_env_twins():
+    """World i of a batched env seeded s is the single env seeded s + i (tests/test_vector.py); its
+    snapshot, what the planner reads, is that env's snapshot to the bit, and so is the planner's action."""
+    from agents import PlannerPolicy
+    from marine_zoo.vector import vector_env
+
+    envs = vector_env("D", 4)
+    envs.reset(seed=7)
+    singles = [marine_zoo.parallel_env(task="D") for _ in range(4)]
+    for i, single in enumerate(singles):
+        single.reset(seed=7 + i)
+    planner = PlannerPolicy(envs)
+    live = [True] * 4
+    while any(live):  # the planner sails each world to its end
+        running = np.flatnonzero(live)
+        expected = [PlannerPolicy(singles[i]).predict() for i in running]
+        np.testing.assert_array_equal(planner.predict_worlds(running), expected)
+        for i in running:
+            assert envs.snapshot(i) == singles[i].snapshot()
+        actions = np.full(4, 3)
+        actions[running] = expected
+        *_, terms, truncs, _ = envs.step(actions)
+        for i, single in enumerate(singles):
+            if live[i]:
+                single.step({"own_ship": int(actions[i])})
+                live[i] = not (terms[i] or truncs[i])
+    with pytest.raises(ValueError, match=r"world index must be an int in 0..3, got 4"):
+        envs.snapshot(4)
+    with pytest.raises(ValueError, match=r"without COLREG memory .* got agent='own_ship', colreg=True"):
+        PlannerPolicy(envs, colreg=True)
+
+
+@pytest.mark.parametrize("preset", ["pqn", "batched"])
+def test_the_planner_is_consulted_on_batched_worlds(preset, tmp_path):
+    """PQN and the replay DQN on a batched env consult the planner through Eq. 11: it steers the worlds
+    whose draw picks it, and only those are counted for disagreement; a rerun resumes with it."""
+    from marine_zoo.vector import vector_env
+
+    envs = vector_env("D", 8, autoreset_mode="same_step")
+    config = DQNConfig.preset(preset).replace(num_envs=8, learning_starts=64, batch_size=32, buffer_size=2000)
+    t = TransferConfig(path=3, expert="planner", beta0=1.0, t_trans=100_000, t_expl=100_000)
+    agent = DQNAgent(envs.single_observation_space, envs.single_action_space, config, seed=0, transfer=t)
+    rows = []
+    agent.learn(envs, 800, run_dir=tmp_path, callback=lambda a, row: rows.append(row), progress=False)
+    assert rows and all(r["event"] == "goal" for r in rows[:4])  # p1 about 1: the planner sails them home
+    steps = sum(r["length"] for r in rows)
+    assert sum(r["n_transfer"] for r in rows) >= 0.95 * steps
+    assert sum(r["n_disagree"] for r in rows) <= sum(r["n_transfer"] for r in rows)
+    again = DQNAgent.load(tmp_path / "checkpoint.pt")
+    assert again.expert.source == "planner"
+    again.learn(envs, 1_600, run_dir=tmp_path, progress=False)
+    assert again.step >= 1_600
+
+
 def test_the_planner_is_a_consult_only_expert(tmp_path):
     e = env("D")
     t = TransferConfig(path=3, expert="planner", beta0=1.0, t_trans=10_000, t_expl=10_000)
