@@ -4,6 +4,7 @@
     .venv/bin/python benchmarks/env_throughput.py --agreement     # fast-vs-paper pixel agreement
     .venv/bin/python benchmarks/env_throughput.py --targets 1,2,4,8,16,32,64   # Scale: cost per target
     .venv/bin/python benchmarks/env_throughput.py --batched 1,8,64,256 --obs pixels  # the batched pixel env
+    .venv/bin/python benchmarks/env_throughput.py --traffic constant,random_walk,colreg  # scripted traffic
 
 Columns: ``parallel`` is the PettingZoo ParallelEnv stepping the own ship alone; ``gym`` is
 ``gymnasium.make("marine_zoo/Task?-v0")`` (the wrapper learners use; pixels stacked 4 deep); ``sync N`` is a
@@ -31,6 +32,11 @@ second of CPU time (N per batched step, random actions, autoreset), beside the s
 and the pymunk floor measured in the same run: ``x gym`` is the batch's rate over the single env's, and the
 checks are >= 1,000,000 steps/s at N = 1024 and >= 10 x the single env at N = 64; with ``--obs pixels``
 the same for the pixel envs (the single one stacked 4 deep as learners use it), the second check only.
+
+``--traffic constant,random_walk,colreg``: the ParallelEnv (kinematics) on Task D with ``--targets``
+(default 5) target ships of each behaviour, its circle world stepped compiled
+(`marine_zoo.world.command_source`) and the same world forced through pymunk, beside the pymunk floor of the
+same bodies: ``x pymunk path`` is the compiled rate over the forced one.
 """
 
 from __future__ import annotations
@@ -178,6 +184,27 @@ def throughput(tasks, copies, seconds) -> None:
     print(markdown_table(headers, rows))
     print()
     print("\n".join(checks))
+
+
+def traffic(behaviors: list[str], n_targets: int, seconds: float) -> None:
+    """``--traffic``: see the module."""
+    from marine_zoo import world
+
+    rows = []
+    for b in behaviors:
+        task = marine_zoo.TASKS["D"].replace(name=f"D-{b}", target_behavior=b, n_targets=n_targets)
+        floor = floor_rates(task, seconds)[0]
+        compiled = parallel_rate(task, "kinematics", seconds)
+        source, world.command_source = world.command_source, lambda behavior: None  # every world: pymunk
+        try:
+            forced = parallel_rate(task, "kinematics", seconds)
+        finally:
+            world.command_source = source
+        rows.append([b, str(n_targets), f"{compiled:,.0f}", f"{forced:,.0f}", f"{floor:,.0f}",
+                     f"{compiled / forced:.1f}", f"{floor / compiled:.1f}"])  # fmt: skip
+        print(" | ".join(rows[-1]), file=sys.stderr, flush=True)
+    headers = ["traffic", "targets", "compiled", "through pymunk", "floor", "x pymunk path", "x floor"]
+    print(markdown_table(headers, rows))
 
 
 def pymunk_rate(task, seconds: float) -> float:
@@ -333,9 +360,12 @@ def main(argv=None) -> None:
     parser.add_argument(
         "--batched", help="the batched env at these N, comma-separated (e.g. 1,8,64,256,1024)"
     )
+    parser.add_argument("--traffic", help="scripted behaviours on Task D, comma-separated (see the module)")
     args = parser.parse_args(argv)
     single_threaded()
-    if args.batched:
+    if args.traffic:
+        traffic(args.traffic.split(","), int(args.targets or 5), args.seconds)
+    elif args.batched:
         tasks = ["D"] if args.tasks == parser.get_default("tasks") else args.tasks.split(",")
         obs = "kinematics" if args.obs == parser.get_default("obs") else args.obs
         batched(tasks, [int(n) for n in args.batched.split(",")], args.seconds, obs)
