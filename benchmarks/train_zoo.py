@@ -12,8 +12,8 @@ final weights are saved without replay into OUT/NAME.pt, then evaluated by the p
 0..EPISODES-1 beside the planner and the straight policy on the same seeds (what ``marine-zoo evaluate
 zoo:NAME --episodes 500`` prints) and on the first CHECK_EPISODES of those seeds alone (the entry's ``check``,
 what tests/test_zoo.py re-evaluates), and OUT/zoo.json gets the entry. ``--checks-only`` re-derives the
-checks of the shipped weights without training. The budgets are those of
-docs/results/learning-pqn, where PQN from scratch reaches its plateau on each task.
+checks of the shipped weights without training. The budgets and the discount are those of
+docs/results/efficiency, where PQN from scratch comes closest to the planner on each task.
 """
 
 from __future__ import annotations
@@ -37,13 +37,13 @@ from agents.zoo import (  # noqa: E402  (after the path)
     ZOO_DIR,
 )
 
-#: name -> (task, steps): PQN's budgets in docs/results/learning-pqn
-ZOO = {"A": ("A", 300_000), "B": ("B", 300_000), "C": ("C", 1_000_000), "D": ("D", 1_500_000)}
+#: name -> (task, steps): the budgets of docs/results/efficiency's longest rows, at which PQN at a discount of
+#: 0.97 comes closest to the planner (A and B 1.5M steps, C 3M, D 15M)
+ZOO = {"A": ("A", 1_500_000), "B": ("B", 1_500_000), "C": ("C", 3_000_000), "D": ("D", 15_000_000)}
 PRESET, OBS, REWARD = "pqn", "kinematics", "typical"
-#: name -> DQNConfig overrides of the preset. A discount of 0.97 takes shorter ways round than the preset's
-#: 0.99 (docs/results/efficiency: efficiency A 0.904 -> 0.943, B 0.796 -> 0.921 over 3 seeds); C keeps 0.99,
-#: because its seed-0 policy at 0.97 succeeded less (0.974 [0.956, 0.985] against 0.986 [0.971, 0.993]).
-OVERRIDES = {"A": ("gamma=0.97",), "B": ("gamma=0.97",), "C": (), "D": ("gamma=0.97",)}
+#: name -> DQNConfig overrides of the preset: a discount of 0.97 takes shorter ways round than the preset's
+#: 0.99 (docs/results/efficiency)
+OVERRIDES = {name: ("gamma=0.97",) for name in ZOO}
 
 
 def train_command(task: str, steps: int, seed: int, run: Path) -> list[str]:
