@@ -75,7 +75,8 @@ def figures(out: Path, rows: list[dict], references: dict) -> None:
             rate = r["success_rate"]["value"]
             axes[0].axhline(rate, ls=style, color="gray", lw=1, label=f"{name} ({task})")
     axes[0].set_ylim(0, 1.02)
-    axes[0].legend(fontsize=7)
+    if references:  # the reference lines are the only labelled artists
+        axes[0].legend(fontsize=7)
     fig.tight_layout()
     _save(fig, out / "bars.png")
 
