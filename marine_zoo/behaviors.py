@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from marine_zoo.colreg import GIVE_WAY, encounter
+from marine_zoo.colreg import THRESHOLDS, classify, gives_way
 from marine_zoo.rules import rule
 from marine_zoo.spec import BOUNDARIES, check_choice
 
@@ -78,9 +78,12 @@ class Colreg(Behavior):
     def command(self, world: World, ship: Ship) -> tuple[float, float]:
         keep = set()
         for other in world.live:
-            if other is not ship:
-                e = encounter(ship, other)
-                if e.situation in GIVE_WAY or (other.index in self.giving_way and e.tcpa > 0.0):
+            if other is not ship:  # as `marine_zoo.colreg.encounter` classifies it
+                _, tcpa, _, code = classify(
+                    other.x - ship.x, other.y - ship.y, ship.heading, ship.speed, other.heading, other.speed,
+                    ship.radius + other.radius, THRESHOLDS.gate,
+                )  # fmt: skip
+                if gives_way(code) or (other.index in self.giving_way and tcpa > 0.0):
                     keep.add(other.index)
         self.giving_way = keep
         omega = starboard_turn(bool(keep), self.turned, math.radians(self.alteration), self.max_turn)

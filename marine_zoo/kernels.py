@@ -5,7 +5,8 @@ The loops run over worlds and objects and call the rules marked `marine_zoo.rule
 `marine_zoo.rules`, `marine_zoo.observations.base` and `marine_zoo.observations.kinematics`), which numba
 compiles from the very source the Python code runs: one implementation of each rule. The procedures of one
 world are written here once, over "world i, ship a", and both envs call them: the start (`_start_ships`),
-one ship's motion and boundary (`_move_ship`), an agent's closest approach and event (`_contact`,
+one ship's dynamics (`_steer`) and its motion and boundary (`_advance`; both: `_move_ship`), a ``colreg``
+target's command (`_colreg_turn`), an agent's closest approach and event (`_contact`,
 `_outcome`) and its kinematics observation rows, the K nearest in order (`_observe`). The batch's loops
 (`_step_worlds`, `_reset_worlds`) drive them for the own ship of every world, the single env's
 (`_step_world`) for every agent of its world (the own ship and learning targets, each with its goal).

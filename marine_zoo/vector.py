@@ -441,8 +441,8 @@ class MarineZooVectorEnv(VectorEnv):
                 k, bool(self.alive[i, k]), *(float(getattr(self, f)[i, k]) for f in _SNAPSHOT_FIELDS),
                 float(gains[0][k]), float(gains[1][k]),
                 "top" if k == 0 else None,  # the own ship's goal edge; targets have none
-                None if k == 0 else "constant",
-                None if k == 0 else (float(self.cruise[i, k]), 0.0),  # `Behavior.expected_command`
+                None if k == 0 else t.target_behavior,  # "constant": the only one the batch runs
+                None if k == 0 else (float(self.cruise[i, k]), 0.0),  # its `Behavior.expected_command`
                 k > 0 and self._boundary[k] == kernels.REFLECT,
             )
             for k in range(1 + t.n_targets)

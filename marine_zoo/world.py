@@ -5,10 +5,10 @@ A world starts as the batched env's worlds start (`marine_zoo.kernels`' `start_w
 (circle obstacles only; scripted ships ``constant``, ``random_walk`` or ``colreg``: `command_source`) then
 steps as they step too: one compiled call a step (`step_world`) steers and moves every ship, judges each
 agent's step (its closest approach, what it came closest to, its event) and writes each agent's kinematics
-observation rows, and the ``Ship``
-objects that observations, rewards and the renderer read are written back from the arrays (for a handful
-of objects, Python floats beat numpy's per-call overhead); setting their fields changes nothing in the
-world. Ship 0 is the own ship; ships 1.. are the target ships in placement order.
+observation rows, and the ``Ship`` objects that observations, rewards and the renderer read are written back
+from the arrays (for a handful of objects, Python floats beat numpy's per-call overhead); setting their
+fields changes nothing in the world. Ship 0 is the own ship; ships 1.. are the target ships in placement
+order.
 
 Any other world (polygons or segments, a behaviour the kernels do not know) steps through pymunk:
 its ships are pymunk bodies, their ``Ship`` objects the state. From `BATCH_SHIPS` ships on, velocities go
@@ -306,8 +306,7 @@ class World:
         for s in self._agents:
             commands[0, s.index], commands[1, s.index] = s.cmd_v, s.cmd_w
         for s in self._asked:  # in ship order, so random walkers draw as they draw stepping through pymunk
-            if s.alive:
-                commands[0, s.index], commands[1, s.index] = s.behavior.command(self, s)
+            commands[0, s.index], commands[1, s.index] = s.behavior.command(self, s)
         self._compiled_step(True)
         state = self._state[: len(_MIRRORED), 0].T.tolist()
         for s in self.live:
@@ -371,6 +370,7 @@ class World:
             self._rows_current = False
             self._state[_STOPPED, 0, s.index] = 0.0
             self._agents = [t for t in self._agents if t.alive]
+            self._asked = [t for t in self._asked if t.alive]
         else:
             self.space.remove(s.body, *s.body.shapes)
             self._order_bodies()
