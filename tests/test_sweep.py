@@ -114,6 +114,28 @@ def test_a_sweep_restored_from_its_small_files_runs_only_what_is_missing(tmp_pat
     assert [r["success_rate"] for r in after] == [r["success_rate"] for r in before]
 
 
+def test_a_sweep_grows_by_seeds_keeping_its_trials_and_refuses_any_other_change(tmp_path, capsys):
+    cfg, out = tmp_path / "s.toml", tmp_path / "out"
+    one_lr = TINY.replace('"dqn.learning_rate" = [0.001, 0.0005]', '"dqn.learning_rate" = [0.001]')
+    cfg.write_text(one_lr.replace("seeds = [0, 1]", "seeds = [0]"))
+    assert main(["sweep", str(cfg), "--out", str(out), "--workers", "1"]) == 0
+    done_at = (out / "trials" / "000-s0" / "evaluation.json").stat().st_mtime_ns
+    cfg.write_text(one_lr)  # seeds [0] -> [0, 1]: seed 0's trial kept, seed 1's run
+    capsys.readouterr()
+    assert main(["sweep", str(cfg), "--out", str(out), "--workers", "1"]) == 0
+    assert "1 jobs already done (skipped); 1 to run" in capsys.readouterr().out
+    assert (out / "trials" / "000-s0" / "evaluation.json").stat().st_mtime_ns == done_at
+    assert json.loads((out / "sweep.json").read_text())["seeds"] == [0, 1]
+    assert [r["trial"] for r in csv.DictReader(open(out / "results.csv"))] == ["000-s0", "000-s1"]
+    for change, message in (
+        (("seeds = [0, 1]", "seeds = [1]"), "(differs in ['seeds']) (seeds may only grow: [0, 1] -> [1] drops"),
+        (("steps = 400", "steps = 500"), "another config (differs in ['base']); choose another --out"),
+    ):
+        cfg.write_text(one_lr.replace(*change))
+        assert main(["sweep", str(cfg), "--out", str(out), "--workers", "1"]) == 2
+        assert message in capsys.readouterr().err
+
+
 def test_the_ray_backend_gives_the_local_results(tmp_path):
     cfg = tmp_path / "s.toml"
     cfg.write_text(TINY.replace("seeds = [0, 1]", "seeds = [0]"))

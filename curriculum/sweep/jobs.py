@@ -67,8 +67,8 @@ def run(config: SweepConfig, out: str | Path, backend: str = "local", workers: i
         import_ray()  # say how to get it before anything is written
     with claim(out, "sweep") as out:
         saved = out / "sweep.json"
-        if saved.is_file() and read_json(saved, "sweep config") != config.raw:
-            raise ValueError(f"{str(out)!r} holds a sweep with another config; choose another --out")
+        if saved.is_file():
+            check_same_sweep(read_json(saved, "sweep config"), config.raw, out)
         write_json(saved, config.raw)
         experts, trials = plan(config, out)
         check_files(out, experts, trials)  # a damaged file is named now, not after hours of training
@@ -94,6 +94,25 @@ def run(config: SweepConfig, out: str | Path, backend: str = "local", workers: i
         rows = collect(config, out)
         write_results(out, rows, read_references(references))
         return rows
+
+
+def check_same_sweep(saved: dict, raw: dict, out: Path) -> None:
+    """Refuse to run ``raw`` into a directory holding another sweep. The one change allowed is more seeds:
+    a config equal to the saved one but for ``seeds``, which keep every saved seed, extends the sweep (a
+    study run on 5 seeds grows to 10 with its trials kept; each trial's seed is in its directory name)."""
+    if saved == raw:
+        return
+    same_but_seeds = {k: v for k, v in saved.items() if k != "seeds"} == {
+        k: v for k, v in raw.items() if k != "seeds"
+    }
+    old, new = saved.get("seeds", []), raw.get("seeds", [])
+    if same_but_seeds and set(old) <= set(new):
+        return
+    changed = sorted(k for k in saved.keys() | raw.keys() if saved.get(k) != raw.get(k))
+    hint = f" (seeds may only grow: {old} -> {new} drops some)" if changed == ["seeds"] else ""
+    raise ValueError(
+        f"{str(out)!r} holds a sweep with another config (differs in {changed}){hint}; choose another --out"
+    )
 
 
 def plan(config: SweepConfig, out: Path) -> tuple[list[dict], list[dict]]:
