@@ -44,6 +44,8 @@ DEFAULT_CONFIG = Path(__file__).parent / "configs" / "default.toml"
 #: what drives a stage's target ships (``targets``): the task's scripted traffic, the student, or an expert
 SCRIPTED, SELF, EXPERT_PREFIX = "scripted", "self", "expert:"
 TARGET_MODES = (SCRIPTED, SELF, f"{EXPERT_PREFIX}<task>")
+#: the tasks a stage can rehearse: those the batched env runs (circle worlds with random starts)
+REHEARSABLE = (*TASKS, "Empty")
 
 
 @dataclass(frozen=True)
@@ -93,6 +95,9 @@ class CurriculumConfig:
     #: stages' tasks, split evenly among them, so that the network keeps training on them; 0: off. Needs a
     #: learner of a batched env (pqn, or dqn with batched)
     rehearsal: float = 0.0
+    #: tasks outside the plan rehearsed with the earlier stages' tasks, in the same worlds (e.g. ``["Empty"]``,
+    #: so that a policy keeps sailing on when the sea is clear); each must be one the batched env runs
+    rehearsal_tasks: tuple[str, ...] = ()
     checkpoint_every: int = 5_000
 
     def __post_init__(self) -> None:
@@ -101,6 +106,8 @@ class CurriculumConfig:
         # is one task.
         tasks = self.tasks.split(",") if isinstance(self.tasks, str) else self.tasks
         set_(self, "tasks", tuple(t.strip() if isinstance(t, str) else t for t in tasks))
+        extra = self.rehearsal_tasks
+        set_(self, "rehearsal_tasks", tuple(extra.split(",") if isinstance(extra, str) else extra))
         if not self.tasks:
             raise ValueError("tasks must name at least one task")
         for t in self.tasks:
@@ -169,7 +176,16 @@ class CurriculumConfig:
         """``rehearsal`` in [0, 1), and when on: a learner of a batched env, every earlier task of the last
         stage at least one world, and the stage's own task at least one."""
         check_finite("config rehearsal", self.rehearsal, 0.0, 1.0, hi_open=True)
+        for task in self.rehearsal_tasks:
+            check_choice("config rehearsal_tasks task", task, tuple(t for t in REHEARSABLE if t not in self.tasks))
+        if len(set(self.rehearsal_tasks)) != len(self.rehearsal_tasks):
+            raise ValueError(f"config rehearsal_tasks {list(self.rehearsal_tasks)} names a task twice")
         if not self.rehearsal:
+            if self.rehearsal_tasks:
+                raise ValueError(
+                    f"config rehearsal_tasks {list(self.rehearsal_tasks)} are rehearsed in the rehearsal "
+                    "worlds, but rehearsal = 0 gives none: set rehearsal > 0"
+                )
             return
         dqn = self.dqn_config()
         if not dqn.learns_batched:
@@ -179,12 +195,13 @@ class CurriculumConfig:
                 f"{str(dqn.batched).lower()}) learns on a single env: use preset 'pqn' or [dqn] batched = "
                 "true, or rehearsal = 0"
             )
-        worlds, earlier = self._rehearsal_total(), len(self.tasks) - 1
+        worlds, earlier = self._rehearsal_total(), len(self.tasks) - 1 + len(self.rehearsal_tasks)
         if worlds >= dqn.num_envs or worlds < earlier:
             raise ValueError(
                 f"config rehearsal = {self.rehearsal:g} of {dqn.num_envs} worlds is {worlds}: it must leave "
                 f"the stage's own task at least one world and give each of the last stage's {earlier} "
-                f"earlier tasks at least one (between {earlier} and {dqn.num_envs - 1} worlds)"
+                f"rehearsed tasks (earlier ones and rehearsal_tasks) at least one (between {earlier} and "
+                f"{dqn.num_envs - 1} worlds)"
             )
 
     def _rehearsal_total(self) -> int:
@@ -192,10 +209,12 @@ class CurriculumConfig:
 
     def rehearsal_worlds(self, earlier) -> dict[str, int]:
         """How many of a stage's batched worlds run each of the ``earlier`` tasks (the stages before it, in
-        the plan's order): ``rehearsal`` of the batch, rounded, split evenly, the first tasks taking what
-        does not divide; {} with rehearsal off or no earlier task."""
+        the plan's order) and each of ``rehearsal_tasks`` after them: ``rehearsal`` of the batch, rounded,
+        split evenly, the first tasks taking what does not divide; {} with rehearsal off or no earlier
+        task (the first stage rehearses nothing)."""
         if not self.rehearsal or not earlier:
             return {}
+        earlier = (*earlier, *self.rehearsal_tasks)
         share, extra = divmod(self._rehearsal_total(), len(earlier))
         return {task: share + (k < extra) for k, task in enumerate(earlier)}
 
@@ -248,6 +267,9 @@ class CurriculumConfig:
             del d["retention"]
         if not d["rehearsal"]:
             del d["rehearsal"]
+        d["rehearsal_tasks"] = list(self.rehearsal_tasks)
+        if not d["rehearsal_tasks"]:
+            del d["rehearsal_tasks"]
         return d
 
     @classmethod

@@ -75,7 +75,8 @@ copyreg.pickle(_Package, lambda module: (importlib.import_module, (module.__name
 
 def register_envs() -> None:
     """Register ``marine_zoo/Task{A..D}-v0``, ``marine_zoo/Task{A..D}Large-v0`` and the tasks kept apart
-    from them (``marine_zoo/TaskImazu-v0``, ``marine_zoo/TaskCoast-v0``, ``marine_zoo/TaskEncounters-v0``)
+    from them (``marine_zoo/TaskImazu-v0``, ``marine_zoo/TaskEncounters-v0``, ``marine_zoo/TaskEmpty-v0``,
+    ``marine_zoo/TaskCoast-v0``)
     with Gymnasium.
 
     Without Gymnasium's passive env checker (``disable_env_checker=True``; ``gymnasium.make(...,

@@ -405,6 +405,8 @@ COASTLINE = tuple(
 #: training task of random COLREG encounters, 1-3 targets aimed at the own ship (`marine_zoo.encounters`,
 #: which holds Imazu's cases out); the own ship starts under way at 10 px/step from (200, 100), with room
 #: astern for a ship that overtakes it; targets leave the water at the edge (docs/tasks.md, "Encounters").
+#: ``Empty``: open water, no obstacle and no target, the paper tasks' start and goal: what a policy meets
+#: once traffic has passed (a policy that only ever saw objects may not sail on; docs/zoo.md, "Generalist").
 BENCHMARK_TASKS: dict[str, TaskSpec] = {
     "Imazu": TaskSpec(
         "Imazu",
@@ -422,6 +424,7 @@ BENCHMARK_TASKS: dict[str, TaskSpec] = {
         own_speed=10.0,
         encounters=ENCOUNTER_TYPES,
     ),
+    "Empty": TaskSpec("Empty"),
     "Coast": TaskSpec(
         "Coast",
         n_obstacles=2,
@@ -433,7 +436,7 @@ BENCHMARK_TASKS: dict[str, TaskSpec] = {
 
 
 #: the tasks a policy can be trained, evaluated and recorded on by name (Imazu needs a case: `imazu_case`)
-POLICY_TASKS = (*TASKS, "Coast", "Encounters")
+POLICY_TASKS = (*TASKS, "Empty", "Coast", "Encounters")
 
 
 def get_task(task: str | TaskSpec) -> TaskSpec:

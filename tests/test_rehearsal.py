@@ -4,7 +4,10 @@ records its retention, evaluates on the stage's own task, and resumes after a ki
 
 import json
 
+import numpy as np
 import pytest
+
+import marine_zoo
 
 from agents import DQNAgent, evaluate
 from agents.batched_run import BatchedRun
@@ -14,6 +17,7 @@ from curriculum.manager import CurriculumManager
 from curriculum.run_plan import plan_dict, plan_table, rehearsal_worlds, stage_spec
 from curriculum.run_spec import RunSpec
 from curriculum.runner import run, stage_env
+from marine_zoo.spec import TaskSpec
 from marine_zoo.vector_mix import MixedVectorEnv
 
 #: a PQN curriculum of two tiny stages; 8 worlds, so rehearsal 0.25 gives C's stage 2 worlds of A
@@ -34,6 +38,12 @@ TINY = {
         ({"tasks": ["A", "B", "C", "D"]}, "rehearsal = 0.25 of 8 worlds is 2: it must leave the stage's own "
                                           "task at least one world and give each of the last stage's 3"),
         ({"rehearsal": 0.95}, "rehearsal = 0.95 of 8 worlds is 8: it must leave the stage's own task"),
+        ({"rehearsal_tasks": ["Coast"]}, "unknown config rehearsal_tasks task 'Coast'; allowed: 'B', 'D', "),
+        ({"rehearsal_tasks": ["A"]}, "unknown config rehearsal_tasks task 'A'"),  # a stage of the plan
+        ({"rehearsal_tasks": ["Empty", "Empty"]}, r"config rehearsal_tasks \['Empty', 'Empty'\] names a task "),
+        ({"rehearsal": 0.0, "rehearsal_tasks": ["Empty"]}, r"rehearsal = 0 gives none: set rehearsal > 0"),
+        ({"rehearsal": 0.125, "rehearsal_tasks": ["Empty"]}, "of 8 worlds is 1: .* the last stage's 2 rehearsed "
+                                                             r"tasks \(earlier ones and rehearsal_tasks\)"),
     ],
 )  # fmt: skip
 def test_a_bad_rehearsal_is_refused_naming_the_value(changes, message):
@@ -81,6 +91,22 @@ def test_a_stage_rehearses_every_earlier_task_of_the_plan_split_evenly():
     assert "rehearsal (worlds)" in table and "| A 3, B 3, C 2 " in table
     assert [s["rehearsal"] for s in plan_dict(config, plan)["stages"]][1] == {"A": 8}
     assert stage_spec(config, plan.stages[0]).rehearsal == {}
+
+
+def test_rehearsal_tasks_join_the_earlier_tasks_in_every_stage_after_the_first(tmp_path):
+    config = CurriculumConfig.from_dict({**TINY, "rehearsal_tasks": "Empty"})  # the command line's form
+    assert config.rehearsal_tasks == ("Empty",) and config.to_dict()["rehearsal_tasks"] == ["Empty"]
+    assert rehearsal_worlds(config, "A") == {} and rehearsal_worlds(config, "C") == {"A": 1, "Empty": 1}
+    assert "rehearsal_tasks" not in CurriculumConfig.from_dict(TINY).to_dict()  # older runs resume
+    plan = CurriculumManager(list(config.tasks)).plan()
+    envs = stage_spec(config, plan.stages[1], "expert").make_training_env()
+    assert {t: e.num_envs for t, e in envs.parts.items()} == {"C": 6, "A": 1, "Empty": 1}
+    obs, _ = envs.reset(seed=0)
+    empty = envs.parts["Empty"]
+    assert empty.task.n_obstacles == 0 and empty.task.n_targets == 0
+    # the empty sea's world sees nothing but the own ship: every object row of its observation is padding
+    alone, _ = marine_zoo.vector_env(TaskSpec("Empty"), 1).reset(seed=7)
+    assert np.array_equal(obs[envs.slices["Empty"]], alone)
 
 
 @pytest.fixture(scope="module")
