@@ -5,10 +5,13 @@
     .venv/bin/python benchmarks/train_zoo.py --runs runs/zoo --out agents/zoo   # what the shipped zoo is
     .venv/bin/python benchmarks/train_zoo.py --names C --out /tmp/zoo            # one policy elsewhere
 
-Each policy is one ``marine-zoo train`` run (PQN from scratch, kinematics observations, one torch thread)
-in RUNS/NAME, one after another: the machine's cores are shared. A run that is already complete trains no
-further (``marine-zoo train`` resumes), so an interrupted re-training picks up where it stopped. The
-final weights are saved without replay into OUT/NAME.pt, then evaluated by the protocol on seeds
+Each per-task policy is one ``marine-zoo train`` run (PQN from scratch, kinematics observations, one torch
+thread) in RUNS/NAME; the ``generalist`` is one ``marine-zoo curriculum run`` of
+curriculum/configs/generalist.toml, its last stage's policy shipped and also scored on every sea
+(`marine-zoo benchmark seas`, the entry's ``seas``). They run one after another: the cores are shared.
+A run that is already complete trains no further (both commands resume), so an interrupted re-training picks
+up where it stopped. The final weights are saved without replay into OUT/NAME.pt, then evaluated by the
+protocol on seeds
 0..EPISODES-1 beside the planner and the straight policy on the same seeds (what ``marine-zoo evaluate
 zoo:NAME --episodes 500`` prints) and on the first CHECK_EPISODES of those seeds alone (the entry's ``check``,
 what tests/test_zoo.py re-evaluates), and OUT/zoo.json gets the entry. ``--checks-only`` re-derives the
@@ -37,46 +40,73 @@ from agents.zoo import (  # noqa: E402  (after the path)
     ZOO_DIR,
 )
 
-#: name -> (task, steps): the budgets of docs/results/efficiency's longest rows, at which PQN at a discount of
-#: 0.97 comes closest to the planner (A and B 1.5M steps, C 3M, D 15M)
-ZOO = {"A": ("A", 1_500_000), "B": ("B", 1_500_000), "C": ("C", 3_000_000), "D": ("D", 15_000_000)}
+#: name -> (task, steps): the budgets of docs/results/efficiency's longest rows, at which PQN at a discount
+#: of 0.97 comes closest to the planner (A and B 1.5M steps, C 3M, D 15M); the generalist's budget is its
+#: config's stages', its scores and check measured on D
+ZOO = {"A": ("A", 1_500_000), "B": ("B", 1_500_000), "C": ("C", 3_000_000), "D": ("D", 15_000_000),
+       "generalist": ("D", None)}  # fmt: skip
+GENERALIST_CONFIG = "curriculum/configs/generalist.toml"
 PRESET, OBS, REWARD = "pqn", "kinematics", "typical"
-#: name -> DQNConfig overrides of the preset: a discount of 0.97 takes shorter ways round than the preset's
-#: 0.99 (docs/results/efficiency)
-OVERRIDES = {name: ("gamma=0.97",) for name in ZOO}
+#: DQNConfig overrides of the preset: a discount of 0.97 takes shorter ways round than the preset's 0.99
+#: (docs/results/efficiency); the generalist's config sets the same
+OVERRIDES = ("gamma=0.97",)
 
 
-def train_command(task: str, steps: int, seed: int, run: Path) -> list[str]:
-    overrides = [arg for setting in OVERRIDES[task] for arg in ("--set", setting)]
+def train_command(name: str, seed: int, run: Path) -> list[str]:
+    if name == "generalist":
+        return ["marine-zoo", "curriculum", "run", GENERALIST_CONFIG, "--seed", str(seed), "--out", str(run),
+                "--no-progress"]  # fmt: skip
+    task, steps = ZOO[name]
+    overrides = [arg for setting in OVERRIDES for arg in ("--set", setting)]
     return ["marine-zoo", "train", "--task", task, "--preset", PRESET, *overrides, "--obs", OBS, "--reward",
             REWARD, "--steps", str(steps), "--seed", str(seed), "--out", str(run), "--threads", "1",
             "--device", "cpu", "--no-progress"]  # fmt: skip
+
+
+def trained_policy(name: str, run: Path, env):
+    """The run's policy and the steps it took: a train run's final.pt (its whole budget, checked), a
+    curriculum's last stage's final.pt (the steps of every stage)."""
+    from agents import DQNAgent
+    from marine_zoo.fileio import read_json
+
+    task, steps = ZOO[name]
+    if steps is None:
+        stages = read_json(run / "summary.json", "curriculum summary")["stages"]
+        agent = DQNAgent.load(run / "stages" / stages[-1]["task"] / "final.pt", env=env, device="cpu")
+        return agent, sum(int(stage["steps"]) for stage in stages)
+    agent = DQNAgent.load(run, env=env, device="cpu")
+    if agent.step < steps:
+        raise RuntimeError(f"{run} holds {agent.step} steps, fewer than its budget {steps}")
+    return agent, agent.step
 
 
 def build(name: str, seed: int, runs: Path, out: Path, episodes: int) -> dict:
     """Train ``name`` into runs/NAME, ship its weights as out/NAME.pt and return its index entry."""
     import torch
 
-    from agents import DQNAgent, evaluate_with_references
+    from agents import evaluate_with_references
     from curriculum.run_spec import make_env
 
-    task, steps = ZOO[name]
-    command = train_command(task, steps, seed, runs / name)
+    task = ZOO[name][0]
+    command = train_command(name, seed, runs / name)
     start = time.perf_counter()
     # the console script of this interpreter's environment, so that the run uses this checkout
     subprocess.run([str(Path(sys.executable).with_name(command[0])), *command[1:]], check=True)
     print(f"{name}: trained in {time.perf_counter() - start:.0f} s", flush=True)
     env = make_env(task, obs_type=OBS, reward=REWARD)
-    agent = DQNAgent.load(runs / name, env=env, device="cpu")
-    if agent.step < steps:
-        raise RuntimeError(f"{runs / name} holds {agent.step} steps, fewer than its budget {steps}")
     torch.set_num_threads(1)
+    agent, steps = trained_policy(name, runs / name, env)
     agent.save(out / f"{name}.pt", include_replay=False)
     results = evaluate_with_references(agent, env, episodes, seed=0, name="policy")
     scores = {who: {s: results[who].to_dict()[s] for s in SCORES} for who in SCORED}
-    return {"file": f"{name}.pt", "task": task, "obs": OBS, "reward": REWARD, "preset": PRESET,
-            "seed": seed, "steps": agent.step, "train_command": shlex.join(command),
-            "scores": scores, "check": check(agent, env)}  # fmt: skip
+    entry = {"file": f"{name}.pt", "task": task, "obs": OBS, "reward": REWARD, "preset": PRESET,
+             "seed": seed, "steps": steps, "train_command": shlex.join(command),
+             "scores": scores, "check": check(agent, env)}  # fmt: skip
+    if name == "generalist":
+        from curriculum.seas import every_sea
+
+        entry["seas"] = every_sea(agent, {"obs_type": OBS, "reward": REWARD}, episodes=episodes)
+    return entry
 
 
 def check(agent, env) -> dict:

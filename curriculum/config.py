@@ -95,8 +95,8 @@ class CurriculumConfig:
     #: stages' tasks, split evenly among them, so that the network keeps training on them; 0: off. Needs a
     #: learner of a batched env (pqn, or dqn with batched)
     rehearsal: float = 0.0
-    #: tasks outside the plan rehearsed with the earlier stages' tasks, in the same worlds (e.g. ``["Empty"]``,
-    #: so that a policy keeps sailing on when the sea is clear); each must be one the batched env runs
+    #: tasks outside the plan rehearsed with the earlier stages' tasks, in the same worlds (e.g.
+    #: ``["Empty"]``, so that a policy keeps sailing on when the sea is clear); each one the batched env runs
     rehearsal_tasks: tuple[str, ...] = ()
     checkpoint_every: int = 5_000
 
@@ -177,7 +177,8 @@ class CurriculumConfig:
         stage at least one world, and the stage's own task at least one."""
         check_finite("config rehearsal", self.rehearsal, 0.0, 1.0, hi_open=True)
         for task in self.rehearsal_tasks:
-            check_choice("config rehearsal_tasks task", task, tuple(t for t in REHEARSABLE if t not in self.tasks))
+            allowed = tuple(t for t in REHEARSABLE if t not in self.tasks)
+            check_choice("config rehearsal_tasks task", task, allowed)
         if len(set(self.rehearsal_tasks)) != len(self.rehearsal_tasks):
             raise ValueError(f"config rehearsal_tasks {list(self.rehearsal_tasks)} names a task twice")
         if not self.rehearsal:

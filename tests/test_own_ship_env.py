@@ -23,7 +23,7 @@ def test_every_task_has_a_registered_id():
     assert "marine_zoo/TaskImazu-v0" in benchmarks and "marine_zoo/TaskCoast-v0" in benchmarks
 
 
-@pytest.mark.parametrize("env_id", ["marine_zoo/TaskImazu-v0", "marine_zoo/TaskCoast-v0", "marine_zoo/TaskEmpty-v0"])
+@pytest.mark.parametrize("env_id", [f"marine_zoo/Task{name}-v0" for name in ("Imazu", "Coast", "Empty")])
 def test_the_benchmark_tasks_pass_gymnasiums_checker(env_id):
     check_env(gym.make(env_id).unwrapped, skip_render_check=True)
 

@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 import marine_zoo
-
 from agents import DQNAgent, evaluate
 from agents.batched_run import BatchedRun
 from curriculum import cli
@@ -40,10 +39,10 @@ TINY = {
         ({"rehearsal": 0.95}, "rehearsal = 0.95 of 8 worlds is 8: it must leave the stage's own task"),
         ({"rehearsal_tasks": ["Coast"]}, "unknown config rehearsal_tasks task 'Coast'; allowed: 'B', 'D', "),
         ({"rehearsal_tasks": ["A"]}, "unknown config rehearsal_tasks task 'A'"),  # a stage of the plan
-        ({"rehearsal_tasks": ["Empty", "Empty"]}, r"config rehearsal_tasks \['Empty', 'Empty'\] names a task "),
+        ({"rehearsal_tasks": ["Empty", "Empty"]}, r"rehearsal_tasks \['Empty', 'Empty'\] names a task "),
         ({"rehearsal": 0.0, "rehearsal_tasks": ["Empty"]}, r"rehearsal = 0 gives none: set rehearsal > 0"),
-        ({"rehearsal": 0.125, "rehearsal_tasks": ["Empty"]}, "of 8 worlds is 1: .* the last stage's 2 rehearsed "
-                                                             r"tasks \(earlier ones and rehearsal_tasks\)"),
+        ({"rehearsal": 0.125, "rehearsal_tasks": ["Empty"]},
+         r"of 8 worlds is 1: .* the last stage's 2 rehearsed tasks \(earlier ones and rehearsal_tasks\)"),
     ],
 )  # fmt: skip
 def test_a_bad_rehearsal_is_refused_naming_the_value(changes, message):

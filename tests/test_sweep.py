@@ -128,7 +128,7 @@ def test_a_sweep_grows_by_seeds_keeping_its_trials_and_refuses_any_other_change(
     assert json.loads((out / "sweep.json").read_text())["seeds"] == [0, 1]
     assert [r["trial"] for r in csv.DictReader(open(out / "results.csv"))] == ["000-s0", "000-s1"]
     for change, message in (
-        (("seeds = [0, 1]", "seeds = [1]"), "(differs in ['seeds']) (seeds may only grow: [0, 1] -> [1] drops"),
+        (("seeds = [0, 1]", "seeds = [1]"), "(differs in ['seeds']) (seeds may only grow: [0, 1] -> [1]"),
         (("steps = 400", "steps = 500"), "another config (differs in ['base']); choose another --out"),
     ):
         cfg.write_text(one_lr.replace(*change))

@@ -1,5 +1,6 @@
 """`marine-zoo benchmark imazu [POLICY]` and `benchmark encounters FILE_OR_DIR [POLICY]`: a policy on the 22
-Imazu encounter situations, or on traffic situation files, judged by COLREG.
+Imazu encounter situations, or on traffic situation files, judged by COLREG; `benchmark seas POLICY`: a policy
+on every sea it can observe (`curriculum.seas`).
 
 ::
 
@@ -39,7 +40,9 @@ from matplotlib.patches import Circle, Rectangle
 
 from agents import DQNAgent
 from agents.policies import NAMED_REFERENCES, reference_policy
-from curriculum.commands import add_obs, checkpoint_argument, non_negative_int
+from curriculum import seas
+from curriculum.commands import add_obs, checkpoint_argument, non_negative_int, positive_int
+from curriculum.seas import SEAS
 from marine_zoo import OwnShipEnv
 from marine_zoo.behaviors import BEHAVIORS
 from marine_zoo.colreg import CODES
@@ -80,6 +83,14 @@ def register(subparsers) -> None:
     _add_policy(p)
     _add_options(p, "encounters", "situation")
     p.set_defaults(func=run_encounters)
+    p = benchmarks.add_parser("seas", help="a policy on every sea it can observe: A-D, Large, Coast, ...")
+    p.add_argument("policy", metavar="POLICY", help="a checkpoint file, run directory or zoo:NAME")
+    p.add_argument("--seas", default=",".join(SEAS), help=f"comma-separated, of {', '.join(SEAS)} (all)")
+    p.add_argument("--episodes", type=positive_int, default=200,
+                   help="episodes per sea, seeds 0.. (Imazu: its 22 cases; default: 200)")  # fmt: skip
+    p.add_argument("--out", type=Path, default=Path("seas"), help="output directory (default: seas)")
+    add_obs(p, help="the checkpoint's observation type (default: a run directory's, else kinematics)")
+    p.set_defaults(func=seas.run)
 
 
 def _add_policy(p: argparse.ArgumentParser) -> None:

@@ -1,8 +1,9 @@
 """`marine-zoo zoo`: the policies shipped with the package (`agents.zoo`), with their documented scores.
 
 Each policy's row is followed by the planner's and the straight policy's on the same evaluation seeds;
-every score carries its 95% interval. A listed name is what ``zoo:NAME`` means to the commands that load
-a policy (``marine-zoo evaluate zoo:D``) and what ``agents.pretrained(NAME)`` loads.
+every score carries its 95% interval. A policy scored on every sea (the generalist) gets that table too.
+A listed name is what ``zoo:NAME`` means to the commands that load a policy (``marine-zoo evaluate
+zoo:D``) and what ``agents.pretrained(NAME)`` loads.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from __future__ import annotations
 import argparse
 
 from agents import zoo
+from curriculum.seas import format_table as format_seas
 
 from ..manager import markdown_table
 
@@ -46,6 +48,11 @@ def run(args: argparse.Namespace) -> int:
           f"{evaluation['seed']}..{evaluation['seed'] + evaluation['episodes'] - 1}, 95% intervals "
           f"(`{evaluation['command']}`)\n")  # fmt: skip
     print(markdown_table(HEADER, rows(index)))
+    for name, e in index["policies"].items():
+        if "seas" in e:  # the generalist: every sea it can observe (`marine-zoo benchmark seas`)
+            episodes = evaluation["episodes"]
+            print(f"\n{name} on every sea it can observe ({episodes} episodes a sea; Imazu: its 22 cases):\n")
+            print(format_seas(e["seas"]))
     print("\nTrained with:")
     for name, e in index["policies"].items():
         print(f"  {name}: {e['train_command']}")

@@ -1,42 +1,37 @@
 """One policy on every sea it can observe (issue 27, "One policy for every sea"): the paper's tasks A-D, their
 Large twins, Coast, an empty sea, the 22 Imazu situations and Task D with learning targets, the policy
-sailing every learning ship. Writes OUT/every-sea.json and prints the table; the target is >= 0.95 on each.
+sailing every learning ship. ``marine-zoo benchmark seas POLICY`` prints the table and writes
+DIR/seas.json; the target is >= 0.95 on each, and every one of Imazu's 22 cases.
 
-    .venv/bin/python benchmarks/every_sea.py zoo:D --episodes 200 --out docs/results/generalist/zoo-D
-    .venv/bin/python benchmarks/every_sea.py runs/generalist-s0 --seas A,D,Imazu
+    marine-zoo benchmark seas zoo:generalist --episodes 500 --out seas
+    marine-zoo benchmark seas runs/gen/stages/DLarge --seas A,D,Imazu
 
-POLICY is a checkpoint file, a run directory (a curriculum run's final stage is its last policy) or
-``zoo:NAME``. Each sea's score is its success rate:
+Each sea's score is its success rate:
 
 | sea | what is played | success |
 |---|---|---|
-| A-D, ALarge-DLarge, Coast | the evaluation protocol (`agents.evaluate`), seeds 0..episodes-1 | goal reached |
-| Empty | `TaskSpec("Empty")`: no obstacle, no target, the tasks' start and goal | goal reached |
-| Imazu | the 22 cases once each (`marine-zoo benchmark imazu`'s episodes, constant traffic) | cases solved / 22 |
-| Multi | Task D, its 2 targets learning ships sailed by the policy (`agents.multi.multi_ship_env`) | per-ship success |
+| A-D, ALarge-DLarge, Coast | the evaluation protocol (`agents.evaluate`), seeds 0..episodes-1 | goal |
+| Empty | open water (`BENCHMARK_TASKS["Empty"]`): no obstacle or target, the tasks' start and goal | goal |
+| Imazu | the 22 cases once each (`marine-zoo benchmark imazu`'s episodes, constant traffic) | cases solved |
+| Multi | Task D, its 2 targets learning ships, every ship sailed by the policy (`multi_ship_env`) | a ship |
 
 Beside the policy on every sea but Multi: the planner and straight on the same episodes (Multi: every ship
-sailing straight), so a score reads against what a privileged search and doing nothing achieve.
+sailing straight), so a score reads against what a privileged search and doing nothing achieve. The zoo's
+generalist documents its scores (agents/zoo/zoo.json, ``seas``), and ``marine-zoo zoo`` prints them.
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 SEAS = ("A", "B", "C", "D", "ALarge", "BLarge", "CLarge", "DLarge", "Coast", "Empty", "Imazu", "Multi")
+#: the success a generalist must reach on every sea (issue 27), and on Imazu all of its cases
 TARGET = 0.95
 
 
-def sea_spec(sea: str):
-    """The task a sea is played on: a name the env knows, or the empty sea's TaskSpec."""
-    from marine_zoo.spec import TaskSpec
-
-    return TaskSpec("Empty") if sea == "Empty" else sea
+def meets_target(sea: str, scores: dict) -> bool:
+    return scores["solved"] == scores["cases"] if sea == "Imazu" else scores["success"] >= TARGET
 
 
 def protocol(policy, sea: str, env_kwargs: dict, episodes: int) -> dict:
@@ -44,7 +39,7 @@ def protocol(policy, sea: str, env_kwargs: dict, episodes: int) -> dict:
     from agents.evaluation import evaluate_with_references
     from marine_zoo import OwnShipEnv
 
-    env = OwnShipEnv(task=sea_spec(sea), **env_kwargs)
+    env = OwnShipEnv(task=sea, **env_kwargs)
     results = evaluate_with_references(policy, env, episodes, seed=0, name="policy")
     return {name: _scores(r) for name, r in results.items() if name != "random"}
 
@@ -52,7 +47,8 @@ def protocol(policy, sea: str, env_kwargs: dict, episodes: int) -> dict:
 def imazu(policy, env_kwargs: dict) -> dict:
     """The 22 Imazu cases, one greedy episode each (the benchmark's), for the policy, planner and straight."""
     from curriculum.commands.benchmark import play
-    from marine_zoo.scenarios import IMAZU_CASES, imazu as imazu_case
+    from marine_zoo.scenarios import IMAZU_CASES
+    from marine_zoo.scenarios import imazu as imazu_case
 
     out = {}
     for name, agent in (("policy", policy), ("planner", None), ("straight", None)):
@@ -99,7 +95,8 @@ def every_sea(policy, env_kwargs: dict, seas=SEAS, episodes: int = 200, progress
 
 
 def format_table(results: dict) -> str:
-    lines = ["| sea | policy | planner | straight | >= 0.95 |", "|---|---|---|---|---|"]
+    lines = ["| sea | policy | planner | straight | target met (>= 0.95; Imazu 22/22) |",
+             "|---|---|---|---|---|"]
     for sea, r in results.items():
         cells = []
         for name in ("policy", "planner", "straight"):
@@ -110,43 +107,35 @@ def format_table(results: dict) -> str:
                 cells.append(f"{x['solved']}/{x['cases']}")
             else:
                 cells.append(f"{x['success']:.3f} [{x['lo']:.3f}, {x['hi']:.3f}]")
-        ok = "yes" if r["policy"]["success"] >= TARGET else "**no**"
+        ok = "yes" if meets_target(sea, r["policy"]) else "**no**"
         lines.append(f"| {sea} | " + " | ".join(cells) + f" | {ok} |")
     return "\n".join(lines)
 
 
-def main(argv=None) -> int:
+def run(args: argparse.Namespace) -> int:
+    """``marine-zoo benchmark seas``: the table, and DIR/seas.json with every sea's scores."""
+    import torch
+
     from agents import DQNAgent
     from curriculum.commands import checkpoint_argument
     from marine_zoo import OwnShipEnv
     from marine_zoo.fileio import write_json
     from marine_zoo.validation import check_choice
 
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("policy", help="a checkpoint file, run directory or zoo:NAME")
-    p.add_argument("--seas", default=",".join(SEAS), help=f"comma-separated, of {', '.join(SEAS)}")
-    p.add_argument("--episodes", type=int, default=200, help="episodes per sea (Imazu: its 22 cases)")
-    p.add_argument("--out", type=Path, default=None, help="write OUT/every-sea.json")
-    args = p.parse_args(argv)
     seas = [s.strip() for s in args.seas.split(",")]
     for s in seas:
         check_choice("--seas sea", s, SEAS)
-    import torch
-
-    torch.set_num_threads(1)
     checkpoint = checkpoint_argument(args.policy, "POLICY")
     trained = checkpoint.trained
-    env_kwargs = {"obs_type": trained.get("obs", "kinematics"), "reward": trained.get("reward", "typical")}
+    env_kwargs = {"obs_type": args.obs or trained.get("obs", "kinematics"),
+                  "reward": trained.get("reward", "typical")}  # fmt: skip
+    torch.set_num_threads(1)
     policy = DQNAgent.load(checkpoint.path, env=OwnShipEnv(task="D", **env_kwargs), device="cpu")
     results = every_sea(policy, env_kwargs, seas, args.episodes)
     print(f"\n{args.policy} on every sea ({args.episodes} episodes a sea; Imazu: its 22 cases)\n")
     print(format_table(results))
-    if args.out is not None:
-        args.out.mkdir(parents=True, exist_ok=True)
-        write_json(args.out / "every-sea.json", {"policy": args.policy, "episodes": args.episodes,
-                                                  "target": TARGET, "seas": results})  # fmt: skip
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_json(args.out / "seas.json", {"policy": args.policy, "episodes": args.episodes, "target": TARGET,
+                                        "seas": results})  # fmt: skip
+    print(f"\nwrote {args.out / 'seas.json'}")
     return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

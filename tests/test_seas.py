@@ -1,0 +1,52 @@
+"""`marine-zoo benchmark seas` (curriculum.seas): one policy scored on every sea it can observe, the
+generalist's yardstick."""
+
+import json
+
+from agents.policies import StraightPolicy
+from curriculum import seas
+from curriculum.cli import main
+from curriculum.commands.benchmark import play
+from marine_zoo.scenarios import IMAZU_CASES, imazu
+
+
+def test_every_sea_scores_a_policy_beside_the_references_on_the_same_episodes():
+    kwargs = {"obs_type": "kinematics", "reward": "typical"}
+    results = seas.every_sea(StraightPolicy(), kwargs, ("Empty", "A", "Imazu", "Multi"), 6,
+                                  progress=lambda line: None)  # fmt: skip
+    # sailing straight on open water reaches the goal every time, as the straight reference does
+    assert results["Empty"]["policy"]["success"] == results["Empty"]["straight"]["success"] == 1.0
+    assert results["A"]["policy"] == results["A"]["straight"]  # the same policy on the same starts
+    assert results["A"]["planner"]["success"] == 1.0
+    # Imazu: every case once, as `marine-zoo benchmark imazu straight` plays it
+    straight = results["Imazu"]["policy"]
+    ends = {c: play(imazu(c), StraightPolicy(), _args(), {**kwargs, "task": "Imazu"}, None, c, "")["event"]
+            for c in IMAZU_CASES}  # fmt: skip
+    assert straight["cases"] == 22 and straight["solved"] == sum(e == "goal" for e in ends.values())
+    assert straight["failed"] == {c: e for c, e in ends.items() if e != "goal"}
+    assert results["Imazu"]["planner"]["solved"] == 22
+    # Multi: every ship sailed by the policy; sailing straight, that is the straight reference
+    assert results["Multi"]["policy"]["success"] == results["Multi"]["straight"]["success"]
+    table = seas.format_table(results)
+    assert "| Empty | 1.000 [" in table and f"| Imazu | {straight['solved']}/22 | 22/22 |" in table
+    assert table.count("**no**") == sum(r["policy"]["success"] < 0.95 for r in results.values())
+    assert seas.meets_target("Imazu", {"solved": 22, "cases": 22, "success": 1.0})
+    assert not seas.meets_target("Imazu", {"solved": 21, "cases": 22, "success": 21 / 22})  # 0.955
+
+
+def test_the_command_writes_the_table_and_seas_json_and_refuses_an_unknown_sea(tmp_path, capsys):
+    command = ["benchmark", "seas", "zoo:D", "--seas", "Empty,C", "--episodes", "4"]
+    assert main([*command, "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "zoo:D on every sea (4 episodes a sea" in out and "| Empty | " in out and "| C | " in out
+    saved = json.loads((tmp_path / "seas.json").read_text())
+    assert (saved["policy"], saved["episodes"], set(saved["seas"])) == ("zoo:D", 4, {"Empty", "C"})
+    assert main(["benchmark", "seas", "zoo:D", "--seas", "A,E", "--out", str(tmp_path / "no")]) == 2
+    assert "unknown --seas sea 'E'; allowed: 'A', 'B'" in capsys.readouterr().err
+    assert not (tmp_path / "no").exists()
+
+
+def _args():
+    import argparse
+
+    return argparse.Namespace(policy="straight", seed=0)
