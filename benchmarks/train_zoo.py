@@ -46,6 +46,8 @@ from agents.zoo import (  # noqa: E402  (after the path)
 ZOO = {"A": ("A", 1_500_000), "B": ("B", 1_500_000), "C": ("C", 3_000_000), "D": ("D", 15_000_000),
        "generalist": ("D", None)}  # fmt: skip
 GENERALIST_CONFIG = "curriculum/configs/generalist.toml"
+#: episodes of each sea of the generalist's ``seas`` (the planner beside it on 12 seas is the slow part)
+SEAS_EPISODES = 200
 PRESET, OBS, REWARD = "pqn", "kinematics", "typical"
 #: DQNConfig overrides of the preset: a discount of 0.97 takes shorter ways round than the preset's 0.99
 #: (docs/results/efficiency); the generalist's config sets the same
@@ -84,7 +86,7 @@ def build(name: str, seed: int, runs: Path, out: Path, episodes: int) -> dict:
     """Train ``name`` into runs/NAME, ship its weights as out/NAME.pt and return its index entry."""
     import torch
 
-    from agents import evaluate_with_references
+    from agents import TransferConfig, evaluate_with_references
     from curriculum.run_spec import make_env
 
     task = ZOO[name][0]
@@ -96,6 +98,8 @@ def build(name: str, seed: int, runs: Path, out: Path, episodes: int) -> dict:
     env = make_env(task, obs_type=OBS, reward=REWARD)
     torch.set_num_threads(1)
     agent, steps = trained_policy(name, runs / name, env)
+    # the policy alone: a curriculum stage's student carries its expert's network, which acting never uses
+    agent.expert, agent.transfer = None, TransferConfig()
     agent.save(out / f"{name}.pt", include_replay=False)
     results = evaluate_with_references(agent, env, episodes, seed=0, name="policy")
     scores = {who: {s: results[who].to_dict()[s] for s in SCORES} for who in SCORED}
@@ -105,7 +109,8 @@ def build(name: str, seed: int, runs: Path, out: Path, episodes: int) -> dict:
     if name == "generalist":
         from curriculum.seas import every_sea
 
-        entry["seas"] = every_sea(agent, {"obs_type": OBS, "reward": REWARD}, episodes=episodes)
+        seas = every_sea(agent, {"obs_type": OBS, "reward": REWARD}, episodes=SEAS_EPISODES)
+        entry["seas"], entry["seas_episodes"] = seas, SEAS_EPISODES
     return entry
 
 

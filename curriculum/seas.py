@@ -97,7 +97,8 @@ def every_sea(policy, env_kwargs: dict, seas=SEAS, episodes: int = 200, progress
 def format_table(results: dict) -> str:
     lines = ["| sea | policy | planner | straight | target met (>= 0.95; Imazu 22/22) |",
              "|---|---|---|---|---|"]
-    for sea, r in results.items():
+    # in SEAS' order (a results dict read back from JSON has its keys sorted)
+    for sea, r in sorted(results.items(), key=lambda item: SEAS.index(item[0])):
         cells = []
         for name in ("policy", "planner", "straight"):
             x = r.get(name)

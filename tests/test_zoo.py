@@ -11,6 +11,7 @@ import torch
 
 from agents import DQNAgent, evaluate, pretrained, zoo
 from agents.stats import Estimate
+from curriculum import seas
 from curriculum.cli import main
 from curriculum.run_spec import make_env
 
@@ -61,7 +62,8 @@ def test_the_documented_scores_sit_beside_the_references_on_the_same_seeds():
 
 
 def test_an_unknown_name_is_refused_with_the_allowed_ones():
-    with pytest.raises(ValueError, match=r"unknown pretrained policy 'nope'; allowed: A, B, C, D"):
+    allowed = r"unknown pretrained policy 'nope'; allowed: A, B, C, D, generalist$"
+    with pytest.raises(ValueError, match=allowed):
         pretrained("nope")
 
 
@@ -114,16 +116,16 @@ def test_train_takes_a_zoo_name_as_its_expert(tmp_path, capsys):
     assert all(torch.equal(held[k], v) for k, v in shipped.items())
     assert main(args("zoo:C", out)) == 0  # the same command again: the run is done, nothing is retrained
     assert main(args("zoo:nope", tmp_path / "e")) == 2
-    assert "unknown pretrained policy 'nope'; allowed: A, B, C, D" in capsys.readouterr().err
+    assert "unknown pretrained policy 'nope'; allowed: A, B, C, D, generalist" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("command", [["evaluate"], ["benchmark", "imazu"], ["record"]])
 def test_a_bad_checkpoint_argument_is_named(command, capsys, tmp_path):
     assert main([*command, "zoo:nope"]) == 2
-    assert "unknown pretrained policy 'nope'; allowed: A, B, C, D" in capsys.readouterr().err
+    assert "unknown pretrained policy 'nope'; allowed: A, B, C, D, generalist" in capsys.readouterr().err
     assert main([*command, str(tmp_path / "missing.pt")]) == 2
     err = capsys.readouterr().err
-    assert "is neither" in err and "a shipped policy zoo:NAME (A, B, C, D)" in err
+    assert "is neither" in err and "a shipped policy zoo:NAME (A, B, C, D, generalist)" in err
 
 
 def test_the_zoo_command_lists_every_entry(capsys):
@@ -134,4 +136,25 @@ def test_the_zoo_command_lists_every_entry(capsys):
         assert f"| {name} " in out and e["train_command"] in out
         success = e["scores"]["policy"]["success_rate"]
         assert f"{success['value']:.3f} [{success['lo']:.3f}, {success['hi']:.3f}]" in out
-    assert out.count("| planner ") == out.count("| straight ") == len(NAMES)
+    table = out.split(" on every sea ")[0]  # the generalist's seas table follows the zoo's
+    assert table.count("| planner ") == table.count("| straight ") == len(NAMES)
+
+
+def test_the_generalist_is_its_curriculums_last_stage_scored_on_every_sea(capsys):
+    """One policy for every sea (docs/zoo.md, "The generalist"): the last stage of the generalist curriculum,
+    its documented scores on every sea of `marine-zoo benchmark seas`; re-measured on the sea that only the
+    rehearsal teaches (open water, 40 episodes) and on the 22 Imazu cases it holds what it documents."""
+    e = zoo.entry("generalist")
+    command = "marine-zoo curriculum run curriculum/configs/generalist.toml --seed 0 --out runs/zoo/"
+    assert e["train_command"].startswith(command)
+    assert (e["task"], e["obs"], e["preset"]) == ("D", "kinematics", "pqn")
+    assert set(e["seas"]) == set(seas.SEAS) and e["seas_episodes"] == 200
+    again = seas.every_sea(pretrained("generalist"), {"obs_type": "kinematics", "reward": "typical"},
+                           ("Empty", "Imazu"), zoo.CHECK_EPISODES, progress=lambda line: None)  # fmt: skip
+    assert again["Empty"]["policy"]["success"] >= e["seas"]["Empty"]["policy"]["lo"]
+    # one greedy episode a case: another CPU's last bits may flip one case, not more
+    assert abs(again["Imazu"]["policy"]["solved"] - e["seas"]["Imazu"]["policy"]["solved"]) <= 1
+    assert main(["zoo"]) == 0
+    out = capsys.readouterr().out
+    assert "generalist on every sea it can observe (200 episodes a sea; Imazu: its 22 cases)" in out
+    assert "| Empty | " in out and "| Multi | " in out

@@ -50,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
     print(markdown_table(HEADER, rows(index)))
     for name, e in index["policies"].items():
         if "seas" in e:  # the generalist: every sea it can observe (`marine-zoo benchmark seas`)
-            episodes = evaluation["episodes"]
+            episodes = e["seas_episodes"]
             print(f"\n{name} on every sea it can observe ({episodes} episodes a sea; Imazu: its 22 cases):\n")
             print(format_seas(e["seas"]))
     print("\nTrained with:")
