@@ -46,16 +46,14 @@ def protocol(policy, sea: str, env_kwargs: dict, episodes: int) -> dict:
 
 def imazu(policy, env_kwargs: dict) -> dict:
     """The 22 Imazu cases, one greedy episode each (the benchmark's), for the policy, planner and straight."""
-    from curriculum.commands.benchmark import play
+    from curriculum.judged_episode import play
     from marine_zoo.scenarios import IMAZU_CASES
     from marine_zoo.scenarios import imazu as imazu_case
 
     out = {}
-    for name, agent in (("policy", policy), ("planner", None), ("straight", None)):
-        args = argparse.Namespace(policy=name, seed=0)
-        kwargs = {**env_kwargs, "task": "Imazu"}
-        ends = [play(imazu_case(c), agent, args, kwargs, None, c, f"Imazu case {c}")["event"]
-                for c in IMAZU_CASES]  # fmt: skip
+    kwargs = {**env_kwargs, "task": "Imazu"}
+    for name, who in (("policy", policy), ("planner", "planner"), ("straight", "straight")):
+        ends = [play(imazu_case(c), who, kwargs)["event"] for c in IMAZU_CASES]
         solved = [c for c, e in zip(IMAZU_CASES, ends) if e == "goal"]
         out[name] = {"success": len(solved) / len(ends), "solved": len(solved), "cases": len(ends),
                      "failed": {c: e for c, e in zip(IMAZU_CASES, ends) if e != "goal"}}  # fmt: skip

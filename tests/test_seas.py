@@ -6,7 +6,7 @@ import json
 from agents.policies import StraightPolicy
 from curriculum import seas
 from curriculum.cli import main
-from curriculum.commands.benchmark import play
+from curriculum.judged_episode import play
 from marine_zoo.scenarios import IMAZU_CASES, imazu
 
 
@@ -20,8 +20,7 @@ def test_every_sea_scores_a_policy_beside_the_references_on_the_same_episodes():
     assert results["A"]["planner"]["success"] == 1.0
     # Imazu: every case once, as `marine-zoo benchmark imazu straight` plays it
     straight = results["Imazu"]["policy"]
-    ends = {c: play(imazu(c), StraightPolicy(), _args(), {**kwargs, "task": "Imazu"}, None, c, "")["event"]
-            for c in IMAZU_CASES}  # fmt: skip
+    ends = {c: play(imazu(c), "straight", {**kwargs, "task": "Imazu"})["event"] for c in IMAZU_CASES}
     assert straight["cases"] == 22 and straight["solved"] == sum(e == "goal" for e in ends.values())
     assert straight["failed"] == {c: e for c, e in ends.items() if e != "goal"}
     assert results["Imazu"]["planner"]["solved"] == 22
@@ -45,8 +44,3 @@ def test_the_command_writes_the_table_and_seas_json_and_refuses_an_unknown_sea(t
     assert "unknown --seas sea 'E'; allowed: 'A', 'B'" in capsys.readouterr().err
     assert not (tmp_path / "no").exists()
 
-
-def _args():
-    import argparse
-
-    return argparse.Namespace(policy="straight", seed=0)

@@ -39,18 +39,18 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
 from agents import DQNAgent
-from agents.policies import NAMED_REFERENCES, reference_policy
+from agents.policies import NAMED_REFERENCES
 from curriculum import seas
 from curriculum.commands import add_obs, checkpoint_argument, non_negative_int, positive_int
+from curriculum.judged_episode import play
 from curriculum.seas import SEAS
 from marine_zoo import OwnShipEnv
 from marine_zoo.behaviors import BEHAVIORS
 from marine_zoo.colreg import CODES
 from marine_zoo.fileio import write_json
-from marine_zoo.recording.env_wrappers import RecordEpisodes
 from marine_zoo.recording.layout import blueprint, observation_kind
 from marine_zoo.recording.writer import Recording
-from marine_zoo.rule_scores import RULES, Track, mean_scores, score_episode
+from marine_zoo.rule_scores import RULES, mean_scores
 from marine_zoo.scenarios import IMAZU_CASES, IMAZU_TASK, imazu
 from marine_zoo.traffic_import import load_situations
 
@@ -187,7 +187,8 @@ def run_encounters(args: argparse.Namespace) -> int:
     results = []
     with _episodes(args, "encounters") as (agent, env_kwargs, recording):
         for k, s in enumerate(situations, start=1):
-            outcome = play(s.scenario, agent, args, env_kwargs, recording, k, f"traffic situation {s.name}")
+            outcome = play(s.scenario, agent or args.policy, env_kwargs, args.seed, recording, k,
+                           f"traffic situation {s.name}")
             scale = {"metres_per_px": s.metres_per_px, "seconds_per_step": s.seconds_per_step,
                      "meeting_steps": s.meeting_steps}  # fmt: skip
             results.append({"file": s.name, "title": s.title, **outcome, "scale": scale, "ships": s.ships,
@@ -209,52 +210,9 @@ def run_encounters(args: argparse.Namespace) -> int:
 def run_case(case: int, agent, args: argparse.Namespace, env_kwargs: dict, recording) -> dict:
     """One greedy episode of ``case``: its end, compliance and every ship's trajectory."""
     scenario = imazu(case, behavior=args.traffic, mirrored=args.mirror)
-    outcome = play(scenario, agent, args, env_kwargs, recording, case, f"Imazu case {case}")
+    label = f"Imazu case {case}"
+    outcome = play(scenario, agent or args.policy, env_kwargs, args.seed, recording, case, label)
     return {"case": case, "targets": target_headings(case, args.mirror), **outcome}
-
-
-def play(scenario: dict, agent, args: argparse.Namespace, env_kwargs: dict, recording, episode: int,
-         label: str) -> dict:  # fmt: skip
-    """One greedy episode of ``scenario`` (``agent``, else the reference policy ``args.policy``): the own
-    ship's situation with each target, its end, compliance, rule scores and every ship's trajectory."""
-    base = OwnShipEnv(**env_kwargs)
-    env = base
-    if recording is not None:
-        env = RecordEpisodes(base, recording, first_episode=episode, label=label)
-    policy = agent or reference_policy(args.policy, base, seed=args.seed)
-    obs, _ = env.reset(seed=args.seed, options={"scenario": scenario})
-    ships = base.par.world.ships
-    tracks = [[] for _ in ships]  # per ship its [x, y, heading, speed] while in the water
-
-    def record():
-        for s, track in zip(ships, tracks):
-            if s.alive:
-                track.append([s.x, s.y, s.heading, s.speed])
-            elif s.index == 0:  # taken out of the water at the end, its speed zeroed: keep the one it sailed
-                track.append([s.x, s.y, s.heading, track[-1][3]])
-
-    record()
-    done = False
-    while not done:
-        obs, _, terminated, truncated, info = env.step(policy.predict(obs, deterministic=True))
-        done = terminated or truncated
-        record()
-    compliance = info["compliance"]
-    judged = [t["compliant"] for t in compliance["targets"].values() if t["compliant"] is not None]
-    own, *targets = (Track.from_rows(rows, s.radius) for rows, s in zip(tracks, ships))
-    rules = score_episode(own, {f"target_{i}": t for i, t in enumerate(targets)})
-    return {
-        "situations": [t["situation"] for t in compliance["targets"].values()],
-        "event": info["event"],
-        "steps": info["steps"],
-        "min_distance": info["min_distance"],
-        "compliant": sum(judged),
-        "judged": len(judged),
-        "first_manoeuvre": compliance["first_manoeuvre"],
-        "compliance": compliance,
-        "rule_scores": rules,
-        "tracks": tracks,
-    }
 
 
 def target_headings(case: int, mirrored: bool) -> list:
