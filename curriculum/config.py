@@ -24,7 +24,7 @@ from agents.transfer import PLANNER
 from curriculum.manager import DEFAULT_POLICY, PolicyRow, check_policy
 from curriculum.metric import PAPER_WEIGHTS, check_weights
 from curriculum.run_spec import env_kwargs
-from marine_zoo.spec import TASKS
+from marine_zoo.spec import BATCHED_TASKS, TASKS
 from marine_zoo.validation import (
     check_bool,
     check_choice,
@@ -44,8 +44,8 @@ DEFAULT_CONFIG = Path(__file__).parent / "configs" / "default.toml"
 #: what drives a stage's target ships (``targets``): the task's scripted traffic, the student, or an expert
 SCRIPTED, SELF, EXPERT_PREFIX = "scripted", "self", "expert:"
 TARGET_MODES = (SCRIPTED, SELF, f"{EXPERT_PREFIX}<task>")
-#: the tasks a stage can rehearse: those the batched env runs (circle worlds with random starts)
-REHEARSABLE = (*TASKS, "Empty")
+#: the tasks a stage can rehearse: those the batched env runs (`marine_zoo.spec.BATCHED_TASKS`)
+REHEARSABLE = BATCHED_TASKS
 
 
 @dataclass(frozen=True)
@@ -107,7 +107,8 @@ class CurriculumConfig:
         tasks = self.tasks.split(",") if isinstance(self.tasks, str) else self.tasks
         set_(self, "tasks", tuple(t.strip() if isinstance(t, str) else t for t in tasks))
         extra = self.rehearsal_tasks
-        set_(self, "rehearsal_tasks", tuple(extra.split(",") if isinstance(extra, str) else extra))
+        extra = extra.split(",") if isinstance(extra, str) else extra
+        set_(self, "rehearsal_tasks", tuple(t.strip() if isinstance(t, str) else t for t in extra))
         if not self.tasks:
             raise ValueError("tasks must name at least one task")
         for t in self.tasks:

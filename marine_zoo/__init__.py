@@ -18,7 +18,16 @@ import types
 import gymnasium as gym
 
 from marine_zoo.lazy import lazy_names
-from marine_zoo.spec import ACTIONS, BENCHMARK_TASKS, DYNAMICS, STRAIGHT_ACTION, TASKS, TaskSpec, get_task
+from marine_zoo.spec import (
+    ACTIONS,
+    BATCHED_TASKS,
+    BENCHMARK_TASKS,
+    DYNAMICS,
+    STRAIGHT_ACTION,
+    TASKS,
+    TaskSpec,
+    get_task,
+)
 
 #: the public names loaded on first use, and the module of each
 _LAZY = {
@@ -35,6 +44,7 @@ _LAZY = {
 
 __all__ = [
     "ACTIONS",
+    "BATCHED_TASKS",
     "BENCHMARK_TASKS",
     "DYNAMICS",
     "STRAIGHT_ACTION",
@@ -87,8 +97,8 @@ def register_envs() -> None:
     for name in (*TASKS, *BENCHMARK_TASKS):
         env_id = f"marine_zoo/Task{name}-v0"
         if env_id not in gym.registry:
-            # `gymnasium.make_vec` builds the batched env of the tasks it runs (A-D and their Large twins)
-            vector = "marine_zoo.vector:MarineZooVectorEnv" if name in TASKS else None
+            # `gymnasium.make_vec` builds the batched env of the tasks it runs (A-D, their Large twins, Empty)
+            vector = "marine_zoo.vector:MarineZooVectorEnv" if name in BATCHED_TASKS else None
             gym.register(env_id, entry_point="marine_zoo.own_ship:OwnShipEnv", vector_entry_point=vector,
                          kwargs={"task": name}, disable_env_checker=True)  # fmt: skip
 

@@ -348,6 +348,26 @@ class TaskSpec:
         n_obstacles = self.n_obstacles + len(self.fixed_obstacles)
         return max(STATE_SHIPS, 1 + self.n_targets), max(STATE_OBSTACLES, n_obstacles)
 
+    def batch_refusal(self) -> str | None:
+        """Why the batched env (`marine_zoo.vector`) cannot run this task, or None where it can: circle worlds
+        with random starts and ``constant`` targets. One test for every place that asks (the batched env,
+        the Gymnasium ids' ``make_vec`` entry points, the tasks a curriculum can rehearse)."""
+        name = repr(self.name)
+        if self.fixed_obstacles:
+            return f"task {name} has fixed obstacles (polygons, segments); the batched env has circles only"
+        if self.n_targets and self.target_behavior != "constant":
+            behavior = repr(self.target_behavior)
+            return f"task {name}'s targets are {behavior}; the batched env runs 'constant' ones only"
+        if self.name == "Imazu":
+            return "task 'Imazu' starts from its encounter scenarios; use the single env"
+        if self.encounters:
+            return (
+                f"task {name} draws encounter situations (marine_zoo.encounters), which the batched env's "
+                "random starts do not; use the single env "
+                "(gymnasium.make_vec(..., vectorization_mode='sync'))"
+            )
+        return None
+
     def replace(self, **changes) -> TaskSpec:
         """A copy with some fields changed (unknown fields raise ValueError)."""
         known = {f.name for f in fields(self)}
@@ -434,6 +454,9 @@ BENCHMARK_TASKS: dict[str, TaskSpec] = {
     ),
 }
 
+
+#: the named tasks the batched env runs (`TaskSpec.batch_refusal`): the paper's, their Large twins and Empty
+BATCHED_TASKS = tuple(n for n, t in {**TASKS, **BENCHMARK_TASKS}.items() if t.batch_refusal() is None)
 
 #: the tasks a policy can be trained, evaluated and recorded on by name (Imazu needs a case: `imazu_case`)
 POLICY_TASKS = (*TASKS, "Empty", "Coast", "Encounters")

@@ -17,9 +17,9 @@ The world procedures themselves (start, motion and boundary, contacts and events
 those the single env's circle worlds step through (`marine_zoo.kernels`: `_start_ships`, `_move_ship`,
 `_outcome`, `_observe`); what the batch adds is the loop over N worlds, their counters and autoresets.
 
-- **Tasks**: ships and circle obstacles with ``constant`` traffic: A-D and their Large twins, or a
-  `TaskSpec` like them. Not ``Coast`` (polygons), ``Imazu`` (scenarios), ``Encounters`` (its starts) or
-  other behaviours.
+- **Tasks**: ships and circle obstacles with ``constant`` traffic (`TaskSpec.batch_refusal`): A-D, their
+  Large twins and Empty (`marine_zoo.spec.BATCHED_TASKS`), or a `TaskSpec` like them. Not ``Coast``
+  (polygons), ``Imazu`` (scenarios), ``Encounters`` (its starts) or other behaviours.
 - **Observation**: ``kinematics`` (``obs_options`` as the single env's), batched: ``(num_envs, 8 + 9 K)``;
   or ``pixels`` (the ``fast`` pipeline, `marine_zoo.pixel_stacks`): ``(num_envs, frame_stack, 84, 84)``
   uint8, the frames drawn by the single env's routine and stacked as the own-ship env stacks them.
@@ -114,7 +114,8 @@ class MarineZooVectorEnv(VectorEnv):
         if self.num_envs > MAX_NUM_ENVS:  # a billion worlds would ask for hundreds of GB at once
             raise ValueError(f"num_envs must be an int in 1..{MAX_NUM_ENVS}, got {num_envs!r}")
         self.task = t = get_task(task)
-        _check_supported(t)
+        if (refusal := t.batch_refusal()) is not None:
+            raise ValueError(refusal)
         check_choice("obs_type", obs_type, OBS_TYPES)
         check_choice("autoreset_mode", autoreset_mode, tuple(AUTORESET_MODES))
         self.metadata = {**self.metadata, "autoreset_mode": AUTORESET_MODES[autoreset_mode]}
@@ -547,24 +548,6 @@ def _refuse_keywords(unknown: dict) -> None:
         else ""
     )
     raise ValueError(f"unknown keyword(s) {bad} for the batched env; allowed: {list(_VECTOR_KWARGS)}{hint}")
-
-
-def _check_supported(t: TaskSpec) -> None:
-    if t.fixed_obstacles:
-        raise ValueError(
-            f"task {t.name!r} has fixed obstacles (polygons, segments); the batched env has circles only"
-        )
-    if t.n_targets and t.target_behavior != "constant":
-        raise ValueError(
-            f"task {t.name!r}'s targets are {t.target_behavior!r}; the batched env runs 'constant' ones only"
-        )
-    if t.name == "Imazu":
-        raise ValueError("task 'Imazu' starts from its encounter scenarios; use the single env")
-    if t.encounters:
-        raise ValueError(
-            f"task {t.name!r} draws encounter situations (marine_zoo.encounters), which the batched env's "
-            "random starts do not; use the single env (gymnasium.make_vec(..., vectorization_mode='sync'))"
-        )
 
 
 #: the own-ship env's settings a batched twin takes over (`batched_twin`), and those it need not: the task

@@ -1,5 +1,7 @@
 """The own ship alone as a Gymnasium env: the checker on every id, frame stacking, vector envs, seeds."""
 
+import re
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -21,6 +23,22 @@ def test_every_task_has_a_registered_id():
     assert sorted(IDS + benchmarks) == sorted(i for i in gym.registry if i.startswith("marine_zoo/"))
     assert "marine_zoo/TaskALarge-v0" in IDS and "marine_zoo/TaskD-v0" in IDS
     assert "marine_zoo/TaskImazu-v0" in benchmarks and "marine_zoo/TaskCoast-v0" in benchmarks
+
+
+def test_the_batched_tasks_are_decided_once_for_make_vec_and_the_batched_env():
+    # `TaskSpec.batch_refusal` decides: the ids with a batched entry point are exactly the tasks it accepts
+    batched = {n for n in (*marine_zoo.TASKS, *marine_zoo.BENCHMARK_TASKS)
+               if gym.spec(f"marine_zoo/Task{n}-v0").vector_entry_point is not None}  # fmt: skip
+    assert batched == set(marine_zoo.BATCHED_TASKS) == {*marine_zoo.TASKS, "Empty"}
+    envs = gym.make_vec("marine_zoo/TaskEmpty-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    assert isinstance(envs.unwrapped, marine_zoo.MarineZooVectorEnv)
+    obs, _ = envs.reset(seed=0)
+    single, _ = marine_zoo.OwnShipEnv(task="Empty").reset(seed=1)
+    assert np.array_equal(obs[1], single)  # world i from seed s + i, as the single env
+    for name in ("Coast", "Imazu", "Encounters"):
+        refusal = marine_zoo.BENCHMARK_TASKS[name].batch_refusal()
+        with pytest.raises(ValueError, match=re.escape(refusal)):
+            marine_zoo.vector_env(name, 2)
 
 
 @pytest.mark.parametrize("env_id", [f"marine_zoo/Task{name}-v0" for name in ("Imazu", "Coast", "Empty")])
