@@ -145,7 +145,7 @@ def starts(task) -> Starts:
 def _start_ships(i, ships, alive):
     """The rest of world i's ships' start from their positions, headings, speeds and radii: what both envs
     derive from a placement (the single env's `marine_zoo.world.World.load` too)."""
-    x, y, px, py, heading, speed, turn, vx, vy, cruise, _ = ships
+    x, y, px, py, heading, speed, turn, vx, vy, cruise, radius = ships
     for k in range(x.shape[1]):
         h = heading[i, k] % TAU
         heading[i, k] = h
@@ -153,7 +153,9 @@ def _start_ships(i, ships, alive):
         px[i, k], py[i, k] = x[i, k], y[i, k]
         turn[i, k] = 0.0
         cruise[i, k] = speed[i, k]  # a constant target's command (`behaviors.Behavior.reset`)
-        alive[i, k] = True
+        # a slot of radius 0 holds no ship: a start with fewer targets than the batch has slots (an
+        # encounter task's 1 to n)
+        alive[i, k] = radius[i, k] > 0.0
 
 
 @_jit
@@ -457,12 +459,13 @@ def _step_world(moving, ships, alive, obstacles, gains, commands, kinds, fractio
 
 # ------------------------------------------------------------------------------------------ batches
 @_jit
-def _step_worlds(waiting, cmd_v, cmd_w, ships, alive, obstacles, gains, boundary, counters, c, states, obs,
-                 events, hits, gaps, remain, dev):  # fmt: skip
+def _step_worlds(waiting, sample, cmd_v, cmd_w, ships, alive, obstacles, gains, boundary, counters, c, states,
+                 obs, events, hits, gaps, remain, dev):  # fmt: skip
     """One step of every world: those ``waiting`` (their episode ended at the last step) start anew
-    instead (event NO_EVENT); every other moves, meets what it meets (``gaps``, ``hits``, ``events``,
-    ``remain`` / ``dev`` for the reward) and counts the step. Then each is observed. Returns the first
-    world whose new start found no place, or -1."""
+    instead (event NO_EVENT), from a random start (``sample``) or from what the caller placed in their
+    arrays (an encounter task's starts, drawn in Python); every other moves, meets what it meets
+    (``gaps``, ``hits``, ``events``, ``remain`` / ``dev`` for the reward) and counts the step. Then each
+    is observed. Returns the first world whose new start found no place, or -1."""
     n, k = obs.shape[0], c.k_nearest
     near_gap, near = np.empty(k), np.empty(k, np.int64)
     m = alive.shape[1] + obstacles[0].shape[1]
@@ -472,7 +475,7 @@ def _step_worlds(waiting, cmd_v, cmd_w, ships, alive, obstacles, gains, boundary
     failed = -1
     for i in range(n):
         if waiting[i]:
-            if _sample(i, states, ships, obstacles, placed, no_learning, c) >= 0 and failed < 0:
+            if sample and _sample(i, states, ships, obstacles, placed, no_learning, c) >= 0 and failed < 0:
                 failed = i
             _start(i, ships, alive, counters, c)
             events[i], hits[i], gaps[i] = NO_EVENT, -1, INF
@@ -524,11 +527,11 @@ def _cached_entry_points(digest: str):
     closure, so an edited rule compiles anew instead of running stale."""
 
     @numba.njit(cache=True, **OPTIONS)
-    def step_worlds(waiting, cmd_v, cmd_w, ships, alive, obstacles, gains, boundary, counters, c, states, obs,
-                    events, hits, gaps, remain, dev):  # fmt: skip
+    def step_worlds(waiting, sample, cmd_v, cmd_w, ships, alive, obstacles, gains, boundary, counters, c,
+                    states, obs, events, hits, gaps, remain, dev):  # fmt: skip
         digest  # noqa: B018  (in the cache key: see above)
-        return _step_worlds(waiting, cmd_v, cmd_w, ships, alive, obstacles, gains, boundary, counters, c,
-                            states, obs, events, hits, gaps, remain, dev)  # fmt: skip
+        return _step_worlds(waiting, sample, cmd_v, cmd_w, ships, alive, obstacles, gains, boundary, counters,
+                            c, states, obs, events, hits, gaps, remain, dev)  # fmt: skip
 
     @numba.njit(cache=True, **OPTIONS)
     def reset_worlds(idx, sample, ships, alive, obstacles, boundary, counters, c, states, obs):

@@ -360,12 +360,6 @@ class TaskSpec:
             return f"task {name}'s targets are {behavior}; the batched env runs 'constant' ones only"
         if self.name == "Imazu":
             return "task 'Imazu' starts from its encounter scenarios; use the single env"
-        if self.encounters:
-            return (
-                f"task {name} draws encounter situations (marine_zoo.encounters), which the batched env's "
-                "random starts do not; use the single env "
-                "(gymnasium.make_vec(..., vectorization_mode='sync'))"
-            )
         return None
 
     def replace(self, **changes) -> TaskSpec:
@@ -455,7 +449,8 @@ BENCHMARK_TASKS: dict[str, TaskSpec] = {
 }
 
 
-#: the named tasks the batched env runs (`TaskSpec.batch_refusal`): the paper's, their Large twins and Empty
+#: the named tasks the batched env runs (`TaskSpec.batch_refusal`): the paper's, their Large twins, Empty and
+#: Encounters
 BATCHED_TASKS = tuple(n for n, t in {**TASKS, **BENCHMARK_TASKS}.items() if t.batch_refusal() is None)
 
 #: the tasks a policy can be trained, evaluated and recorded on by name (Imazu needs a case: `imazu_case`)

@@ -18,8 +18,11 @@ those the single env's circle worlds step through (`marine_zoo.kernels`: `_start
 `_outcome`, `_observe`); what the batch adds is the loop over N worlds, their counters and autoresets.
 
 - **Tasks**: ships and circle obstacles with ``constant`` traffic (`TaskSpec.batch_refusal`): A-D, their
-  Large twins and Empty (`marine_zoo.spec.BATCHED_TASKS`), or a `TaskSpec` like them. Not ``Coast``
-  (polygons), ``Imazu`` (scenarios), ``Encounters`` (its starts) or other behaviours.
+  Large twins, Empty and Encounters (`marine_zoo.spec.BATCHED_TASKS`), or a `TaskSpec` like them. Not
+  ``Coast`` (polygons), ``Imazu`` (scenarios) or other behaviours. An encounter task's starts (1 to
+  ``n_targets`` targets in COLREG situations, `marine_zoo.encounters`) are drawn in Python by the single
+  env's own procedure from world i's generator, then stepped by the compiled loops like any other world: a
+  world holds ``n_targets`` target slots and a start with fewer leaves the rest empty (radius 0).
 - **Observation**: ``kinematics`` (``obs_options`` as the single env's), batched: ``(num_envs, 8 + 9 K)``;
   or ``pixels`` (the ``fast`` pipeline, `marine_zoo.pixel_stacks`): ``(num_envs, frame_stack, 84, 84)``
   uint8, the frames drawn by the single env's routine and stacked as the own-ship env stacks them.
@@ -56,7 +59,7 @@ from marine_zoo.actions import make_actions
 from marine_zoo.kernels import COUNTER_FIELDS, OBSTACLE_FIELDS, SHIP_FIELDS
 from marine_zoo.observations import make_observation
 from marine_zoo.own_ship import MAX_FRAME_STACK, OwnShipEnv, Symmetry
-from marine_zoo.placements import parse_scenario
+from marine_zoo.placements import parse_scenario, sample_placement
 from marine_zoo.rewards import make_reward
 from marine_zoo.rules import COLLISION, EVENTS, GOAL, NO_EVENT
 from marine_zoo.spec import (
@@ -116,6 +119,9 @@ class MarineZooVectorEnv(VectorEnv):
         self.task = t = get_task(task)
         if (refusal := t.batch_refusal()) is not None:
             raise ValueError(refusal)
+        # an encounter task's starts are drawn by `marine_zoo.encounters` (numpy), not the compiled sampler:
+        # the generator object the draws go through, its state set from world i's row and read back
+        self._drawn_starts = np.random.Generator(np.random.PCG64()) if t.encounters else None
         check_choice("obs_type", obs_type, OBS_TYPES)
         check_choice("autoreset_mode", autoreset_mode, tuple(AUTORESET_MODES))
         self.metadata = {**self.metadata, "autoreset_mode": AUTORESET_MODES[autoreset_mode]}
@@ -247,10 +253,13 @@ class MarineZooVectorEnv(VectorEnv):
     def _check_placement(self, i: int, placement) -> None:
         """Refuse a parsed scenario (a `marine_zoo.spec.Placement`) that world i cannot hold, naming why."""
         ships = [placement.own, *placement.targets]
-        if len(ships) != self.x.shape[1] or len(placement.obstacles) != self.ox.shape[1]:
+        targets = len(ships) - 1
+        fits = 1 <= targets <= self.x.shape[1] - 1 if self.task.encounters else targets == self.x.shape[1] - 1
+        if not fits or len(placement.obstacles) != self.ox.shape[1]:
+            wanted = f"1 to {self.x.shape[1] - 1}" if self.task.encounters else self.x.shape[1] - 1
             raise ValueError(
-                f"options['scenarios'][{i}] has {len(ships) - 1} targets and {len(placement.obstacles)} "
-                f"obstacles; the batched env of task {self.task.name!r} needs {self.x.shape[1] - 1} and "
+                f"options['scenarios'][{i}] has {targets} targets and {len(placement.obstacles)} "
+                f"obstacles; the batched env of task {self.task.name!r} needs {wanted} and "
                 f"{self.ox.shape[1]}"
             )
         t = self.task
@@ -280,16 +289,35 @@ class MarineZooVectorEnv(VectorEnv):
                 )
 
     def _place(self, i: int, placement) -> None:
-        """World i from a parsed scenario (`marine_zoo.placements.Placement`) that `_check_placement` took."""
-        for k, p in enumerate([placement.own, *placement.targets]):
+        """World i from a parsed scenario (`marine_zoo.placements.Placement`) that `_check_placement` took;
+        the target slots it does not fill are left empty (radius 0: `kernels._start_ships` starts no ship
+        there)."""
+        ships = [placement.own, *placement.targets]
+        for k, p in enumerate(ships):
             self.x[i, k], self.y[i, k] = p.position
             self.heading[i, k], self.speed[i, k], self.radius[i, k] = p.heading, p.speed, p.radius
+        for name in ("x", "y", "heading", "speed", "radius"):
+            getattr(self, name)[i, len(ships) :] = 0.0
         for k, ob in enumerate(placement.obstacles):
             self.ox[i, k], self.oy[i, k], self.orad[i, k] = ob.bounds()
 
+    def _draw_starts(self, idx) -> None:
+        """Place an encounter task's random starts in worlds ``idx``: the single env's procedure
+        (`marine_zoo.placements.sample_placement`) drawing from each world's own stream, which goes on
+        where the draws end, as the single env's ``np_random`` does."""
+        rng, rows = self._drawn_starts, self._generators()
+        for i in idx:
+            rng.bit_generator.state = pcg64.to_state(rows[i])
+            self._place(i, sample_placement(self.task, 0, rng))
+            rows[i] = pcg64.from_state(rng.bit_generator.state)
+
     def _start(self, idx: np.ndarray, sample: bool = True) -> None:
         """Start worlds ``idx`` anew and observe them: from random starts (``sample``), each object
-        rejection-sampled as the single env does (`marine_zoo.kernels`), or from what `_place` put there."""
+        rejection-sampled as the single env does (`marine_zoo.kernels`; an encounter task's by
+        `_draw_starts`), or from what `_place` put there."""
+        if sample and self._drawn_starts is not None:
+            self._draw_starts(idx)
+            sample = False
         ships, alive, obstacles, counters = self._arrays
         failed = kernels.reset_worlds(idx, sample, ships, alive, obstacles, self._boundary, counters,
                                       self.constants, self._generators(), self._obs)  # fmt: skip
@@ -359,8 +387,11 @@ class MarineZooVectorEnv(VectorEnv):
         ships, alive, obstacles, counters = self._arrays
         waiting = self._done  # next_step mode: worlds that ended last step start now, reward 0
         events = self._events
+        if self._drawn_starts is not None and waiting.any():  # their starts drawn here, then started
+            self._draw_starts(np.flatnonzero(waiting))
         failed = kernels.step_worlds(
-            waiting, cmd_v, cmd_w, ships, alive, obstacles, self._gains, self._boundary, counters,
+            waiting, self._drawn_starts is None, cmd_v, cmd_w, ships, alive, obstacles, self._gains,
+            self._boundary, counters,
             self.constants, self._rng, self._obs, events, self._hits, self._gaps, self._remaining,
             self._deviation,
         )  # fmt: skip

@@ -23,7 +23,7 @@ from marine_zoo.encounters import (
 )
 from marine_zoo.placements import parse_scenario
 from marine_zoo.scenarios import IMAZU_CASES, IMAZU_TASK, imazu
-from marine_zoo.spec import ENCOUNTER_TYPES, get_task
+from marine_zoo.spec import ENCOUNTER_TYPES, Placement, get_task
 
 TASK = get_task("Encounters")
 DRAWS = 2000
@@ -156,13 +156,17 @@ def test_the_planner_solves_the_encounters_and_ends_in_an_empty_sea():
     assert min(calm) >= 5 and np.mean(calm) >= 10, calm
 
 
-def test_the_batched_env_refuses_the_task_by_name():
-    with pytest.raises(gym.error.Error, match="TaskEncounters-v0"):
-        gym.make_vec("marine_zoo/TaskEncounters-v0", num_envs=2, vectorization_mode="vector_entry_point")
-    with pytest.raises(ValueError, match="'Encounters' draws encounter situations.*single env"):
-        marine_zoo.vector_env(task="Encounters", num_envs=2)
-    envs = gym.make_vec("marine_zoo/TaskEncounters-v0", num_envs=2, vectorization_mode="sync")
+def test_the_batched_env_runs_the_task_and_refuses_a_start_it_cannot_hold():
+    """The batched env runs Encounters (tests/test_vector.py holds it to the SyncVectorEnv); a scenario
+    with no target, or more than its 3 slots, is refused naming the count and what fits."""
+    envs = gym.make_vec("marine_zoo/TaskEncounters-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    assert isinstance(envs.unwrapped, marine_zoo.MarineZooVectorEnv)
     assert envs.reset(seed=0)[0].shape == (2, 44)
+    start = draw(get_task("Encounters"), np.random.default_rng(0)).placement
+    for targets in ([], [start.targets[0]] * 4):
+        bad = Placement(start.own, targets)
+        with pytest.raises(ValueError, match=rf"has {len(targets)} targets .* needs 1 to 3 and 0"):
+            envs.reset(options={"scenarios": [bad, start]})
 
 
 @pytest.mark.parametrize(

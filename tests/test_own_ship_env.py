@@ -29,13 +29,13 @@ def test_the_batched_tasks_are_decided_once_for_make_vec_and_the_batched_env():
     # `TaskSpec.batch_refusal` decides: the ids with a batched entry point are exactly the tasks it accepts
     batched = {n for n in (*marine_zoo.TASKS, *marine_zoo.BENCHMARK_TASKS)
                if gym.spec(f"marine_zoo/Task{n}-v0").vector_entry_point is not None}  # fmt: skip
-    assert batched == set(marine_zoo.BATCHED_TASKS) == {*marine_zoo.TASKS, "Empty"}
+    assert batched == set(marine_zoo.BATCHED_TASKS) == {*marine_zoo.TASKS, "Empty", "Encounters"}
     envs = gym.make_vec("marine_zoo/TaskEmpty-v0", num_envs=2, vectorization_mode="vector_entry_point")
     assert isinstance(envs.unwrapped, marine_zoo.MarineZooVectorEnv)
     obs, _ = envs.reset(seed=0)
     single, _ = marine_zoo.OwnShipEnv(task="Empty").reset(seed=1)
     assert np.array_equal(obs[1], single)  # world i from seed s + i, as the single env
-    for name in ("Coast", "Imazu", "Encounters"):
+    for name in ("Coast", "Imazu"):
         refusal = marine_zoo.BENCHMARK_TASKS[name].batch_refusal()
         with pytest.raises(ValueError, match=re.escape(refusal)):
             marine_zoo.vector_env(name, 2)

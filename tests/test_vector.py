@@ -145,6 +145,21 @@ def test_the_batch_is_the_sync_vector_env_of_its_task_from_a_seed_through_its_au
     assert ends.min() >= 3, f"every world should start anew several times, got {ends}"
 
 
+def test_the_encounter_task_batch_is_its_sync_vector_env_with_1_to_3_targets_a_start():
+    """Encounters' starts are drawn by the single env's own procedure (`marine_zoo.encounters`, in Python)
+    from each world's stream, then stepped compiled: to the bit the SyncVectorEnv, kinematics and pixels,
+    through autoresets; a start with fewer targets than the 3 slots leaves the rest empty."""
+    ends = play_against_sync("Encounters", n=8, steps=400, seed=11)
+    assert ends.min() >= 3, f"every world should start anew several times, got {ends}"
+    ends = play_against_sync("Encounters", n=3, steps=120, seed=2, obs_type="pixels")
+    assert ends.min() >= 1, f"every world should start anew, got {ends}"
+    envs = vector_env("Encounters", 64)
+    envs.reset(seed=0)
+    counts = envs.alive[:, 1:].sum(axis=1)
+    assert set(counts) == {1, 2, 3}  # each count drawn uniformly
+    assert np.all(envs.radius[:, 1:][~envs.alive[:, 1:]] == 0.0)
+
+
 def test_the_pixel_batch_is_the_sync_vector_env_of_its_task_from_a_seed():
     ends = play_against_sync("D", n=4, steps=300, seed=5, obs_type="pixels")
     assert ends.min() >= 2, f"every world should start anew, got {ends}"
