@@ -97,7 +97,7 @@ def register_envs() -> None:
     for name in (*TASKS, *BENCHMARK_TASKS):
         env_id = f"marine_zoo/Task{name}-v0"
         if env_id not in gym.registry:
-            # `gymnasium.make_vec` builds the batched env of the tasks it runs (A-D, their Large twins, Empty)
+            # `gymnasium.make_vec` builds the batched env of the tasks it runs (`BATCHED_TASKS`)
             vector = "marine_zoo.vector:MarineZooVectorEnv" if name in BATCHED_TASKS else None
             gym.register(env_id, entry_point="marine_zoo.own_ship:OwnShipEnv", vector_entry_point=vector,
                          kwargs={"task": name}, disable_env_checker=True)  # fmt: skip
