@@ -8,7 +8,10 @@
 Each per-task policy is one ``marine-zoo train`` run (PQN from scratch, kinematics observations, one torch
 thread) in RUNS/NAME; the ``generalist`` is one ``marine-zoo curriculum run`` of
 curriculum/configs/generalist.toml, its last stage's policy shipped and also scored on every sea
-(`marine-zoo benchmark seas`, the entry's ``seas``). They run one after another: the cores are shared.
+(`marine-zoo benchmark seas`, the entry's ``seas``); ``multi`` is one ``marine-zoo train --learning-targets 2
+--share all`` run (docs/multi-agent.md's setting: the replay DQN's ``cpu`` preset, one network every ship of
+Task D shares), its network also scored with every ship sailed by it (the entry's ``ships`` and
+``ships_check``). They run one after another: the cores are shared.
 A run that is already complete trains no further (both commands resume), so an interrupted re-training picks
 up where it stopped. The final weights are saved without replay into OUT/NAME.pt, then evaluated by the
 protocol on seeds
@@ -42,9 +45,11 @@ from agents.zoo import (  # noqa: E402  (after the path)
 
 #: name -> (task, steps): the budgets of docs/results/efficiency's longest rows, at which PQN at a discount
 #: of 0.97 comes closest to the planner (A and B 1.5M steps, C 3M, D 15M); the generalist's budget is its
-#: config's stages', its scores and check measured on D
+#: config's stages', its scores and check measured on D; multi's is docs/results/multi_agent's
 ZOO = {"A": ("A", 1_500_000), "B": ("B", 1_500_000), "C": ("C", 3_000_000), "D": ("D", 15_000_000),
-       "generalist": ("D", None)}  # fmt: skip
+       "generalist": ("D", None), "multi": ("D", 300_000)}  # fmt: skip
+#: the multi-ship entries: name -> the learning targets every ship of which the shared network sails
+SHIPS = {"multi": 2}
 GENERALIST_CONFIG = "curriculum/configs/generalist.toml"
 #: episodes of each sea of the generalist's ``seas`` (the planner beside it on 12 seas is the slow part)
 SEAS_EPISODES = 200
@@ -52,6 +57,13 @@ PRESET, OBS, REWARD = "pqn", "kinematics", "typical"
 #: DQNConfig overrides of the preset: a discount of 0.97 takes shorter ways round than the preset's 0.99
 #: (docs/results/efficiency); the generalist's config sets the same
 OVERRIDES = ("gamma=0.97",)
+#: the multi-ship learner's preset, as docs/results/multi_agent trained it (the batched env has no
+#: learning targets, so PQN cannot train them), with the preset's own discount
+SHIPS_PRESET = "cpu"
+
+
+def preset(name: str) -> str:
+    return SHIPS_PRESET if name in SHIPS else PRESET
 
 
 def train_command(name: str, seed: int, run: Path) -> list[str]:
@@ -59,19 +71,30 @@ def train_command(name: str, seed: int, run: Path) -> list[str]:
         return ["marine-zoo", "curriculum", "run", GENERALIST_CONFIG, "--seed", str(seed), "--out", str(run),
                 "--no-progress"]  # fmt: skip
     task, steps = ZOO[name]
-    overrides = [arg for setting in OVERRIDES for arg in ("--set", setting)]
-    return ["marine-zoo", "train", "--task", task, "--preset", PRESET, *overrides, "--obs", OBS, "--reward",
-            REWARD, "--steps", str(steps), "--seed", str(seed), "--out", str(run), "--threads", "1",
-            "--device", "cpu", "--no-progress"]  # fmt: skip
+    if name in SHIPS:
+        settings = ["--learning-targets", str(SHIPS[name]), "--share", "all"]
+    else:
+        settings = [arg for setting in OVERRIDES for arg in ("--set", setting)]
+    return ["marine-zoo", "train", "--task", task, "--preset", preset(name), *settings, "--obs", OBS,
+            "--reward", REWARD, "--steps", str(steps), "--seed", str(seed), "--out", str(run), "--threads",
+            "1", "--device", "cpu", "--no-progress"]  # fmt: skip
 
 
 def trained_policy(name: str, run: Path, env):
     """The run's policy and the steps it took: a train run's final.pt (its whole budget, checked), a
-    curriculum's last stage's final.pt (the steps of every stage)."""
+    curriculum's last stage's final.pt (the steps of every stage), a multi-ship run's shared network (its
+    env steps)."""
     from agents import DQNAgent
     from marine_zoo.fileio import read_json
 
     task, steps = ZOO[name]
+    if name in SHIPS:  # the shared network, whose counter counts every ship's transitions: the run's env steps
+        from agents import ParallelLearner
+
+        done = ParallelLearner.load(run, device="cpu").step
+        if done < steps:
+            raise RuntimeError(f"{run} holds {done} steps, fewer than its budget {steps}")
+        return DQNAgent.load(run / "final.pt", env=env, device="cpu"), done
     if steps is None:
         stages = read_json(run / "summary.json", "curriculum summary")["stages"]
         agent = DQNAgent.load(run / "stages" / stages[-1]["task"] / "final.pt", env=env, device="cpu")
@@ -103,9 +126,16 @@ def build(name: str, seed: int, runs: Path, out: Path, episodes: int) -> dict:
     agent.save(out / f"{name}.pt", include_replay=False)
     results = evaluate_with_references(agent, env, episodes, seed=0, name="policy")
     scores = {who: {s: results[who].to_dict()[s] for s in SCORES} for who in SCORED}
-    entry = {"file": f"{name}.pt", "task": task, "obs": OBS, "reward": REWARD, "preset": PRESET,
+    entry = {"file": f"{name}.pt", "task": task, "obs": OBS, "reward": REWARD, "preset": preset(name),
              "seed": seed, "steps": steps, "train_command": shlex.join(command),
              "scores": scores, "check": check(agent, env)}  # fmt: skip
+    if name in SHIPS:  # the network sailing every ship, beside every ship sailing straight
+        from curriculum.seas import multi
+
+        kwargs = {"obs_type": OBS, "reward": REWARD}
+        entry["learning_targets"] = SHIPS[name]
+        entry["ships"] = multi(agent, kwargs, episodes, SHIPS[name])
+        entry["ships_check"] = multi(agent, kwargs, CHECK_EPISODES, SHIPS[name])["policy"]
     if name == "generalist":
         from curriculum.seas import every_sea
 

@@ -60,12 +60,13 @@ def imazu(policy, env_kwargs: dict) -> dict:
     return out
 
 
-def multi(policy, env_kwargs: dict, episodes: int) -> dict:
-    """Task D with 2 learning targets, every ship sailed by the policy, beside every ship sailing straight."""
+def multi(policy, env_kwargs: dict, episodes: int, learning_targets: int = 2) -> dict:
+    """Task D with ``learning_targets`` of its targets learning ships, every ship sailed by the policy, beside
+    every ship sailing straight: per name the per-ship success with its interval and all-ships success."""
     from agents.multi import multi_ship_env
     from agents.multi_evaluation import evaluate_multi_with_references
 
-    env = multi_ship_env("D", 2, **env_kwargs)
+    env = multi_ship_env("D", learning_targets, **env_kwargs)
     results = evaluate_multi_with_references(policy, env, episodes, seed=0, name="policy")
     return {name: {"success": r.per_ship_success.value, "lo": r.per_ship_success.lo,
                    "hi": r.per_ship_success.hi, "all_ships": r.all_ships_success.value}

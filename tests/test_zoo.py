@@ -18,6 +18,7 @@ from curriculum.run_spec import make_env
 ROOT = Path(__file__).resolve().parent.parent
 NAMES = zoo.names()
 MAX_BYTES = 500_000
+ALLOWED = "A, B, C, D, generalist, multi"  # what a bad name's error lists: every shipped name, in order
 
 
 def overlaps(a: Estimate, b: dict) -> bool:
@@ -62,7 +63,7 @@ def test_the_documented_scores_sit_beside_the_references_on_the_same_seeds():
 
 
 def test_an_unknown_name_is_refused_with_the_allowed_ones():
-    allowed = r"unknown pretrained policy 'nope'; allowed: A, B, C, D, generalist$"
+    allowed = rf"unknown pretrained policy 'nope'; allowed: {ALLOWED}$"
     with pytest.raises(ValueError, match=allowed):
         pretrained("nope")
 
@@ -116,16 +117,16 @@ def test_train_takes_a_zoo_name_as_its_expert(tmp_path, capsys):
     assert all(torch.equal(held[k], v) for k, v in shipped.items())
     assert main(args("zoo:C", out)) == 0  # the same command again: the run is done, nothing is retrained
     assert main(args("zoo:nope", tmp_path / "e")) == 2
-    assert "unknown pretrained policy 'nope'; allowed: A, B, C, D, generalist" in capsys.readouterr().err
+    assert f"unknown pretrained policy 'nope'; allowed: {ALLOWED}" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("command", [["evaluate"], ["benchmark", "imazu"], ["record"]])
 def test_a_bad_checkpoint_argument_is_named(command, capsys, tmp_path):
     assert main([*command, "zoo:nope"]) == 2
-    assert "unknown pretrained policy 'nope'; allowed: A, B, C, D, generalist" in capsys.readouterr().err
+    assert f"unknown pretrained policy 'nope'; allowed: {ALLOWED}" in capsys.readouterr().err
     assert main([*command, str(tmp_path / "missing.pt")]) == 2
     err = capsys.readouterr().err
-    assert "is neither" in err and "a shipped policy zoo:NAME (A, B, C, D, generalist)" in err
+    assert "is neither" in err and f"a shipped policy zoo:NAME ({ALLOWED})" in err
 
 
 def test_the_zoo_command_lists_every_entry(capsys):
@@ -158,3 +159,24 @@ def test_the_generalist_is_its_curriculums_last_stage_scored_on_every_sea(capsys
     out = capsys.readouterr().out
     assert "generalist on every sea it can observe (200 episodes a sea; Imazu: its 22 cases)" in out
     assert "| Empty | " in out and "| Multi | " in out
+
+
+def test_the_multi_ship_policy_sails_every_ship_as_documented(capsys):
+    """The multi-ship shared policy (docs/multi-agent.md's learner): one network that every ship of Task D
+    with 2 learning targets shares. Re-measured with every ship sailed by it on the check's 40 episodes,
+    its per-ship success lies inside the documented check's interval, and the documented 500 episodes beat
+    every ship sailing straight by the multi-ship target's 20 points."""
+    e = zoo.entry("multi")
+    assert (e["task"], e["obs"], e["preset"], e["learning_targets"]) == ("D", "kinematics", "cpu", 2)
+    assert "--learning-targets 2 --share all" in e["train_command"]
+    check = e["ships_check"]
+    kwargs = {"obs_type": "kinematics", "reward": "typical"}
+    again = seas.multi(pretrained("multi"), kwargs, zoo.CHECK_EPISODES)
+    assert check["lo"] <= again["policy"]["success"] <= check["hi"] + 1e-12, (again, check)
+    documented = e["ships"]
+    assert documented["policy"]["success"] >= documented["straight"]["success"] + 0.20
+    assert main(["zoo"]) == 0
+    out = capsys.readouterr().out
+    assert "multi sailing every ship of Task D with 2 learning targets (500 episodes)" in out
+    policy = documented["policy"]
+    assert f"| policy          | {policy['success']:.3f} [{policy['lo']:.3f}, {policy['hi']:.3f}]" in out

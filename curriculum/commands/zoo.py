@@ -1,7 +1,8 @@
 """`marine-zoo zoo`: the policies shipped with the package (`agents.zoo`), with their documented scores.
 
 Each policy's row is followed by the planner's and the straight policy's on the same evaluation seeds;
-every score carries its 95% interval. A policy scored on every sea (the generalist) gets that table too.
+every score carries its 95% interval. A policy scored on every sea (the generalist) gets that table too, and
+a multi-ship policy its scores with every ship of its task sailed by it.
 A listed name is what ``zoo:NAME`` means to the commands that load a policy (``marine-zoo evaluate
 zoo:D``) and what ``agents.pretrained(NAME)`` loads.
 """
@@ -41,6 +42,16 @@ def rows(index: dict) -> list[list[str]]:
     return out
 
 
+SHIPS_HEADER = ("ships sailed by", "per-ship success", "all ships succeed")
+
+
+def ships_rows(ships: dict) -> list[list[str]]:
+    """Per policy (the shipped one, then every ship straight): the per-ship success with its interval and
+    the share of episodes in which every ship succeeds."""
+    return [[who, _estimate({"value": s["success"], "lo": s["lo"], "hi": s["hi"]}, 3),
+             f"{s['all_ships']:.3f}"] for who, s in ships.items()]  # fmt: skip
+
+
 def run(args: argparse.Namespace) -> int:
     index = zoo.index()
     evaluation = index["evaluation"]
@@ -53,6 +64,10 @@ def run(args: argparse.Namespace) -> int:
             episodes = e["seas_episodes"]
             print(f"\n{name} on every sea it can observe ({episodes} episodes a sea; Imazu: its 22 cases):\n")
             print(format_seas(e["seas"]))
+        if "ships" in e:  # a multi-ship policy: it sails every ship, beside every ship sailing straight
+            print(f"\n{name} sailing every ship of Task {e['task']} with {e['learning_targets']} learning "
+                  f"targets ({evaluation['episodes']} episodes):\n")  # fmt: skip
+            print(markdown_table(SHIPS_HEADER, ships_rows(e["ships"])))
     print("\nTrained with:")
     for name, e in index["policies"].items():
         print(f"  {name}: {e['train_command']}")
