@@ -88,7 +88,7 @@ def trained_policy(name: str, run: Path, env):
     from marine_zoo.fileio import read_json
 
     task, steps = ZOO[name]
-    if name in SHIPS:  # the shared network's counter counts every ship's transitions: take the run's env steps
+    if name in SHIPS:  # the shared network counts every ship's transitions: take the run's env steps
         from agents import ParallelLearner
 
         done = ParallelLearner.load(run, device="cpu").step
