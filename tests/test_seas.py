@@ -2,12 +2,15 @@
 generalist's yardstick."""
 
 import json
+from pathlib import Path
 
 from agents.policies import StraightPolicy
 from curriculum import seas
 from curriculum.cli import main
 from curriculum.judged_episode import play
 from marine_zoo.scenarios import IMAZU_CASES, imazu
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def test_every_sea_scores_a_policy_beside_the_references_on_the_same_episodes():
@@ -44,3 +47,18 @@ def test_the_command_writes_the_table_and_seas_json_and_refuses_an_unknown_sea(t
     assert "unknown --seas sea 'E'; allowed: 'A', 'B'" in capsys.readouterr().err
     assert not (tmp_path / "no").exists()
 
+
+
+def test_the_seeds_report_gives_the_documented_means_and_pairs_by_seed():
+    """benchmarks/seas_seeds.py over the committed seas files: the means and t intervals that
+    docs/results/generalist/README.md documents, clipped to what a score can be; a setting against itself
+    differs by zero on every sea."""
+    from benchmarks.seas_seeds import table
+
+    files = [ROOT / "docs" / "results" / "generalist" / f"seas-s{s}.json" for s in range(3)]
+    rows = {line.split(" | ")[0].lstrip("| "): line for line in table(files).splitlines()[2:]}
+    assert "| 0.957 [0.949, 0.964] |" in rows["D"] and "| 0.998 [0.991, 1.000] |" in rows["B"]
+    assert "| 20 / 19 / 16 | 18.3 [13.2, 22.0] | 22 / 0 |" in rows["Imazu"]
+    paired = table(files, against=files).splitlines()[2:]
+    assert len(paired) == len(rows) and all(line.endswith(("| 0.000 [0.000, 0.000] |", "| 0.0 [0.0, 0.0] |"))
+                                            for line in paired)  # fmt: skip
