@@ -1,9 +1,13 @@
 """Export `marine-zoo train` runs learned from pixels into docs/results/pixels/: one JSON per run in the
 shape of docs/results/learning-pqn/ (``benchmarks/learning.py --report`` reads both), the reference
 policies on the same evaluation seeds (OUT/references/TASK.json), and the training curves as a PNG.
+A `marine-zoo curriculum run` directory exports one JSON per finished stage (``LABEL-TASK-sSEED.json``,
+with the stage's expert, path and mastery beside it), evaluated the same way.
 
     .venv/bin/python benchmarks/pixel_results.py runs/pixels/A-s0 runs/pixels/A-s1 runs/pixels/A-s2 \\
         --label pqn-pixels --preset pqn-pixels --out docs/results/pixels
+    .venv/bin/python benchmarks/pixel_results.py runs/pixcur-s0 runs/pixcur-s1 --label curriculum \\
+        --preset pqn-pixels --out docs/results/pixels
 
 Each run is evaluated greedily (its final.pt) on seeds 0..episodes-1; ``train_seconds`` is the wall time the
 run's log printed (``--log`` files in the same order), else null. A run's curve is its training success over a
@@ -38,31 +42,56 @@ def curve(run: Path) -> tuple[list[int], list[float]]:
     return steps, rates
 
 
-def export(run: Path, label: str, preset: str, episodes: int, log: Path | None) -> dict:
+def export(run: Path, label: str, preset: str, episodes: int, log: Path | None) -> list[dict]:
+    """The run's results: one for a train run, one per finished stage of a curriculum run."""
+    from marine_zoo.fileio import read_json
+
+    config = read_json(run / "config.json", "run config")
+    if "tasks" not in config:  # a `marine-zoo train` run: its wall time is the one its log printed
+        seconds = None
+        if log is not None and log.is_file():
+            found = re.findall(r"episodes [^;]*?, (\d+) s; evaluate with", log.read_text())
+            seconds = float(found[-1]) if found else None
+        return [result(run, config, config["task"], config["steps"], config["dqn"], seconds, label, preset,
+                       episodes)]  # fmt: skip
+    from curriculum.config import CurriculumConfig
+
+    dqn = CurriculumConfig.from_dict(config).dqn_config().to_dict()
+    stages = read_json(run / "state.json", "curriculum state")["stages"]
+    out = []
+    for task, stage in stages.items():
+        if not stage.get("done"):
+            continue
+        r = result(run / "stages" / task, config, task, stage["steps"], dqn, stage["wall_s"], label, preset,
+                   episodes)  # fmt: skip
+        plan = stage["stage"]
+        r["stage"] = {"expert": plan["expert"], "path": plan["path"], "beta0": plan.get("beta0"),
+                      "mastered": stage["mastered"], "run": run.name}  # fmt: skip
+        out.append(r)
+    return out
+
+
+def result(run: Path, config: dict, task: str, steps: int, dqn: dict, seconds, label: str, preset: str,
+           episodes: int) -> dict:  # fmt: skip
+    """One trained policy (``run``/final.pt) on ``task`` evaluated greedily on seeds 0..episodes-1."""
     import torch
 
     from agents import DQNAgent, evaluate
     from curriculum.run_spec import make_env
-    from marine_zoo.fileio import read_json
 
     torch.set_num_threads(1)
-    config = read_json(run / "config.json", "train config")
     env_kwargs = {"obs_type": config["obs_type"], "reward": config["reward"]}
     agent = DQNAgent.load(run / "final.pt", device="cpu")
-    final = evaluate(agent, make_env(config["task"], **env_kwargs), episodes=episodes, seed=0)
-    seconds = None
-    if log is not None and log.is_file():
-        found = re.findall(r"episodes [^;]*?, (\d+) s; evaluate with", log.read_text())
-        seconds = float(found[-1]) if found else None
-    steps, rates = curve(run)
-    every = max(len(steps) // 200, 1)  # about 200 points a curve
+    final = evaluate(agent, make_env(task, **env_kwargs), episodes=episodes, seed=0)
+    steps_seen, rates = curve(run)
+    every = max(len(steps_seen) // 200, 1)  # about 200 points a curve
     return {
-        "label": label, "task": config["task"], "seed": config["seed"], "steps": config["steps"],
+        "label": label, "task": task, "seed": config["seed"], "steps": steps,
         "preset": preset, "overrides": {}, "obs": config["obs_type"],
-        "batched": bool(config["dqn"].get("batched")) or config["dqn"]["algo"] == "pqn",
-        "dqn": config["dqn"], "train_seconds": seconds, "probes": [], "best_probe": None, "last_probe": None,
+        "batched": bool(dqn.get("batched")) or dqn["algo"] == "pqn",
+        "dqn": dqn, "train_seconds": seconds, "probes": [], "best_probe": None, "last_probe": None,
         "final_probe": None, "collapse": None, "final": final.to_dict(),
-        "curve_window": WINDOW, "curve": [steps[::every], rates[::every]],
+        "curve_window": WINDOW, "curve": [steps_seen[::every], rates[::every]],
         # DESIGN.md's keys of a committed learning result, beside learning.py's
         "obs_type": config["obs_type"], "wall_s": seconds, "success_rate": final.success_rate.value,
         "efficiency": final.efficiency.value,
@@ -110,11 +139,11 @@ def main() -> None:
     logs = args.log + [None] * (len(args.runs) - len(args.log))
     results = []
     for run, log in zip(args.runs, logs, strict=True):
-        r = export(run, args.label, args.preset, args.episodes, log)
-        write_json(args.out / f"{args.label}-{r['task']}-s{r['seed']}.json", r)
-        results.append(r)
-        print(f"{run}: success {r['final']['success_rate']['value']:.3f}, efficiency "
-              f"{r['final']['efficiency']['value']:.3f}", flush=True)  # fmt: skip
+        for r in export(run, args.label, args.preset, args.episodes, log):
+            write_json(args.out / f"{args.label}-{r['task']}-s{r['seed']}.json", r)
+            results.append(r)
+            print(f"{run} {r['task']}: success {r['final']['success_rate']['value']:.3f}, efficiency "
+                  f"{r['final']['efficiency']['value']:.3f}", flush=True)  # fmt: skip
     for task in sorted({r["task"] for r in results}):
         write_json(args.out / "references" / f"{task}.json", references(task, args.episodes))
     # every run of the label, those exported before included, so a later seed adds its curve to the others'
