@@ -350,8 +350,9 @@ class TaskSpec:
 
     def batch_refusal(self) -> str | None:
         """Why the batched env (`marine_zoo.vector`) cannot run this task, or None where it can: circle worlds
-        with ``constant`` targets, from random starts or an encounter task's (drawn in Python). One test for every place that asks (the batched env,
-        the Gymnasium ids' ``make_vec`` entry points, the tasks a curriculum can rehearse)."""
+        with ``constant`` targets, from random starts or an encounter task's (drawn in Python). One test for
+        every place that asks (the batched env, the Gymnasium ids' ``make_vec`` entry points, the tasks a
+        curriculum can rehearse)."""
         name = repr(self.name)
         if self.fixed_obstacles:
             return f"task {name} has fixed obstacles (polygons, segments); the batched env has circles only"
