@@ -24,7 +24,7 @@ from agents.transfer import PLANNER
 from curriculum.manager import DEFAULT_POLICY, PolicyRow, check_policy
 from curriculum.metric import PAPER_WEIGHTS, check_weights
 from curriculum.run_spec import env_kwargs
-from marine_zoo.spec import BATCHED_TASKS, TASKS
+from marine_zoo.spec import POLICY_TASKS, TASKS
 from marine_zoo.validation import (
     check_bool,
     check_choice,
@@ -44,8 +44,9 @@ DEFAULT_CONFIG = Path(__file__).parent / "configs" / "default.toml"
 #: what drives a stage's target ships (``targets``): the task's scripted traffic, the student, or an expert
 SCRIPTED, SELF, EXPERT_PREFIX = "scripted", "self", "expert:"
 TARGET_MODES = (SCRIPTED, SELF, f"{EXPERT_PREFIX}<task>")
-#: the tasks a stage can rehearse: those the batched env runs (`marine_zoo.spec.BATCHED_TASKS`)
-REHEARSABLE = BATCHED_TASKS
+#: the tasks a stage can rehearse: those a policy trains on by name (`marine_zoo.spec.POLICY_TASKS`), in the
+#: batched env or, for ``Coast``, as single envs in the mix (`marine_zoo.vector_singles`)
+REHEARSABLE = POLICY_TASKS
 
 
 @dataclass(frozen=True)

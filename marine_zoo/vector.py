@@ -88,6 +88,8 @@ AUTORESET_MODES = {"next_step": AutoresetMode.NEXT_STEP, "same_step": AutoresetM
 #: the most worlds one batched env holds (2**16: 16 times the largest batch the benchmarks run; Task D's
 #: state is about 0.6 kB a world, a 50-target task's 5 kB)
 MAX_NUM_ENVS = 65_536
+#: what a step's infos hold at an episode's end, each with its ``_key`` mask (`MarineZooVectorEnv._end_infos`)
+END_INFO_KEYS = ("event", "hit", "steps", "min_distance", "efficiency")
 #: what a pixel batch's state holds beside the worlds' (`marine_zoo.pixel_stacks.PixelStacks`)
 PIXEL_STATE = ("ring", "head", "background")
 
@@ -181,11 +183,8 @@ class MarineZooVectorEnv(VectorEnv):
         #: every world's generator, a (num_envs, `pcg64.WORDS`) uint64 array of state rows (`_generators`)
         self._rng: np.ndarray | None = None
         self._phase = "new"  # "new" (never reset), "running", "closed": `step` needs "running"
-        self._commands = ACTIONS.astype(np.float64)
-        # every world's commanded (v, omega) of a discrete step, looked up into one buffer; the loops take
-        # its columns, views made once
-        self._command_rows = np.zeros((n, 2))
-        self._command_columns = self._command_rows[:, 0], self._command_rows[:, 1]
+        #: each world's commanded (v, omega) from a batch of actions, or a ValueError naming what is wrong
+        self._command = ActionBatch(n, action_type).commands
         self.constants = kernels.Constants(
             t.goal_band / t.height,
             MAX_SPEED,
@@ -424,43 +423,6 @@ class MarineZooVectorEnv(VectorEnv):
             self._pixels.observe(obs, done)
         return obs, rewards, terminations, truncations, infos
 
-    def _command(self, actions):
-        """Each world's commanded (v, omega) from the batch of actions, or a ValueError naming what is
-        wrong and what is allowed (`InputTypeError`, a TypeError that is a ValueError too, for a wrong
-        type: strings, None, bools, objects)."""
-        n = self.num_envs
-        try:
-            a = np.asarray(actions)
-        except (TypeError, ValueError):  # ragged nesting
-            a = np.asarray(None)
-        if self._discrete:
-            wanted = f"actions must be {n} ints in 0..{len(ACTIONS) - 1} (shape ({n},))"
-            if a.dtype.kind not in "iu":
-                raise InputTypeError(f"{wanted}, got {_describe(actions, a)}")
-            if a.shape != (n,) or not _look_up(a, self._commands, self._command_rows):
-                raise ValueError(
-                    f"{wanted}, got shape {a.shape} dtype {a.dtype}"
-                    + (f" range {a.min()}..{a.max()}" if a.size else "")
-                )
-            return self._command_columns
-        space = self.single_action_space
-        wanted = (
-            f"actions must be shape ({n}, 2), v in [0, {space.high[0]:g}] and omega in "
-            f"[{space.low[1]:g}, {space.high[1]:g}]"
-        )
-        if a.dtype.kind not in "iuf":
-            raise InputTypeError(f"{wanted}, got {_describe(actions, a)}")
-        a = a.astype(np.float64)
-        if a.shape != (n, 2) or not np.all(np.isfinite(a)):
-            what = "NaN or inf" if a.shape == (n, 2) else f"shape {a.shape}"
-            raise ValueError(f"{wanted}, got {what}")
-        with np.errstate(over="ignore"):
-            box = a.astype(np.float32)  # the box is float32: 0.35 is in it, as the single env judges
-        if (box < space.low).any() or (box > space.high).any():
-            raise ValueError(f"{wanted}, got v in [{a[:, 0].min():g}, {a[:, 0].max():g}] and omega in "
-                             f"[{a[:, 1].min():g}, {a[:, 1].max():g}]")  # fmt: skip
-        return a[:, 0], a[:, 1]
-
     # ------------------------------------------------------------------ a planner's view
     def snapshot(self, i: int = 0) -> WorldSnapshot:
         """World i now as the single env's ``snapshot()`` gives it (`marine_zoo.world.WorldSnapshot`): what
@@ -501,6 +463,59 @@ class MarineZooVectorEnv(VectorEnv):
 
 #: the `ShipState` fields after ``index`` and ``alive``, as the batch's arrays hold them
 _SNAPSHOT_FIELDS = ("x", "y", "heading", "speed", "turn", "vx", "vy", "radius")
+
+
+class ActionBatch:
+    """A batch of ``num_envs`` actions of an action type checked, and each world's commanded (v, omega):
+    one set of rules and messages for every batch of own ships (`MarineZooVectorEnv`, the single envs of
+    `marine_zoo.vector_singles`)."""
+
+    def __init__(self, num_envs: int, action_type: str) -> None:
+        self.num_envs = num_envs
+        self.space = make_actions(action_type).space
+        self.discrete = action_type == "discrete"
+        self._table = ACTIONS.astype(np.float64)
+        # every world's commanded (v, omega) of a discrete step, looked up into one buffer; the loops take
+        # its columns, views made once
+        self._rows = np.zeros((num_envs, 2))
+        self._columns = self._rows[:, 0], self._rows[:, 1]
+
+    def commands(self, actions):
+        """Each world's commanded (v, omega) from the batch of actions, or a ValueError naming what is
+        wrong and what is allowed (`InputTypeError`, a TypeError that is a ValueError too, for a wrong
+        type: strings, None, bools, objects)."""
+        n = self.num_envs
+        try:
+            a = np.asarray(actions)
+        except (TypeError, ValueError):  # ragged nesting
+            a = np.asarray(None)
+        if self.discrete:
+            wanted = f"actions must be {n} ints in 0..{len(ACTIONS) - 1} (shape ({n},))"
+            if a.dtype.kind not in "iu":
+                raise InputTypeError(f"{wanted}, got {_describe(actions, a)}")
+            if a.shape != (n,) or not _look_up(a, self._table, self._rows):
+                raise ValueError(
+                    f"{wanted}, got shape {a.shape} dtype {a.dtype}"
+                    + (f" range {a.min()}..{a.max()}" if a.size else "")
+                )
+            return self._columns
+        space = self.space
+        wanted = (
+            f"actions must be shape ({n}, 2), v in [0, {space.high[0]:g}] and omega in "
+            f"[{space.low[1]:g}, {space.high[1]:g}]"
+        )
+        if a.dtype.kind not in "iuf":
+            raise InputTypeError(f"{wanted}, got {_describe(actions, a)}")
+        a = a.astype(np.float64)
+        if a.shape != (n, 2) or not np.all(np.isfinite(a)):
+            what = "NaN or inf" if a.shape == (n, 2) else f"shape {a.shape}"
+            raise ValueError(f"{wanted}, got {what}")
+        with np.errstate(over="ignore"):
+            box = a.astype(np.float32)  # the box is float32: 0.35 is in it, as the single env judges
+        if (box < space.low).any() or (box > space.high).any():
+            raise ValueError(f"{wanted}, got v in [{a[:, 0].min():g}, {a[:, 0].max():g}] and omega in "
+                             f"[{a[:, 1].min():g}, {a[:, 1].max():g}]")  # fmt: skip
+        return a[:, 0], a[:, 1]
 
 
 @numba.njit(cache=True)
@@ -564,7 +579,7 @@ def _parse(i: int, scenario, task: TaskSpec) -> Placement:
 
 
 #: every keyword the batched env takes
-_VECTOR_KWARGS = tuple(inspect.signature(MarineZooVectorEnv.__init__).parameters)[1:-1]
+VECTOR_KWARGS = tuple(inspect.signature(MarineZooVectorEnv.__init__).parameters)[1:-1]
 
 
 def _refuse_keywords(unknown: dict) -> None:
@@ -578,7 +593,7 @@ def _refuse_keywords(unknown: dict) -> None:
         if single
         else ""
     )
-    raise ValueError(f"unknown keyword(s) {bad} for the batched env; allowed: {list(_VECTOR_KWARGS)}{hint}")
+    raise ValueError(f"unknown keyword(s) {bad} for the batched env; allowed: {list(VECTOR_KWARGS)}{hint}")
 
 
 #: the own-ship env's settings a batched twin takes over (`batched_twin`), and those it need not: the task

@@ -10,8 +10,12 @@ Each part is its task's own `marine_zoo.vector.MarineZooVectorEnv`, built with t
 worlds are exactly that env's: after ``reset(seed=s)`` the part at worlds ``o .. o + n - 1`` is the task's
 batched env of ``n`` worlds reset with seed ``s + o`` (the batched env seeds its world i with ``s + i``, so
 world i of the mix starts from seed ``s + i`` too), step for step (tests/test_vector_mix.py). The parts
-must have the same observation and action spaces; with the same settings every task the batched env runs
-has them (the spaces depend on the observation and action types only), so do their mirror symmetries.
+must have the same observation and action spaces; with the same settings every task has them (the spaces
+depend on the observation and action types only), so do their mirror symmetries.
+
+A task the batched env refuses (``Coast``: polygons) runs its worlds as single own-ship envs
+(`marine_zoo.vector_singles.SinglesVectorEnv`: the same seeding, autoreset and end infos), at a single
+env's cost a world-step (a few hundred us on Coast): give it few worlds.
 
 - **Reset**: random starts only; start scenarios in a task's own batched env (``envs.parts[task]``).
 - **Info**: the parts' infos joined along the worlds; where one part's step has a key that another's lacks,
@@ -28,9 +32,10 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from marine_zoo.spec import TaskSpec
+from marine_zoo.spec import TaskSpec, get_task
 from marine_zoo.validation import InputTypeError, check_non_negative_int
 from marine_zoo.vector import MAX_NUM_ENVS, MarineZooVectorEnv
+from marine_zoo.vector_singles import SinglesVectorEnv
 
 
 class MixedVectorEnv(VectorEnv):
@@ -45,12 +50,12 @@ class MixedVectorEnv(VectorEnv):
         if clash:
             raise ValueError(f"{clash}: the mix's worlds give each part's task and number of worlds")
         #: each task's batched env, and the worlds of the mix it holds, in the order given
-        self.parts: dict[str, MarineZooVectorEnv] = {}
+        self.parts: dict[str, MarineZooVectorEnv | SinglesVectorEnv] = {}
         self.slices: dict[str, slice] = {}
         start = 0
         for task, n in worlds.items():
             try:
-                env = MarineZooVectorEnv(n, task=task, **env_kwargs)
+                env = _part(n, task, env_kwargs)
             except ValueError as e:  # InputTypeError too
                 raise type(e)(f"worlds[{task!r}]: {e}") from None
             name = env.task.name
@@ -142,6 +147,14 @@ class MixedVectorEnv(VectorEnv):
     def close_extras(self, **kwargs) -> None:
         for env in self.parts.values():
             env.close()
+
+
+def _part(n: int, task: str | TaskSpec, env_kwargs: dict) -> MarineZooVectorEnv | SinglesVectorEnv:
+    """The ``n`` worlds of ``task``: its batched env, or single envs where the batched env cannot run it."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)):  # before get_task: the count's message
+        return MarineZooVectorEnv(n, task=task, **env_kwargs)
+    batched = get_task(task).batch_refusal() is None
+    return (MarineZooVectorEnv if batched else SinglesVectorEnv)(n, task=task, **env_kwargs)
 
 
 def _join(infos: list[dict], sizes: list[int]) -> dict:

@@ -37,7 +37,7 @@ TINY = {
         ({"tasks": ["A", "B", "C", "D"]}, "rehearsal = 0.25 of 8 worlds is 2: it must leave the stage's own "
                                           "task at least one world and give each of the last stage's 3"),
         ({"rehearsal": 0.95}, "rehearsal = 0.95 of 8 worlds is 8: it must leave the stage's own task"),
-        ({"rehearsal_tasks": ["Coast"]}, "unknown config rehearsal_tasks task 'Coast'; allowed: 'B', 'D', "),
+        ({"rehearsal_tasks": ["Imazu"]}, "unknown config rehearsal_tasks task 'Imazu'; allowed: 'B', 'D', "),
         ({"rehearsal_tasks": ["A"]}, "unknown config rehearsal_tasks task 'A'"),  # a stage of the plan
         ({"rehearsal_tasks": ["Empty", "Empty"]}, r"rehearsal_tasks \['Empty', 'Empty'\] names a task "),
         ({"rehearsal": 0.0, "rehearsal_tasks": ["Empty"]}, r"rehearsal = 0 gives none: set rehearsal > 0"),

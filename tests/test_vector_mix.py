@@ -152,7 +152,7 @@ def test_pqn_on_the_mix_n_steps_save_load_m_steps_equals_n_plus_m_straight(tmp_p
         ({"A": 2, TASKS["A"]: 3}, {}, "worlds names task 'A' twice"),
         ({"A": 2, "Q": 3}, {}, r"worlds\['Q'\]: unknown task 'Q'"),
         ({"A": 0}, {}, r"worlds\['A'\]: num_envs must be"),
-        ({"A": 2, "Coast": 2}, {}, r"worlds\['Coast'\]: task 'Coast' has fixed obstacles"),
+        ({"A": 2, "Coast": 2}, {"imazu_case": 3}, r"worlds\['A'\]: .*imazu_case"),
         ({"A": 2}, {"task": "B"}, r"\['task'\]: the mix's worlds give each part's task"),
     ],
 )
