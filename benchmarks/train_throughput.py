@@ -7,6 +7,7 @@ net on tensors already in memory.
     .venv/bin/python benchmarks/train_throughput.py [--quick]
     .venv/bin/python benchmarks/train_throughput.py --batched    # DQN on the batched env, and PQN, on Task D
     .venv/bin/python benchmarks/train_throughput.py --compile    # PQN's update: eager, fused, torch.compile
+    .venv/bin/python benchmarks/train_throughput.py --coast      # PQN on D with Coast's single envs mixed in
 
 Learning itself (success over seeds) is measured by ``benchmarks/learning.py``.
 """
@@ -56,9 +57,13 @@ def learn_steps_per_s(steps: int) -> float:
     return steps / (time.perf_counter() - t0)
 
 
-def batched_steps_per_s(config: DQNConfig, n: int, steps: int) -> float:
-    """`learn` steps/s (CPU time) on `marine_zoo.vector_env` of Task D with ``n`` worlds, after a warm-up."""
-    envs = marine_zoo.vector_env("D", n, autoreset_mode="same_step")
+def batched_steps_per_s(config: DQNConfig, n: int, steps: int, coast: int = 0) -> float:
+    """`learn` steps/s (CPU time) on `marine_zoo.vector_env` of Task D with ``n`` worlds, after a warm-up;
+    with ``coast``, that many of them run Coast as single envs (`marine_zoo.vector_singles`) in a mix."""
+    if coast:
+        envs = marine_zoo.mixed_vector_env({"D": n - coast, "Coast": coast}, autoreset_mode="same_step")
+    else:
+        envs = marine_zoo.vector_env("D", n, autoreset_mode="same_step")
     agent = DQNAgent(envs.single_observation_space, envs.single_action_space, config, device="cpu")
     agent.learn(envs, 3_000, progress=False)
     t0 = time.process_time()
@@ -75,6 +80,16 @@ def batched(steps: int) -> None:
         (f"PQN, {pqn.num_envs} worlds", pqn, pqn.num_envs),
     ):
         print(f"learn, Task D, {label}: {batched_steps_per_s(config, n, steps):,.0f} steps/s", flush=True)
+
+
+def coast_rehearsal(steps: int) -> None:
+    """What rehearsing Coast costs a PQN run (the generalist's 1-4 of 32 worlds): learn steps/s with 0, 1, 4
+    of Task D's 32 worlds running Coast's single envs, in one run, each beside the first."""
+    pqn = DQNConfig.pqn()
+    rates = {c: batched_steps_per_s(pqn, pqn.num_envs, steps, coast=c) for c in (0, 1, 4)}
+    for c, rate in rates.items():
+        print(f"PQN, {pqn.num_envs} worlds, {c} of them Coast: {rate:,.0f} steps/s "
+              f"({rates[0] / rate:.2f} x the time of D alone)", flush=True)  # fmt: skip
 
 
 def pqn_update_costs(reps: int) -> None:
@@ -194,6 +209,7 @@ def main() -> None:
     parser.add_argument(
         "--compile", action="store_true", help="PQN's update: eager, fused Adam, torch.compile"
     )
+    parser.add_argument("--coast", action="store_true", help="PQN on D with 0, 1, 4 worlds of Coast mixed in")
     args = parser.parse_args()
     torch.set_num_threads(1)
     n = 1 if args.quick else 5
@@ -203,6 +219,9 @@ def main() -> None:
         return
     if args.compile:
         pqn_update_costs(n)
+        return
+    if args.coast:
+        coast_rehearsal(8_000 * n)
         return
 
     env = gym.make("marine_zoo/TaskA-v0", obs_type="kinematics")
