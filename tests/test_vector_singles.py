@@ -2,6 +2,8 @@
 batched env refuses (Coast): Gymnasium's sync env step for step, the batched env's end infos and refusals, a
 state that resumes, and a mix that rehearses Coast through them."""
 
+import json
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -115,3 +117,24 @@ def test_a_mix_runs_coast_in_single_envs_beside_batched_worlds_and_pqn_resumes_o
         straight.episode > 0
         and (tmp_path / "a" / "metrics.csv").read_text() == (tmp_path / "b" / "metrics.csv").read_text()
     )
+
+
+def test_the_coast_probe_writes_a_run_per_seed_and_tables_them(tmp_path, capsys):
+    from benchmarks import coast_probe
+
+    coast_probe.main(
+        ["--steps", "1024", "--worlds", "2", "--episodes", "3", "--seeds", "0", "--out", str(tmp_path)]
+    )
+    saved = json.loads((tmp_path / "coast-typical-s0.json").read_text())
+    assert saved["steps"] >= 1024 and saved["reward"] == "typical" and saved["worlds_each"] == 2
+    assert set(saved["final"]) == {"Coast", "D"} and saved["final"]["Coast"]["success_rate"]["value"] in (
+        0,
+        1 / 3,
+        2 / 3,
+        1,
+    )
+    mtime = (tmp_path / "coast-typical-s0.json").stat().st_mtime_ns
+    coast_probe.main(["--seeds", "0", "--out", str(tmp_path)])  # done: skipped, tabled again
+    assert (tmp_path / "coast-typical-s0.json").stat().st_mtime_ns == mtime
+    printed = capsys.readouterr().out.splitlines()
+    assert printed[-2].startswith("| typical | 0 | ") and printed[-1].startswith("| typical | mean of 1 |")
