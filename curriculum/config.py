@@ -24,7 +24,7 @@ from agents.transfer import PLANNER
 from curriculum.manager import DEFAULT_POLICY, PolicyRow, check_policy
 from curriculum.metric import PAPER_WEIGHTS, check_weights
 from curriculum.run_spec import env_kwargs
-from marine_zoo.spec import POLICY_TASKS, TASKS
+from marine_zoo.spec import POLICY_TASKS, get_task
 from marine_zoo.validation import (
     check_bool,
     check_choice,
@@ -44,9 +44,9 @@ DEFAULT_CONFIG = Path(__file__).parent / "configs" / "default.toml"
 #: what drives a stage's target ships (``targets``): the task's scripted traffic, the student, or an expert
 SCRIPTED, SELF, EXPERT_PREFIX = "scripted", "self", "expert:"
 TARGET_MODES = (SCRIPTED, SELF, f"{EXPERT_PREFIX}<task>")
-#: the tasks a stage can rehearse: those a policy trains on by name (`marine_zoo.spec.POLICY_TASKS`), in the
-#: batched env or, for ``Coast``, as single envs in the mix (`marine_zoo.vector_singles`)
-REHEARSABLE = POLICY_TASKS
+#: the tasks a stage can learn or rehearse: those a policy trains on by name (`marine_zoo.spec.POLICY_TASKS`),
+#: in the batched env or, for ``Coast`` (polygons), as single envs in a mix (`marine_zoo.vector_singles`)
+STAGE_TASKS = REHEARSABLE = POLICY_TASKS
 
 
 @dataclass(frozen=True)
@@ -113,7 +113,7 @@ class CurriculumConfig:
         if not self.tasks:
             raise ValueError("tasks must name at least one task")
         for t in self.tasks:
-            check_choice("task", t, tuple(TASKS))
+            check_choice("task", t, STAGE_TASKS)
         set_(self, "weights", check_weights(self.weights))
         set_(self, "policy", check_policy(self.policy))
         for name in ("obs_options", "reward_options", "dqn", "stage_steps", "experts", "targets"):
@@ -157,7 +157,7 @@ class CurriculumConfig:
             raise ValueError(f"unknown {where} {mode!r}; allowed: {', '.join(map(repr, TARGET_MODES))}")
         if mode == SCRIPTED:
             return
-        if TASKS[task].n_targets == 0:
+        if get_task(task).n_targets == 0:
             raise ValueError(
                 f"{where} = {mode!r} but task {task!r} has no target ships; allowed: {SCRIPTED!r}"
             )

@@ -97,15 +97,17 @@ def make_env(task: str, **env_kwargs):
 def make_vector_env(task: str, num_envs: int, rehearsal: Mapping | None = None, **env_kwargs):
     """`marine_zoo.vector_env` of ``num_envs`` worlds in same-step autoreset: the env a PQN run (or a DQN
     run with ``batched``) trains in. With ``rehearsal`` (``{other task: worlds}``), that many of the worlds
-    run each other task, the rest ``task`` (`marine_zoo.mixed_vector_env`)."""
+    run each other task, the rest ``task`` (`marine_zoo.mixed_vector_env`). A task the batched env refuses
+    (Coast) is a mix too: its worlds are single envs (`marine_zoo.vector_singles`)."""
     import marine_zoo
 
-    if not rehearsal:
+    rehearsal = dict(rehearsal or {})
+    if not rehearsal and marine_zoo.get_task(task).batch_refusal() is None:
         return marine_zoo.vector_env(task, num_envs, autoreset_mode="same_step", **env_kwargs)
     own = num_envs - sum(rehearsal.values())
     if task in rehearsal or own < 1:
         raise ValueError(
-            f"rehearsal {dict(rehearsal)} must name other tasks than {task!r} and leave it some of the "
+            f"rehearsal {rehearsal} must name other tasks than {task!r} and leave it some of the "
             f"{num_envs} worlds"
         )
     return marine_zoo.mixed_vector_env({task: own, **rehearsal}, autoreset_mode="same_step", **env_kwargs)

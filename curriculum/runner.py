@@ -56,7 +56,7 @@ from curriculum.rundir import (
     stage_dict,
 )
 from curriculum.training import NoHooks, OwnShip, Probes, Ships, Trained
-from marine_zoo.spec import TASKS
+from marine_zoo.spec import get_task
 
 
 def stage_env(config: CurriculumConfig, task: str):
@@ -99,7 +99,7 @@ def stage_ships(config: CurriculumConfig, task: str, stages: Path | None):
     that checks the env can be built), or neither (scripted traffic)."""
     mode = config.target_mode(task)
     if mode == SELF:
-        return Ships(TASKS[task].n_targets, "all"), None
+        return Ships(get_task(task).n_targets, "all"), None
     if mode == SCRIPTED:
         return None, None
     return None, (target_driver(config, task, stages) if stages is not None else lambda obs: 0)
@@ -111,7 +111,7 @@ def evaluate_ships(config: CurriculumConfig, task: str, agent, out: Path, rundir
     mode = config.target_mode(task)
     if mode == SCRIPTED:
         return None
-    par = multi_ship_env(task, TASKS[task].n_targets, **config.env_kwargs())
+    par = multi_ship_env(task, get_task(task).n_targets, **config.env_kwargs())
     policy = agent.learner if isinstance(agent, OwnShip) else agent
     driver = target_driver(config, task, out.parent)
     if driver is not None:

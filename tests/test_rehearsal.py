@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+import torch
 
 import marine_zoo
 from agents import DQNAgent, evaluate
@@ -163,3 +164,22 @@ def test_a_rehearsing_stage_killed_midway_resumes_as_the_same_run(rehearsed, tmp
     for name in ("metrics.csv", "probes.csv"):
         assert (tmp_path / "stages" / "C" / name).read_text() == (out / "stages" / "C" / name).read_text()
     assert run(config, tmp_path, progress=False)["stages"] == resumed["stages"]  # done stages stay done
+
+
+def test_a_coast_stage_trains_on_single_envs_and_rehearses_in_the_same_batch(tmp_path):
+    # Coast's polygons are not in the batched env: its stage's worlds are single envs in a mix
+    config = CurriculumConfig.from_dict({**TINY, "tasks": ["A", "Coast"], "reward": "enhanced"})
+    plan = CurriculumManager(list(config.tasks)).plan()
+    assert plan.tasks == ["A", "Coast"] and plan.stages[1].features == (1, 8, 1)  # 2 islets, 6 coast shapes
+    envs = stage_spec(config, plan.stages[1], "expert").make_training_env()
+    assert {t: type(e).__name__ for t, e in envs.parts.items()} == {
+        "Coast": "SinglesVectorEnv", "A": "MarineZooVectorEnv"
+    }  # fmt: skip
+    assert (
+        RunSpec("Coast", 100, dqn=config.dqn_config()).make_training_env().num_envs == 8
+    )  # no rehearsal too
+    summary = run(config, tmp_path, progress=False)
+    rows = {row["task"]: row for row in summary["stages"]}
+    assert set(rows["Coast"]["retention"]) == {"A"} and rows["Coast"]["steps"] >= 4_096
+    saved = DQNAgent.load(tmp_path / "stages" / "Coast" / "checkpoint.pt", device="cpu").rollout["env"]
+    assert saved["Coast.envs"].dtype == torch.uint8 and len(saved["A.x"]) == 2  # the pickled single envs
