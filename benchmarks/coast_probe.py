@@ -71,7 +71,7 @@ def table(out: Path) -> str:
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--reward", default="typical", choices=("typical", "enhanced"))
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0])
+    parser.add_argument("--seeds", type=int, nargs="*", default=[0], help="none: only print the table of OUT")
     parser.add_argument("--steps", type=int, default=1_000_000, help="env steps of all worlds together")
     parser.add_argument("--worlds", type=int, default=16, help="worlds of each task")
     parser.add_argument("--episodes", type=int, default=200, help="evaluation episodes a task")

@@ -183,3 +183,12 @@ def test_a_coast_stage_trains_on_single_envs_and_rehearses_in_the_same_batch(tmp
     assert set(rows["Coast"]["retention"]) == {"A"} and rows["Coast"]["steps"] >= 4_096
     saved = DQNAgent.load(tmp_path / "stages" / "Coast" / "checkpoint.pt", device="cpu").rollout["env"]
     assert saved["Coast.envs"].dtype == torch.uint8 and len(saved["A.x"]) == 2  # the pickled single envs
+
+
+def test_the_generalist_coast_config_learns_coast_last_beside_every_earlier_task():
+    config = CurriculumConfig.load(DEFAULT_CONFIG.parent / "generalist-coast.toml")
+    plan = CurriculumManager(list(config.tasks), weights=config.weights).plan()
+    assert plan.tasks[-1] == "Coast" and plan.stages[-1].expert == "B" and config.reward == "enhanced"
+    worlds = rehearsal_worlds(config, "Coast")
+    assert set(worlds) == {*plan.tasks[:-1], "Empty", "Encounters"} and sum(worlds.values()) == 16
+    assert worlds["D"] == worlds["DLarge"] == 1  # what its last stage forgets (docs/results/generalist)
