@@ -37,3 +37,26 @@ def one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(before)
+
+
+def assert_pqn_resumes_exactly(make_envs, tmp_path, total: int, every: int, exploration_steps: int) -> None:
+    """PQN on ``make_envs()``: ``total`` steps straight equal ``total // 2``, a save, a load and the rest, to
+    the bit (weights, counters, metrics.csv); checkpoints every ``every`` steps."""
+    from agents import DQNAgent, DQNConfig
+
+    envs = make_envs()
+    config = DQNConfig.pqn().replace(num_envs=envs.num_envs, rollout_steps=16, hidden_sizes=(32, 32),
+                                     exploration_steps=exploration_steps, lr_final_fraction=1.0)  # fmt: skip
+
+    def agent():
+        return DQNAgent(envs.single_observation_space, envs.single_action_space, config, seed=0, device="cpu")
+
+    straight = agent()
+    straight.learn(make_envs(), total, tmp_path / "a", progress=False, checkpoint_every=every)
+    agent().learn(make_envs(), total // 2, tmp_path / "b", progress=False, checkpoint_every=every)
+    resumed = DQNAgent.load(tmp_path / "b" / "checkpoint.pt", device="cpu")
+    resumed.learn(make_envs(), total, tmp_path / "b", progress=False, checkpoint_every=every)
+    for a, b in zip(straight.q_net.parameters(), resumed.q_net.parameters(), strict=True):
+        assert torch.equal(a, b)
+    assert (straight.step, straight.episode) == (resumed.step, resumed.episode) and straight.episode > 0
+    assert (tmp_path / "a" / "metrics.csv").read_text() == (tmp_path / "b" / "metrics.csv").read_text()

@@ -4,12 +4,11 @@ part's worlds exactly its task's own batched env from the same seeds, a state th
 import gymnasium as gym
 import numpy as np
 import pytest
-import torch
+from conftest import assert_pqn_resumes_exactly
 from gymnasium.utils.env_checker import data_equivalence
 from gymnasium.utils.passive_env_checker import check_obs
 
 import marine_zoo
-from agents import DQNAgent, DQNConfig
 from marine_zoo.spec import TASKS
 from marine_zoo.vector import MarineZooVectorEnv
 from marine_zoo.vector_mix import MixedVectorEnv
@@ -125,23 +124,7 @@ def test_a_state_of_another_batch_is_refused_by_name():
 
 
 def test_pqn_on_the_mix_n_steps_save_load_m_steps_equals_n_plus_m_straight(tmp_path):
-    config = DQNConfig.pqn().replace(num_envs=12, rollout_steps=16, hidden_sizes=(32, 32),
-                                     exploration_steps=1_000, lr_final_fraction=1.0)  # fmt: skip
-
-    def agent():
-        envs = mix()
-        return DQNAgent(envs.single_observation_space, envs.single_action_space, config, seed=0, device="cpu")
-
-    straight = agent()
-    straight.learn(mix(), 2_304, tmp_path / "a", progress=False, checkpoint_every=768)
-    split = agent()
-    split.learn(mix(), 1_152, tmp_path / "b", progress=False, checkpoint_every=768)
-    resumed = DQNAgent.load(tmp_path / "b" / "checkpoint.pt", device="cpu")
-    resumed.learn(mix(), 2_304, tmp_path / "b", progress=False, checkpoint_every=768)
-    for a, b in zip(straight.q_net.parameters(), resumed.q_net.parameters(), strict=True):
-        assert torch.equal(a, b)
-    assert (straight.step, straight.episode) == (resumed.step, resumed.episode) and straight.episode > 0
-    assert (tmp_path / "a" / "metrics.csv").read_text() == (tmp_path / "b" / "metrics.csv").read_text()
+    assert_pqn_resumes_exactly(mix, tmp_path, total=2_304, every=768, exploration_steps=1_000)
 
 
 @pytest.mark.parametrize(

@@ -7,11 +7,10 @@ import json
 import gymnasium as gym
 import numpy as np
 import pytest
-import torch
+from conftest import assert_pqn_resumes_exactly
 from gymnasium.utils.env_checker import data_equivalence
 
 import marine_zoo
-from agents import DQNAgent, DQNConfig
 from marine_zoo import OwnShipEnv
 from marine_zoo.vector import END_INFO_KEYS
 from marine_zoo.vector_singles import SinglesVectorEnv
@@ -99,24 +98,7 @@ def test_a_mix_runs_coast_in_single_envs_beside_batched_worlds_and_pqn_resumes_o
     obs, _ = envs.reset(seed=0)
     alone, _ = SinglesVectorEnv(2, task="Coast").reset(seed=4)  # world i of the mix: seed 0 + i
     np.testing.assert_array_equal(obs[4:], alone)
-    config = DQNConfig.pqn().replace(num_envs=6, rollout_steps=16, hidden_sizes=(32, 32),
-                                     exploration_steps=500, lr_final_fraction=1.0)  # fmt: skip
-
-    def agent():
-        return DQNAgent(envs.single_observation_space, envs.single_action_space, config, seed=0, device="cpu")
-
-    straight = agent()
-    straight.learn(mix(), 1_152, tmp_path / "a", progress=False, checkpoint_every=384)
-    split = agent()
-    split.learn(mix(), 576, tmp_path / "b", progress=False, checkpoint_every=384)
-    resumed = DQNAgent.load(tmp_path / "b" / "checkpoint.pt", device="cpu")
-    resumed.learn(mix(), 1_152, tmp_path / "b", progress=False, checkpoint_every=384)
-    for a, b in zip(straight.q_net.parameters(), resumed.q_net.parameters(), strict=True):
-        assert torch.equal(a, b)
-    assert (
-        straight.episode > 0
-        and (tmp_path / "a" / "metrics.csv").read_text() == (tmp_path / "b" / "metrics.csv").read_text()
-    )
+    assert_pqn_resumes_exactly(mix, tmp_path, total=1_152, every=384, exploration_steps=500)
 
 
 def test_the_coast_probe_writes_a_run_per_seed_and_tables_them(tmp_path, capsys):
