@@ -456,8 +456,8 @@ class MarineZooVectorEnv(VectorEnv):
         what = self._hit_names[np.where(events == COLLISION, self._hits, len(self._hit_names) - 1)]
         efficiency = np.where(events == GOAL, self.straight_steps / np.maximum(self.steps, 1), 0.0)
         mask = ended.copy()
-        infos = {"event": event, "hit": what, "steps": self.steps.copy(),
-                 "min_distance": self.min_distance.copy(), "efficiency": efficiency}  # fmt: skip
+        values = (event, what, self.steps.copy(), self.min_distance.copy(), efficiency)
+        infos = dict(zip(END_INFO_KEYS, values, strict=True))
         return {**infos, **{f"_{k}": mask for k in infos}}
 
 

@@ -151,8 +151,6 @@ class MixedVectorEnv(VectorEnv):
 
 def _part(n: int, task: str | TaskSpec, env_kwargs: dict) -> MarineZooVectorEnv | SinglesVectorEnv:
     """The ``n`` worlds of ``task``: its batched env, or single envs where the batched env cannot run it."""
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)):  # before get_task: the count's message
-        return MarineZooVectorEnv(n, task=task, **env_kwargs)
     batched = get_task(task).batch_refusal() is None
     return (MarineZooVectorEnv if batched else SinglesVectorEnv)(n, task=task, **env_kwargs)
 

@@ -71,9 +71,9 @@ class SinglesVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.symmetry = first.symmetry
-        #: each world's commanded (v, omega), or a ValueError as the batched env words it (a check only here)
-        self._command = ActionBatch(self.num_envs, action_type).commands
-        self._discrete = action_type == "discrete"
+        #: the batched env's checks of a batch of actions (only checked here: each single env steps its own)
+        self._actions = ActionBatch(self.num_envs, action_type)
+        self._command = self._actions.commands
         self._obs = np.zeros(self.observation_space.shape, self.single_observation_space.dtype)
         self._done = np.zeros(self.num_envs, dtype=bool)  # next_step mode: these start at the next step
         self._phase = "new"
@@ -101,7 +101,7 @@ class SinglesVectorEnv(VectorEnv):
             if self._done[i]:  # next_step mode: the start that follows an end, reward 0
                 self._obs[i] = env.reset()[0]
                 continue
-            action = int(actions[i]) if self._discrete else actions[i].astype(np.float32)
+            action = int(actions[i]) if self._actions.discrete else actions[i].astype(np.float32)
             self._obs[i], rewards[i], terminations[i], truncations[i], info = env.step(action)
             if terminations[i] or truncations[i]:
                 ended[i], ends[i] = True, info
@@ -148,7 +148,10 @@ class SinglesVectorEnv(VectorEnv):
         """Put back a `get_state` of envs of the same task and number; a ValueError names what differs.
         A state is trusted data, as a torch checkpoint is: it is unpickled."""
         arrays, rng = state["arrays"], np.asarray(state["rng"])
-        if len(rng) != self.num_envs or "envs" not in arrays:
+        if "envs" not in arrays:
+            raise ValueError(f"state holds no single envs (arrays {sorted(arrays)}); get_state of a "
+                             f"{type(self).__name__} has 'envs'")  # fmt: skip
+        if len(rng) != self.num_envs:
             raise ValueError(f"state holds {len(rng)} worlds' generators; these singles are {self.num_envs}")
         envs = pickle.loads(np.asarray(arrays["envs"], dtype=np.uint8).tobytes())
         if not isinstance(envs, list) or not all(isinstance(e, OwnShipEnv) for e in envs):

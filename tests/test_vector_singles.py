@@ -68,6 +68,10 @@ def test_get_state_set_state_resumes_exactly_and_another_tasks_state_is_refused(
         SinglesVectorEnv(2, task="Imazu").set_state(state)
     with pytest.raises(ValueError, match="state holds 2 worlds' generators; these singles are 3"):
         SinglesVectorEnv(3, task="Coast").set_state(state)
+    batched = marine_zoo.vector_env("D", 2)
+    batched.reset(seed=0)
+    with pytest.raises(ValueError, match=r"state holds no single envs \(arrays \[.*'x'"):
+        SinglesVectorEnv(2, task="Coast").set_state(batched.get_state())
 
 
 def test_bad_input_is_refused_as_the_batched_env_refuses_it():
