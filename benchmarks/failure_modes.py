@@ -5,6 +5,7 @@ their median step, how many came in the first 8 steps, and how many collisions w
 reflected off the boundary in the 8 steps before (TCPA/DCPA in the observation assume straight motion). Run:
 
     .venv/bin/python benchmarks/failure_modes.py runs/agents/cpu-D-s0.pt --task D --episodes 500
+    .venv/bin/python benchmarks/failure_modes.py runs/pixels/stages/D/final.pt --task D --obs pixels
 """
 
 from __future__ import annotations
@@ -26,9 +27,10 @@ def main() -> None:
     p.add_argument("checkpoints", nargs="+")
     p.add_argument("--task", default="D")
     p.add_argument("--episodes", type=int, default=500)
+    p.add_argument("--obs", default="kinematics", help="what the checkpoints observe (default: kinematics)")
     args = p.parse_args()
     torch.set_num_threads(1)
-    env = gym.make(f"marine_zoo/Task{args.task}-v0")
+    env = gym.make(f"marine_zoo/Task{args.task}-v0", obs_type=args.obs)
     for path in args.checkpoints:
         agent = DQNAgent.load(path, env=env, device="cpu")
         failures = []

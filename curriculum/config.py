@@ -99,6 +99,9 @@ class CurriculumConfig:
     #: tasks outside the plan rehearsed with the earlier stages' tasks, in the same worlds (e.g.
     #: ``["Empty"]``, so that a policy keeps sailing on when the sea is clear); each one the batched env runs
     rehearsal_tasks: tuple[str, ...] = ()
+    #: a rehearsed task's weight in the split of the rehearsal worlds (default 1 each): ``{DLarge = 7}``
+    #: gives DLarge seven times another task's share, wherever it is rehearsed
+    rehearsal_weights: dict = field(default_factory=dict)
     checkpoint_every: int = 5_000
 
     def __post_init__(self) -> None:
@@ -116,7 +119,8 @@ class CurriculumConfig:
             check_choice("task", t, STAGE_TASKS)
         set_(self, "weights", check_weights(self.weights))
         set_(self, "policy", check_policy(self.policy))
-        for name in ("obs_options", "reward_options", "dqn", "stage_steps", "experts", "targets"):
+        tables = ("obs_options", "reward_options", "dqn", "stage_steps", "experts", "targets")
+        for name in (*tables, "rehearsal_weights"):
             value = getattr(self, name)
             if not isinstance(value, dict):
                 raise ValueError(f"config {name} must be a table (key = value pairs), got {value!r}")
@@ -183,7 +187,20 @@ class CurriculumConfig:
             check_choice("config rehearsal_tasks task", task, allowed)
         if len(set(self.rehearsal_tasks)) != len(self.rehearsal_tasks):
             raise ValueError(f"config rehearsal_tasks {list(self.rehearsal_tasks)} names a task twice")
+        rehearsed = (*self.tasks, *self.rehearsal_tasks)
+        for task, weight in self.rehearsal_weights.items():
+            if task not in rehearsed:
+                raise ValueError(
+                    f"config rehearsal_weights names task {task!r}, which is neither in tasks nor in "
+                    f"rehearsal_tasks; allowed: {', '.join(map(repr, rehearsed))}"
+                )
+            check_finite(f"config rehearsal_weights.{task}", weight, 0.0, lo_open=True)
         if not self.rehearsal:
+            if self.rehearsal_weights:
+                raise ValueError(
+                    f"config rehearsal_weights {self.rehearsal_weights} split the rehearsal worlds, but "
+                    "rehearsal = 0 gives none: set rehearsal > 0"
+                )
             if self.rehearsal_tasks:
                 raise ValueError(
                     f"config rehearsal_tasks {list(self.rehearsal_tasks)} are rehearsed in the rehearsal "
@@ -213,13 +230,22 @@ class CurriculumConfig:
     def rehearsal_worlds(self, earlier) -> dict[str, int]:
         """How many of a stage's batched worlds run each of the ``earlier`` tasks (the stages before it, in
         the plan's order) and each of ``rehearsal_tasks`` after them: ``rehearsal`` of the batch, rounded,
-        split evenly, the first tasks taking what does not divide; {} with rehearsal off or no earlier
-        task (the first stage rehearses nothing)."""
+        split in proportion to ``rehearsal_weights`` (evenly without them), each task at least one world;
+        what rounding leaves goes to the largest remainders, the first tasks among equal ones. {} with
+        rehearsal off or no earlier task (the first stage rehearses nothing)."""
         if not self.rehearsal or not earlier:
             return {}
         earlier = (*earlier, *self.rehearsal_tasks)
-        share, extra = divmod(self._rehearsal_total(), len(earlier))
-        return {task: share + (k < extra) for k, task in enumerate(earlier)}
+        total = self._rehearsal_total()
+        weights = [float(self.rehearsal_weights.get(task, 1.0)) for task in earlier]
+        quota = [total * w / sum(weights) for w in weights]
+        worlds = [max(1, int(q)) for q in quota]
+        while sum(worlds) < total:  # the largest remainder first; max() keeps the first of equal ones
+            worlds[max(range(len(worlds)), key=lambda k: quota[k] - worlds[k])] += 1
+        while sum(worlds) > total:  # the floor of one world overshot: take from the most over its quota
+            above = [k for k in range(len(worlds)) if worlds[k] > 1]
+            worlds[max(above, key=lambda k: worlds[k] - quota[k])] -= 1
+        return dict(zip(earlier, worlds))
 
     def target_mode(self, task: str) -> str:
         """What drives ``task``'s target ships: ``"scripted"``, ``"self"`` or ``"expert:<task>"``."""
@@ -273,6 +299,8 @@ class CurriculumConfig:
         d["rehearsal_tasks"] = list(self.rehearsal_tasks)
         if not d["rehearsal_tasks"]:
             del d["rehearsal_tasks"]
+        if not d["rehearsal_weights"]:
+            del d["rehearsal_weights"]
         return d
 
     @classmethod

@@ -44,6 +44,13 @@ TINY = {
         ({"rehearsal": 0.0, "rehearsal_tasks": ["Empty"]}, r"rehearsal = 0 gives none: set rehearsal > 0"),
         ({"rehearsal": 0.125, "rehearsal_tasks": ["Empty"]},
          r"of 8 worlds is 1: .* the last stage's 2 rehearsed tasks \(earlier ones and rehearsal_tasks\)"),
+        ({"rehearsal_weights": {"D": 2}},
+         "rehearsal_weights names task 'D', which is neither in tasks nor in rehearsal_tasks; allowed: 'A'"),
+        ({"rehearsal_weights": {"A": 0}}, r"config rehearsal_weights.A must be a finite number > 0, got 0"),
+        ({"rehearsal_weights": {"A": float("inf")}}, r"rehearsal_weights.A must be a finite number > 0"),
+        ({"rehearsal_weights": {"A": "x"}}, r"rehearsal_weights.A must be a finite number > 0, got 'x'"),
+        ({"rehearsal_weights": [2]}, r"config rehearsal_weights must be a table"),
+        ({"rehearsal": 0.0, "rehearsal_weights": {"A": 2}}, r"rehearsal = 0 gives none: set rehearsal > 0"),
     ],
 )  # fmt: skip
 def test_a_bad_rehearsal_is_refused_naming_the_value(changes, message):
@@ -91,6 +98,18 @@ def test_a_stage_rehearses_every_earlier_task_of_the_plan_split_evenly():
     assert "rehearsal (worlds)" in table and "| A 3, B 3, C 2 " in table
     assert [s["rehearsal"] for s in plan_dict(config, plan)["stages"]][1] == {"A": 8}
     assert stage_spec(config, plan.stages[0]).rehearsal == {}
+
+
+def test_rehearsal_weights_split_the_worlds_in_proportion_each_task_keeping_one():
+    config = CurriculumConfig.load(rehearsal=0.5, rehearsal_weights={"C": 3})  # 32 worlds, 16 rehearse
+    assert config.rehearsal_worlds(["A", "B"]) == {"A": 8, "B": 8}  # C not rehearsed yet: even
+    assert config.rehearsal_worlds(["A", "B", "C"]) == {"A": 3, "B": 3, "C": 10}  # 3.2 / 3.2 / 9.6
+    heavy = CurriculumConfig.load(rehearsal=0.25, rehearsal_weights={"C": 100})  # 8 rehearse
+    assert heavy.rehearsal_worlds(["A", "B", "C"]) == {"A": 1, "B": 1, "C": 6}  # never below one world
+    assert heavy.to_dict()["rehearsal_weights"] == {"C": 100}
+    assert "rehearsal_weights" not in CurriculumConfig.load(rehearsal=0.5).to_dict()  # older runs resume
+    even = CurriculumConfig.load(rehearsal=0.25, rehearsal_weights={"A": 1, "B": 1, "C": 1})
+    assert even.rehearsal_worlds(["A", "B", "C"]) == {"A": 3, "B": 3, "C": 2}  # weights of 1: the even split
 
 
 def test_rehearsal_tasks_join_the_earlier_tasks_in_every_stage_after_the_first(tmp_path):
