@@ -21,7 +21,7 @@ import marine_zoo
 from agents import DQNConfig
 from agents.schedule import BETA0, T_TRANS_FRACTION
 from agents.transfer import PLANNER
-from curriculum.manager import DEFAULT_POLICY, PolicyRow, check_policy
+from curriculum.manager import DEFAULT_POLICY, ORDERS, PolicyRow, check_policy
 from curriculum.metric import PAPER_WEIGHTS, check_weights
 from curriculum.run_spec import env_kwargs
 from marine_zoo.spec import POLICY_TASKS, get_task
@@ -72,6 +72,9 @@ class CurriculumConfig:
     seed: int = 0
     weights: tuple[float, float, float] = PAPER_WEIGHTS
     policy: tuple[PolicyRow, ...] = DEFAULT_POLICY
+    #: the stages' order: "complexity" (the metric's, the paper's) or "given" (``tasks`` as written); each
+    #: stage's expert is the most similar earlier stage either way
+    order: str = "complexity"
     #: end a stage early once a greedy probe (probe_episodes on seeds 10000.., apart from the evaluation
     #: seeds) every probe_every steps reaches this success rate; 0 trains every stage to its full budget
     stop_at: float = 0.98
@@ -119,6 +122,7 @@ class CurriculumConfig:
             check_choice("task", t, STAGE_TASKS)
         set_(self, "weights", check_weights(self.weights))
         set_(self, "policy", check_policy(self.policy))
+        check_choice("config order", self.order, ORDERS)
         tables = ("obs_options", "reward_options", "dqn", "stage_steps", "experts", "targets")
         for name in (*tables, "rehearsal_weights"):
             value = getattr(self, name)
@@ -292,6 +296,8 @@ class CurriculumConfig:
         # (the done stages of such a run have no retention record; the later ones measure it).
         if not d["targets"]:
             del d["targets"]
+        if d["order"] == "complexity":
+            del d["order"]
         if d["retention"]:
             del d["retention"]
         if not d["rehearsal"]:

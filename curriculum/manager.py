@@ -19,11 +19,13 @@ from dataclasses import asdict, dataclass, fields
 
 from agents.schedule import BETA0, T_TRANS_FRACTION
 from marine_zoo.spec import TaskSpec, get_task
-from marine_zoo.validation import check_keys
+from marine_zoo.validation import check_choice, check_keys
 
 from .metric import PAPER_WEIGHTS, Features, check_weights, complexity, features_of, similarity
 
 PATHS = {1: "L-Path1", 2: "L-Path2", 3: "L-Path3"}  # scratch; copy expert; copy + consult expert
+#: how a plan orders its stages: by the metric's complexity (the paper), or as the tasks are given
+ORDERS = ("complexity", "given")
 
 
 def _check_keys(what: str, data: Mapping, cls) -> None:
@@ -254,6 +256,7 @@ class CurriculumManager:
         tasks: Sequence[str | TaskSpec],
         weights: Sequence[float] = PAPER_WEIGHTS,
         policy: Iterable[PolicyRow | Mapping] = DEFAULT_POLICY,
+        order: str = "complexity",
     ) -> None:
         if isinstance(tasks, str) or len(tasks) == 0:
             raise ValueError(f"tasks must be a non-empty list of task names or TaskSpecs, got {tasks!r}")
@@ -267,13 +270,18 @@ class CurriculumManager:
             raise ValueError(f"duplicate task(s) {duplicates} in {names}; each task may appear once")
         self.weights = check_weights(weights)
         self.policy = check_policy(policy)
+        check_choice("order", order, ORDERS)
+        self.order = order
         self.specs = specs
 
     def plan(self) -> Plan:
-        """Order by complexity (ties keep the given order), then give each task its best earlier expert."""
+        """Order by complexity (ties keep the given order; with ``order="given"`` the tasks' own order),
+        then give each task its best earlier expert."""
         features = {s.name: features_of(s) for s in self.specs}
         cx = {name: complexity(f, self.weights) for name, f in features.items()}
-        order = sorted(features, key=lambda name: cx[name])  # sorted() is stable: ties keep input order
+        order = list(features)
+        if self.order == "complexity":
+            order.sort(key=lambda name: cx[name])  # a stable sort: ties keep the input order
         # Plan as if every stage were mastered; expert_for then picks from all earlier stages.
         draft = Plan(
             tuple(_stage(n, features[n], cx[n], None, None, None) for n in order), self.weights, self.policy

@@ -20,7 +20,7 @@ from curriculum.rundir import stage_dict
 
 def make_plan(config: CurriculumConfig) -> Plan:
     """The manager's plan of the config's tasks, with its weights and policy."""
-    return CurriculumManager(list(config.tasks), config.weights, config.policy).plan()
+    return CurriculumManager(list(config.tasks), config.weights, config.policy, config.order).plan()
 
 
 def pick_expert(config: CurriculumConfig, plan: Plan, planned: Stage, mastered: list[str]) -> Stage:

@@ -95,3 +95,15 @@ def test_tasks_and_weights_replace_the_configs(capsys):
 def test_bad_tasks_are_refused(capsys):
     assert main(["curriculum", "plan", "--tasks", "A,B,B"]) == 2
     assert "duplicate task(s) ['B']" in capsys.readouterr().err
+
+
+def test_a_config_with_order_given_runs_its_stages_as_written(tmp_path, capsys):
+    path = tmp_path / "given.toml"
+    path.write_text('tasks = ["A", "C", "B"]\norder = "given"\n')
+    rows = plan_rows(capsys, str(path))
+    assert list(rows) == ["A", "C", "B"] and rows["B"]["expert"] == "A"
+    assert CurriculumConfig.load(path).to_dict()["order"] == "given"
+    assert "order" not in CurriculumConfig.load().to_dict()  # the default left out: older runs resume
+    path.write_text('tasks = ["A", "C"]\norder = "shuffled"\n')
+    assert main(["curriculum", "plan", str(path)]) == 2
+    assert "unknown config order 'shuffled'; allowed: 'complexity', 'given'" in capsys.readouterr().err

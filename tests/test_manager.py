@@ -32,6 +32,16 @@ def test_paper_tasks_plan():
     assert [round(s.complexity, 3) for s in plan.stages] == [2.345, 3.162, 3.808, 4.359]
 
 
+def test_a_given_order_keeps_the_tasks_order_and_picks_experts_among_the_stages_before():
+    plan = CurriculumManager(["A", "C", "B", "D"], order="given").plan()
+    assert plan.tasks == ["A", "C", "B", "D"]
+    # B's most similar earlier stage is now A or C (0.449 to A); D still consults C, the more similar
+    assert experts(plan) == {"A": None, "C": "A", "B": "A", "D": "C"}
+    assert [round(s.complexity, 3) for s in plan.stages] == [2.345, 3.808, 3.162, 4.359]
+    with pytest.raises(ValueError, match=r"unknown order 'random'; allowed: 'complexity', 'given'"):
+        CurriculumManager(["A", "B"], order="random")
+
+
 def test_large_twins_plan_like_the_small_ones():
     plan = CurriculumManager(["ALarge", "BLarge", "CLarge", "DLarge"]).plan()
     assert plan.tasks == ["ALarge", "BLarge", "CLarge", "DLarge"]
