@@ -21,7 +21,7 @@ import marine_zoo
 from agents import DQNConfig
 from agents.schedule import BETA0, T_TRANS_FRACTION
 from agents.transfer import PLANNER
-from curriculum.manager import DEFAULT_POLICY, ORDERS, PolicyRow, check_policy
+from curriculum.manager import DEFAULT_POLICY, ORDERS, CurriculumManager, PolicyRow, check_policy
 from curriculum.metric import PAPER_WEIGHTS, check_weights
 from curriculum.run_spec import env_kwargs
 from marine_zoo.spec import POLICY_TASKS, get_task
@@ -81,7 +81,9 @@ class CurriculumConfig:
     probe_every: int = 50_000
     probe_episodes: int = 500
     #: per-task expert overrides: ``{"D": "planner"}`` makes the privileged planner that stage's
-    #: consult-only expert (L-Path3 with ``planner_beta0`` over ``planner_t_trans_fraction`` of its budget)
+    #: consult-only expert (L-Path3 with ``planner_beta0`` over ``planner_t_trans_fraction`` of its budget);
+    #: ``{"Coast": "DLarge"}`` makes an earlier stage its expert (copied and consulted by the policy row of
+    #: their similarity) in place of the most similar one, when that stage is mastered
     experts: dict = field(default_factory=dict)
     planner_beta0: float = BETA0
     planner_t_trans_fraction: float = T_TRANS_FRACTION
@@ -144,9 +146,7 @@ class CurriculumConfig:
             if task not in self.tasks:
                 raise ValueError(f"experts names task {task!r}, which is not in tasks {list(self.tasks)}")
             if expert != PLANNER:
-                raise ValueError(
-                    f"experts.{task} must be {PLANNER!r} (the only expert override), got {expert!r}"
-                )
+                self._check_stage_expert(task, expert)
         for task, mode in self.targets.items():
             self._check_targets(task, mode)
         for name in ("planner_beta0", "planner_t_trans_fraction"):
@@ -156,6 +156,16 @@ class CurriculumConfig:
         self.dqn_config()  # unknown preset or DQN key -> ValueError naming it
         self._check_rehearsal()
         self._check_env_options()
+
+    def _check_stage_expert(self, task: str, expert) -> None:
+        """``experts.{task}`` naming a stage: one that comes before ``task`` in the plan."""
+        order = CurriculumManager(list(self.tasks), self.weights, self.policy, self.order).plan().tasks
+        earlier = order[: order.index(task)]
+        if expert not in earlier:
+            raise ValueError(
+                f"unknown experts.{task} {expert!r}; allowed: {PLANNER!r} or a stage before {task!r} in the "
+                f"plan {order} ({', '.join(map(repr, earlier)) or 'none'})"
+            )
 
     def _check_targets(self, task: str, mode) -> None:
         where = f"targets.{task}"
@@ -276,7 +286,8 @@ class CurriculumConfig:
         def kept(table: dict) -> dict:
             return {task: value for task, value in table.items() if task in tasks}
 
-        return replace(self, tasks=tasks, stage_steps=kept(self.stage_steps), experts=kept(self.experts),
+        experts = {task: e for task, e in kept(self.experts).items() if e == PLANNER or e in tasks}
+        return replace(self, tasks=tasks, stage_steps=kept(self.stage_steps), experts=experts,
                        targets=kept(self.targets))  # fmt: skip
 
     def dqn_config(self) -> DQNConfig:

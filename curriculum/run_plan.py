@@ -24,9 +24,13 @@ def make_plan(config: CurriculumConfig) -> Plan:
 
 
 def pick_expert(config: CurriculumConfig, plan: Plan, planned: Stage, mastered: list[str]) -> Stage:
-    """The config's override (``experts = {D = "planner"}``) if it names one, else the plan's choice among
-    the ``mastered`` tasks."""
-    if config.experts.get(planned.task) == PLANNER:
+    """The config's override if it names one (``experts = {D = "planner"}``; or ``{Coast = "DLarge"}``: that
+    earlier stage, if it is among the ``mastered``, with the policy row of its similarity), else the plan's
+    choice among the ``mastered`` tasks."""
+    override = config.experts.get(planned.task)
+    if override is not None and override != PLANNER and override in mastered:  # config: an earlier stage
+        return plan.expert_for(planned.task, [override])
+    if override == PLANNER:
         return replace(
             planned, expert=PLANNER, similarity=None, path=3,
             beta0=config.planner_beta0, t_trans_fraction=config.planner_t_trans_fraction,

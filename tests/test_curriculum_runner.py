@@ -19,7 +19,7 @@ from agents.probes import PROBES_NAME
 from curriculum import cli
 from curriculum.config import CurriculumConfig
 from curriculum.manager import Stage
-from curriculum.run_plan import stage_spec
+from curriculum.run_plan import make_plan, pick_expert, planned_stages, stage_spec
 from curriculum.rundir import RETENTION_DROP, forgetting, forgotten, retention_cell
 from curriculum.runner import NoHooks, measure_retention, run, stage_env, train
 
@@ -232,10 +232,25 @@ def test_a_stage_can_consult_the_planner(tmp_path):
     assert state["stages"]["C"]["stage"]["beta0"] == config.planner_beta0
     metrics = list(csv.DictReader((tmp_path / "stages" / "C" / "metrics.csv").open()))
     assert sum(int(r["n_transfer"]) for r in metrics) > 0
-    with pytest.raises(ValueError, match="experts.C must be 'planner'"):
-        CurriculumConfig.from_dict({**TINY, "experts": {"C": "A"}})
+    refusal = r"unknown experts.A 'C'; allowed: 'planner' or a stage before 'A' in the plan \['A', 'C'\]"
+    with pytest.raises(ValueError, match=refusal):
+        CurriculumConfig.from_dict({**TINY, "experts": {"A": "C"}})
     with pytest.raises(ValueError, match="experts names task 'D', which is not in tasks"):
         CurriculumConfig.from_dict({**TINY, "experts": {"D": "planner"}})
+
+
+def test_a_stage_can_take_an_earlier_stage_other_than_the_most_similar_as_its_expert():
+    # the plan gives C the expert A (similarity 0.366 against B's 0.320); the override gives it B, with the
+    # policy row of B's similarity, once B is mastered, and the plan's pick among the mastered before then
+    config = CurriculumConfig.from_dict({**TINY, "tasks": ["A", "B", "C"], "experts": {"C": "B"}})
+    plan = make_plan(config)
+    assert plan.stage("C").expert == "A"
+    stage = pick_expert(config, plan, plan.stage("C"), ["A", "B"])
+    assert (stage.expert, round(stage.similarity, 3), stage.path, stage.beta0) == ("B", 0.32, 3, 0.5)
+    assert stage == planned_stages(config, plan)[2]  # what `curriculum plan` shows
+    assert pick_expert(config, plan, plan.stage("C"), ["A"]).expert == "A"  # B not mastered
+    with pytest.raises(ValueError, match=r"unknown experts.B 'C'; allowed: 'planner' or a stage before 'B'"):
+        CurriculumConfig.from_dict({**TINY, "tasks": ["A", "B", "C"], "experts": {"B": "C"}})
 
 
 def test_each_stage_records_its_probe_curve_and_collapse(tmp_path):
