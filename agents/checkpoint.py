@@ -70,6 +70,8 @@ class Checkpoint:
     replay: dict | None
     #: pqn: the batched env's worlds and episodes at the last round boundary (`agents.pqn`); None for dqn
     rollout: dict | None = None
+    #: the wall seconds its learning loops have run up to this save, over every resume (`RunShell`)
+    train_seconds: float = 0.0
 
 
 #: the fields of Checkpoint that are records themselves
@@ -100,6 +102,7 @@ def load(path: str | Path) -> Checkpoint:
         raise ValueError(f"{str(path)!r} is not a marine-zoo DQN checkpoint (format {FORMAT!r})")
     payload = {k: v for k, v in payload.items() if k != "format"}
     payload.setdefault("rollout", None)  # files written before PQN have no such field
+    payload.setdefault("train_seconds", 0.0)  # nor files written before the wall time was kept
     _check_fields(path, "checkpoint", Checkpoint, payload)
     for name, cls in _RECORDS.items():
         _check_fields(path, name, cls, payload[name])

@@ -181,6 +181,8 @@ class DQNAgent:
         self._episode = EpisodeInProgress()
         #: pqn: the batched env's worlds and episodes at the last round boundary (`agents.pqn`), for resuming
         self.rollout: dict | None = None
+        #: wall seconds of learning so far, carried through checkpoints (`agents.run_shell.RunShell`)
+        self.train_seconds = 0.0
         self._x = torch.zeros(
             (1, *observation_space.shape), dtype=_torch_dtype(observation_space), device=self.device
         )
@@ -522,6 +524,7 @@ class DQNAgent:
             ),
             replay=self.replay.state_dict() if include_replay and self.replay is not None else None,
             rollout=self.rollout if include_replay else None,
+            train_seconds=self.train_seconds,
         )
 
     @classmethod
@@ -575,6 +578,7 @@ class DQNAgent:
             agent.replay = agent._make_replay()
             agent.replay.load_state_dict(saved.replay)
         agent.rollout = saved.rollout
+        agent.train_seconds = float(saved.train_seconds)
         return agent
 
 

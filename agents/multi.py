@@ -122,6 +122,7 @@ class ParallelLearner:
         self.seed = check_non_negative_int("seed", first.seed if seed is None else seed)
         self.step = 0  # env steps taken in learn
         self.episode = 0  # env episodes finished
+        self.train_seconds = 0.0  # wall seconds of learn, over every resume (`agents.run_shell.RunShell`)
         self._episode = _Voyage()
 
     @property
@@ -361,6 +362,7 @@ class ParallelLearner:
                 "seed": self.seed,
                 "step": self.step,
                 "episode": self.episode,
+                "train_seconds": self.train_seconds,
                 "episode_seed": ep.seed,
                 "actions": torch.tensor(ep.actions, dtype=torch.int64).reshape(-1, len(self.agents)),
                 "obs": None if ep.obs is None else {a: torch.from_numpy(o.copy()) for a, o in ep.obs.items()},
@@ -407,6 +409,7 @@ class ParallelLearner:
             run = payload["run"]
             learner = cls({a: networks[group_of[a]] for a in payload["agents"]}, run["seed"])
             learner.step, learner.episode = int(run["step"]), int(run["episode"])
+            learner.train_seconds = float(run.get("train_seconds", 0.0))  # none in files from before it
             ep = learner._new_voyage(run["episode_seed"])
             ep.actions = run["actions"].tolist()
             ep.obs = None if run["obs"] is None else {a: o.numpy() for a, o in run["obs"].items()}

@@ -11,14 +11,17 @@ share this::
             shell.save()            # where the loop's checkpoint is due
             shell.tick()            # the progress line
 
-``learner`` has ``step``, ``episode`` and ``save(path)``. The shell stops the loop at ``total_steps`` or once
-the callback returns False, shows the progress line over the last 100 episodes' successes, closes the
-metrics logs, and on a clean end (no exception) saves the resumable checkpoint. When a checkpoint is due
-between steps is the loop's own rule: a loop knows where it can resume.
+``learner`` has ``step``, ``episode``, ``train_seconds`` and ``save(path)``. The shell stops the loop at
+``total_steps`` or once the callback returns False, shows the progress line over the last 100 episodes'
+successes, closes the metrics logs, and on a clean end (no exception) saves the resumable checkpoint. When a
+checkpoint is due between steps is the loop's own rule: a loop knows where it can resume. The loop's wall
+time is added to ``learner.train_seconds`` at every save and at the end, so a checkpoint carries the time its
+steps took over every resume (what a killed run did after its last checkpoint is done again, counted once).
 """
 
 from __future__ import annotations
 
+import time
 from collections import deque
 from pathlib import Path
 
@@ -34,6 +37,7 @@ class RunShell:
         self.bar = Progress(learner.step, total_steps, progress)
         self.recent: deque = deque(maxlen=100)  # the last episodes' 0/1 successes
         self.stop = False
+        self.start, self.seconds_before = time.monotonic(), learner.train_seconds
 
     def going(self) -> bool:
         return self.learner.step < self.total_steps and not self.stop
@@ -50,6 +54,7 @@ class RunShell:
 
     def save(self) -> None:
         """The resumable checkpoint, run_dir/checkpoint.pt (a run without a directory saves nothing)."""
+        self.learner.train_seconds = self.seconds_before + time.monotonic() - self.start
         if self.run_dir is not None:
             self.learner.save(self.run_dir / checkpoint.RESUME_NAME)
 
@@ -63,3 +68,5 @@ class RunShell:
             log.close()
         if error is None:
             self.save()
+        else:  # the time up to here stays with the learner in memory, not in its last checkpoint
+            self.learner.train_seconds = self.seconds_before + time.monotonic() - self.start

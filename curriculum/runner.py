@@ -308,9 +308,9 @@ def _train_and_judge(config: CurriculumConfig, stage: Stage, rundir: RunDir, pro
     """Train the stage, evaluate it (and its ships, and its scratch baseline where the config asks), and
     record an evaluation episode: its record for state.json (judged, not yet done), and the steps trained
     here."""
-    t0 = time.monotonic()
     stage_dir = rundir.stage_dir(stage.task)
     agent, trained, probe = train(config, stage, stage_dir, _expert_source(rundir, stage), progress, hooks)
+    t_judge = time.monotonic()
     with closing(stage_env(config, stage.task)) as env:
         evaluation = evaluate_stage(config, env, agent, stage_dir, rundir)
         ships = evaluate_ships(config, stage.task, agent, stage_dir, rundir)
@@ -320,7 +320,8 @@ def _train_and_judge(config: CurriculumConfig, stage: Stage, rundir: RunDir, pro
         "done": False,  # until its retention is measured (`_complete_stage`)
         "mastered": evaluation["agent"]["success_rate"]["value"] >= config.threshold,
         "steps": agent.step,
-        "wall_s": round(time.monotonic() - t0, 1),
+        # its learning over every resume (the checkpoints carry it), then this process's evaluations
+        "wall_s": round(agent.train_seconds + time.monotonic() - t_judge, 1),
         "evaluation": evaluation,
         "probes": probe.history,
         "collapse": probe.collapse,

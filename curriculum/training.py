@@ -68,6 +68,10 @@ class OwnShip:
     def step(self) -> int:
         return self.learner.step
 
+    @property
+    def train_seconds(self) -> float:
+        return self.learner.train_seconds
+
     def predict(self, obs, deterministic: bool = True) -> int:
         return self.learner.learners[OWN].predict(obs, deterministic)
 

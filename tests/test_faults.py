@@ -206,7 +206,8 @@ def same(a, b) -> bool:
 
 
 def without(data, *keys):
-    """``data`` (JSON) without ``keys`` at any depth: the wall-clock figures differ between runs."""
+    """``data`` (JSON, or a loaded checkpoint) without ``keys`` at any depth: the wall-clock figures differ
+    between runs."""
     if isinstance(data, dict):
         return {k: without(v, *keys) for k, v in data.items() if k not in keys}
     if isinstance(data, list):
@@ -225,8 +226,8 @@ def contents(run: Path) -> dict:
         try:
             if p.suffix == ".json":
                 out[key] = without(json.loads(p.read_text()), "wall_s")
-            elif p.suffix == ".pt":
-                out[key] = load(p)
+            elif p.suffix == ".pt":  # its learning's wall time, too, differs between runs
+                out[key] = without(load(p), "train_seconds")
             elif p.name == "results.csv":  # its wall_s column
                 out[key] = [line.rsplit(",", 1)[0] for line in p.read_text().splitlines()]
             else:
@@ -303,6 +304,24 @@ def test_train_killed_anywhere_resumes_exactly(runs, tmp_path, phase):
     assert main([str(a) for a in argv]) == 0
     assert not list(out.rglob("*.tmp"))  # the killed writer's temp file is gone
     assert_same_run(out, reference)
+
+
+def test_a_resumed_run_counts_the_learning_time_of_every_process_that_it_kept(runs, tmp_path, capsys):
+    _, command = runs("train")
+    out = tmp_path / "run"
+    proc = launch(command(out), tmp_path, "checkpoint:4")  # killed writing its 4th: the 3rd is on disk
+    wait_for(proc, (tmp_path / "mark").exists, "the 4th checkpoint write")
+    kill(proc)
+    saved = load(out / "checkpoint.pt")
+    before = float(saved["train_seconds"])
+    assert saved["counters"]["step"] == 6144 and before > 0
+    capsys.readouterr()
+    assert main([str(a) for a in command(out)]) == 0
+    after = float(load(out / "checkpoint.pt")["train_seconds"])
+    # the resumed process learns the last 2,048 of 8,192 steps, less than the 6,144 (and the compilation)
+    # before its start took: only the sum of both exceeds what the first process had
+    assert after > before
+    assert f", {after:.0f} s; evaluate with" in capsys.readouterr().out  # what `train` prints is that sum
 
 
 def test_a_run_killed_before_its_first_checkpoint_is_not_replaced_by_other_settings(runs, tmp_path, capsys):

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 from pathlib import Path
 
 import torch
@@ -247,7 +246,6 @@ def check_same_run(out: Path, spec: RunSpec, multi: Ships | None) -> None:
 
 
 def _train(args: argparse.Namespace, out: Path, spec: RunSpec) -> int:
-    started = time.monotonic()
     hooks = None
     if args.rerun:
         from agents.training_recording import RunRecorder
@@ -265,7 +263,7 @@ def _train(args: argparse.Namespace, out: Path, spec: RunSpec) -> int:
     rows = read_metrics(out / "metrics.csv")[-100:]
     success = sum(int(r["success"]) for r in rows) / max(len(rows), 1)
     print(f"{out}: {agent.step:,} steps, {agent.episode:,} episodes, success over the last {len(rows)} "
-          f"episodes {success:.0%}, {time.monotonic() - started:.0f} s; evaluate with: "
+          f"episodes {success:.0%}, {agent.train_seconds:.0f} s; evaluate with: "
           f"marine-zoo evaluate {out}")  # fmt: skip
     if args.eval_episodes:
         results = evaluate_with_references(agent, spec.make_env(), args.eval_episodes, seed=0)
@@ -277,7 +275,6 @@ def _train(args: argparse.Namespace, out: Path, spec: RunSpec) -> int:
 
 def _train_ships(args: argparse.Namespace, out: Path, spec: RunSpec, ships: Ships) -> int:
     """The own ship and ``ships.learning_targets`` targets learning together (`agents.ParallelLearner`)."""
-    started = time.monotonic()
     config = {**spec.to_dict(), "learning_targets": ships.learning_targets, "share": ships.share}
     probes = Probes(args.stop_at) if args.stop_at is not None else None
     own, _, _ = train(spec, out, ships=ships, probes=probes, config_json=config,
@@ -292,7 +289,7 @@ def _train_ships(args: argparse.Namespace, out: Path, spec: RunSpec, ships: Ship
     )
     every = sum(all(r[e] for r in rows.values()) for e in episodes) / max(len(episodes), 1)
     print(f"{out}: {learner.step:,} steps, {learner.episode:,} episodes; over the last {len(episodes)}: "
-          f"every ship at its goal {every:.0%} ({per_ship}); {time.monotonic() - started:.0f} s")  # fmt: skip
+          f"every ship at its goal {every:.0%} ({per_ship}); {learner.train_seconds:.0f} s")  # fmt: skip
     if args.eval_episodes:
         env = multi_ship_env(spec.task, ships.learning_targets, **spec.env_kwargs())
         scripted = multi_ship_env(spec.task, 0, **spec.env_kwargs())
