@@ -7,11 +7,11 @@
 
 Each per-task policy is one ``marine-zoo train`` run (PQN from scratch, kinematics observations, one torch
 thread) in RUNS/NAME; the ``generalist`` is one ``marine-zoo curriculum run`` of
-curriculum/configs/generalist.toml, its last stage's policy shipped and also scored on every sea
-(`marine-zoo benchmark seas`, the entry's ``seas``); ``multi`` is one ``marine-zoo train --learning-targets 2
---share all`` run (docs/multi-agent.md's setting: the replay DQN's ``cpu`` preset, one network every ship of
-Task D shares), its network also scored with every ship sailed by it (the entry's ``ships`` and
-``ships_check``). They run one after another: the cores are shared.
+curriculum/configs/generalist-coast.toml (the eight circle tasks, then Coast; the enhanced reward), its last
+stage's policy shipped and also scored on every sea (`marine-zoo benchmark seas`, the entry's ``seas``);
+``multi`` is one ``marine-zoo train --learning-targets 2 --share all`` run (docs/multi-agent.md's setting: the
+replay DQN's ``cpu`` preset, one network every ship of Task D shares), its network also scored with every ship
+sailed by it (the entry's ``ships`` and ``ships_check``). They run one after another: the cores are shared.
 A run that is already complete trains no further (both commands resume), so an interrupted re-training picks
 up where it stopped. The final weights are saved without replay into OUT/NAME.pt, then evaluated by the
 protocol on seeds
@@ -50,7 +50,7 @@ ZOO = {"A": ("A", 1_500_000), "B": ("B", 1_500_000), "C": ("C", 3_000_000), "D":
        "generalist": ("D", None), "multi": ("D", 300_000)}  # fmt: skip
 #: the multi-ship entries: name -> the learning targets every ship of which the shared network sails
 SHIPS = {"multi": 2}
-GENERALIST_CONFIG = "curriculum/configs/generalist.toml"
+GENERALIST_CONFIG = "curriculum/configs/generalist-coast.toml"
 #: episodes of each sea of the generalist's ``seas`` (the planner beside it on 12 seas is the slow part)
 SEAS_EPISODES = 200
 PRESET, OBS, REWARD = "pqn", "kinematics", "typical"
@@ -64,6 +64,15 @@ SHIPS_PRESET = "cpu"
 
 def preset(name: str) -> str:
     return SHIPS_PRESET if name in SHIPS else PRESET
+
+
+def reward(name: str) -> str:
+    """The reward the entry trained with: its config's for the generalist."""
+    if name == "generalist":
+        from curriculum.config import CurriculumConfig
+
+        return CurriculumConfig.load(ROOT / GENERALIST_CONFIG).reward
+    return REWARD
 
 
 def train_command(name: str, seed: int, run: Path) -> list[str]:
@@ -118,7 +127,7 @@ def build(name: str, seed: int, runs: Path, out: Path, episodes: int) -> dict:
     # the console script of this interpreter's environment, so that the run uses this checkout
     subprocess.run([str(Path(sys.executable).with_name(command[0])), *command[1:]], check=True)
     print(f"{name}: trained in {time.perf_counter() - start:.0f} s", flush=True)
-    env = make_env(task, obs_type=OBS, reward=REWARD)
+    env = make_env(task, obs_type=OBS, reward=reward(name))
     torch.set_num_threads(1)
     agent, steps = trained_policy(name, runs / name, env)
     # the policy alone: a curriculum stage's student carries its expert's network, which acting never uses
@@ -126,7 +135,7 @@ def build(name: str, seed: int, runs: Path, out: Path, episodes: int) -> dict:
     agent.save(out / f"{name}.pt", include_replay=False)
     results = evaluate_with_references(agent, env, episodes, seed=0, name="policy")
     scores = {who: {s: results[who].to_dict()[s] for s in SCORES} for who in SCORED}
-    entry = {"file": f"{name}.pt", "task": task, "obs": OBS, "reward": REWARD, "preset": preset(name),
+    entry = {"file": f"{name}.pt", "task": task, "obs": OBS, "reward": reward(name), "preset": preset(name),
              "seed": seed, "steps": steps, "train_command": shlex.join(command),
              "scores": scores, "check": check(agent, env)}  # fmt: skip
     if name in SHIPS:  # the network sailing every ship, beside every ship sailing straight
@@ -139,7 +148,7 @@ def build(name: str, seed: int, runs: Path, out: Path, episodes: int) -> dict:
     if name == "generalist":
         from curriculum.seas import every_sea
 
-        seas = every_sea(agent, {"obs_type": OBS, "reward": REWARD}, episodes=SEAS_EPISODES)
+        seas = every_sea(agent, {"obs_type": OBS, "reward": reward(name)}, episodes=SEAS_EPISODES)
         entry["seas"], entry["seas_episodes"] = seas, SEAS_EPISODES
     return entry
 

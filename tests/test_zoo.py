@@ -143,16 +143,19 @@ def test_the_zoo_command_lists_every_entry(capsys):
 
 def test_the_generalist_is_its_curriculums_last_stage_scored_on_every_sea(capsys):
     """One policy for every sea (docs/zoo.md, "The generalist"): the last stage of the generalist curriculum,
-    its documented scores on every sea of `marine-zoo benchmark seas`; re-measured on the sea that only the
-    rehearsal teaches (open water, 40 episodes) and on the 22 Imazu cases it holds what it documents."""
+    its documented scores on every sea of `marine-zoo benchmark seas`; re-measured on the seas that only its
+    rehearsal and its last stage teach (open water and Coast, 40 episodes each) and on the 22 Imazu cases it
+    holds what it documents."""
     e = zoo.entry("generalist")
-    command = "marine-zoo curriculum run curriculum/configs/generalist.toml --seed 0 --out runs/zoo/"
+    command = "marine-zoo curriculum run curriculum/configs/generalist-coast.toml --seed 0 --out runs/zoo/"
     assert e["train_command"].startswith(command)
-    assert (e["task"], e["obs"], e["preset"]) == ("D", "kinematics", "pqn")
+    assert (e["task"], e["obs"], e["preset"], e["reward"]) == ("D", "kinematics", "pqn", "enhanced")
     assert set(e["seas"]) == set(seas.SEAS) and e["seas_episodes"] == 200
-    again = seas.every_sea(pretrained("generalist"), {"obs_type": "kinematics", "reward": "typical"},
-                           ("Empty", "Imazu"), zoo.CHECK_EPISODES, progress=lambda line: None)  # fmt: skip
-    assert again["Empty"]["policy"]["success"] >= e["seas"]["Empty"]["policy"]["lo"]
+    kwargs = {"obs_type": "kinematics", "reward": e["reward"]}
+    again = seas.every_sea(pretrained("generalist"), kwargs, ("Empty", "Coast", "Imazu"), zoo.CHECK_EPISODES,
+                           progress=lambda line: None)  # fmt: skip
+    for sea in ("Empty", "Coast"):
+        assert again[sea]["policy"]["success"] >= e["seas"][sea]["policy"]["lo"], sea
     # one greedy episode a case: another CPU's last bits may flip one case, not more
     assert abs(again["Imazu"]["policy"]["solved"] - e["seas"]["Imazu"]["policy"]["solved"]) <= 1
     assert main(["zoo"]) == 0
