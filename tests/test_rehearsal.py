@@ -14,7 +14,7 @@ from agents.batched_run import BatchedRun
 from curriculum import cli
 from curriculum.config import DEFAULT_CONFIG, CurriculumConfig
 from curriculum.manager import CurriculumManager
-from curriculum.run_plan import plan_dict, plan_table, rehearsal_worlds, stage_spec
+from curriculum.run_plan import plan_dict, plan_table, planned_stages, rehearsal_worlds, stage_spec
 from curriculum.run_spec import RunSpec
 from curriculum.runner import run, stage_env
 from marine_zoo.spec import TaskSpec
@@ -208,6 +208,8 @@ def test_the_generalist_coast_config_learns_coast_last_beside_every_earlier_task
     config = CurriculumConfig.load(DEFAULT_CONFIG.parent / "generalist-coast.toml")
     plan = CurriculumManager(list(config.tasks), weights=config.weights).plan()
     assert plan.tasks[-1] == "Coast" and plan.stages[-1].expert == "B" and config.reward == "enhanced"
+    # the most similar stage is B, whose network never saw D or the Large twins: the config names DLarge
+    assert planned_stages(config, plan)[-1].expert == "DLarge"
     worlds = rehearsal_worlds(config, "Coast")
     assert set(worlds) == {*plan.tasks[:-1], "Empty", "Encounters"} and sum(worlds.values()) == 16
-    assert worlds["D"] == worlds["DLarge"] == 1  # what its last stage forgets (docs/results/generalist)
+    assert worlds["D"] == worlds["DLarge"] == 1  # its weakest seas (docs/results/generalist)
