@@ -52,9 +52,13 @@ class RunShell:
     def tick(self) -> None:
         self.bar.update(self.learner.step, self.learner.episode, self.recent)
 
+    def _clock(self) -> None:
+        """The learner's train_seconds: what it had at the start, plus this loop's time so far."""
+        self.learner.train_seconds = self.seconds_before + time.monotonic() - self.start
+
     def save(self) -> None:
         """The resumable checkpoint, run_dir/checkpoint.pt (a run without a directory saves nothing)."""
-        self.learner.train_seconds = self.seconds_before + time.monotonic() - self.start
+        self._clock()
         if self.run_dir is not None:
             self.learner.save(self.run_dir / checkpoint.RESUME_NAME)
 
@@ -69,4 +73,4 @@ class RunShell:
         if error is None:
             self.save()
         else:  # the time up to here stays with the learner in memory, not in its last checkpoint
-            self.learner.train_seconds = self.seconds_before + time.monotonic() - self.start
+            self._clock()

@@ -21,7 +21,7 @@ import marine_zoo
 from agents import DQNConfig
 from agents.schedule import BETA0, T_TRANS_FRACTION
 from agents.transfer import PLANNER
-from curriculum.manager import DEFAULT_POLICY, ORDERS, CurriculumManager, PolicyRow, check_policy
+from curriculum.manager import DEFAULT_POLICY, ORDERS, CurriculumManager, Plan, PolicyRow, check_policy
 from curriculum.metric import PAPER_WEIGHTS, check_weights
 from curriculum.run_spec import env_kwargs
 from marine_zoo.spec import POLICY_TASKS, get_task
@@ -159,7 +159,7 @@ class CurriculumConfig:
 
     def _check_stage_expert(self, task: str, expert) -> None:
         """``experts.{task}`` naming a stage: one that comes before ``task`` in the plan."""
-        order = CurriculumManager(list(self.tasks), self.weights, self.policy, self.order).plan().tasks
+        order = self.plan().tasks
         earlier = order[: order.index(task)]
         if expert not in earlier:
             raise ValueError(
@@ -289,6 +289,10 @@ class CurriculumConfig:
         experts = {task: e for task, e in kept(self.experts).items() if e == PLANNER or e in tasks}
         return replace(self, tasks=tasks, stage_steps=kept(self.stage_steps), experts=experts,
                        targets=kept(self.targets))  # fmt: skip
+
+    def plan(self) -> Plan:
+        """The manager's plan of these tasks, with this config's weights, policy and order."""
+        return CurriculumManager(list(self.tasks), self.weights, self.policy, self.order).plan()
 
     def dqn_config(self) -> DQNConfig:
         return DQNConfig.preset(self.preset).replace(**self.dqn)

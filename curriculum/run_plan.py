@@ -13,14 +13,14 @@ from pathlib import Path
 
 from agents.transfer import PLANNER
 from curriculum.config import CurriculumConfig
-from curriculum.manager import STAGE_HEADER, CurriculumManager, Plan, Stage, markdown_table, stage_cells
+from curriculum.manager import STAGE_HEADER, Plan, Stage, markdown_table, stage_cells
 from curriculum.run_spec import RunSpec, transfer_config
 from curriculum.rundir import stage_dict
 
 
 def make_plan(config: CurriculumConfig) -> Plan:
-    """The manager's plan of the config's tasks, with its weights and policy."""
-    return CurriculumManager(list(config.tasks), config.weights, config.policy, config.order).plan()
+    """The manager's plan of the config's tasks, with its weights, policy and order."""
+    return config.plan()
 
 
 def pick_expert(config: CurriculumConfig, plan: Plan, planned: Stage, mastered: list[str]) -> Stage:
@@ -28,7 +28,7 @@ def pick_expert(config: CurriculumConfig, plan: Plan, planned: Stage, mastered: 
     earlier stage, if it is among the ``mastered``, with the policy row of its similarity), else the plan's
     choice among the ``mastered`` tasks."""
     override = config.experts.get(planned.task)
-    if override is not None and override != PLANNER and override in mastered:  # config: an earlier stage
+    if override in mastered:  # an earlier stage (the config checked that it comes before)
         return plan.expert_for(planned.task, [override])
     if override == PLANNER:
         return replace(
