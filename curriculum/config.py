@@ -98,8 +98,8 @@ class CurriculumConfig:
     #: protocol, scripted traffic), to measure what the curriculum forgets; false skips those evaluations
     retention: bool = True
     #: in every stage after the first, this fraction of the batched env's worlds (rounded) run the earlier
-    #: stages' tasks, split evenly among them, so that the network keeps training on them; 0: off. Needs a
-    #: learner of a batched env (pqn, or dqn with batched)
+    #: stages' tasks, split evenly among them, so that the network keeps training on them; 0: off
+    #: (``stage_rehearsal`` sets it per stage). Needs a learner of a batched env (pqn, or dqn with batched)
     rehearsal: float = 0.0
     #: tasks outside the plan rehearsed with the earlier stages' tasks, in the same worlds (e.g.
     #: ``["Empty"]``, so that a policy keeps sailing on when the sea is clear); each one the batched env runs
@@ -107,6 +107,9 @@ class CurriculumConfig:
     #: a rehearsed task's weight in the split of the rehearsal worlds (default 1 each): ``{DLarge = 7}``
     #: gives DLarge seven times another task's share, wherever it is rehearsed
     rehearsal_weights: dict = field(default_factory=dict)
+    #: per-stage rehearsal fractions in place of ``rehearsal``: ``{Coast = 0.75}`` gives Coast's stage 3/4 of
+    #: the worlds for the earlier tasks (the last stage has the most to keep); 0 turns a stage's off
+    stage_rehearsal: dict = field(default_factory=dict)
     checkpoint_every: int = 5_000
 
     def __post_init__(self) -> None:
@@ -126,7 +129,7 @@ class CurriculumConfig:
         set_(self, "policy", check_policy(self.policy))
         check_choice("config order", self.order, ORDERS)
         tables = ("obs_options", "reward_options", "dqn", "stage_steps", "experts", "targets")
-        for name in (*tables, "rehearsal_weights"):
+        for name in (*tables, "rehearsal_weights", "stage_rehearsal"):
             value = getattr(self, name)
             if not isinstance(value, dict):
                 raise ValueError(f"config {name} must be a table (key = value pairs), got {value!r}")
@@ -193,8 +196,8 @@ class CurriculumConfig:
                 )
 
     def _check_rehearsal(self) -> None:
-        """``rehearsal`` in [0, 1), and when on: a learner of a batched env, every earlier task of the last
-        stage at least one world, and the stage's own task at least one."""
+        """``rehearsal`` and ``stage_rehearsal`` in [0, 1), and when on: a learner of a batched env, and in
+        every stage that rehearses, each earlier task at least one world and the stage's own task one."""
         check_finite("config rehearsal", self.rehearsal, 0.0, 1.0, hi_open=True)
         for task in self.rehearsal_tasks:
             allowed = tuple(t for t in REHEARSABLE if t not in self.tasks)
@@ -209,7 +212,13 @@ class CurriculumConfig:
                     f"rehearsal_tasks; allowed: {', '.join(map(repr, rehearsed))}"
                 )
             check_finite(f"config rehearsal_weights.{task}", weight, 0.0, lo_open=True)
-        if not self.rehearsal:
+        for task, fraction in self.stage_rehearsal.items():
+            if task not in self.tasks:
+                raise ValueError(
+                    f"config stage_rehearsal names task {task!r}, which is not in tasks {list(self.tasks)}"
+                )
+            check_finite(f"config stage_rehearsal.{task}", fraction, 0.0, 1.0, hi_open=True)
+        if not self.rehearses:
             if self.rehearsal_weights:
                 raise ValueError(
                     f"config rehearsal_weights {self.rehearsal_weights} split the rehearsal worlds, but "
@@ -223,34 +232,46 @@ class CurriculumConfig:
             return
         dqn = self.dqn_config()
         if not dqn.learns_batched:
+            stages = f" (stage_rehearsal {self.stage_rehearsal})" if self.stage_rehearsal else ""
             raise ValueError(
-                f"config rehearsal = {self.rehearsal:g} runs earlier tasks in some of a batched env's "
-                f"worlds, but preset {self.preset!r} (algo {dqn.algo!r}, batched "
+                f"config rehearsal = {self.rehearsal:g}{stages} runs earlier tasks in some of a batched "
+                f"env's worlds, but preset {self.preset!r} (algo {dqn.algo!r}, batched "
                 f"{str(dqn.batched).lower()}) learns on a single env: use preset 'pqn' or [dqn] batched = "
                 "true, or rehearsal = 0"
             )
-        worlds, earlier = self._rehearsal_total(), len(self.tasks) - 1 + len(self.rehearsal_tasks)
-        if worlds >= dqn.num_envs or worlds < earlier:
-            raise ValueError(
-                f"config rehearsal = {self.rehearsal:g} of {dqn.num_envs} worlds is {worlds}: it must leave "
-                f"the stage's own task at least one world and give each of the last stage's {earlier} "
-                f"rehearsed tasks (earlier ones and rehearsal_tasks) at least one (between {earlier} and "
-                f"{dqn.num_envs - 1} worlds)"
-            )
+        order = self.plan().tasks
+        for n, task in enumerate(order[1:], start=1):  # each stage against its own count of earlier tasks
+            fraction = self.rehearsal_of(task)
+            worlds, earlier = round(fraction * dqn.num_envs), n + len(self.rehearsal_tasks)
+            if fraction and (worlds >= dqn.num_envs or worlds < earlier):
+                name = "rehearsal" if task not in self.stage_rehearsal else f"stage_rehearsal.{task}"
+                raise ValueError(
+                    f"config {name} = {fraction:g} of {dqn.num_envs} worlds is {worlds}: it must leave the "
+                    f"stage's own task at least one world and give each of the {earlier} tasks that stage "
+                    f"{task!r} rehearses (earlier ones and rehearsal_tasks) at least one (between {earlier} "
+                    f"and {dqn.num_envs - 1} worlds)"
+                )
 
-    def _rehearsal_total(self) -> int:
-        return round(self.rehearsal * self.dqn_config().num_envs)
+    @property
+    def rehearses(self) -> bool:
+        """Whether any stage rehearses (``rehearsal`` or a ``stage_rehearsal`` above 0)."""
+        return bool(self.rehearsal) or any(self.stage_rehearsal.values())
 
-    def rehearsal_worlds(self, earlier) -> dict[str, int]:
+    def rehearsal_of(self, task: str) -> float:
+        """The share of ``task``'s worlds that rehearse: its ``stage_rehearsal``, else ``rehearsal``."""
+        return float(self.stage_rehearsal.get(task, self.rehearsal))
+
+    def rehearsal_worlds(self, earlier, fraction: float | None = None) -> dict[str, int]:
         """How many of a stage's batched worlds run each of the ``earlier`` tasks (the stages before it, in
-        the plan's order) and each of ``rehearsal_tasks`` after them: ``rehearsal`` of the batch, rounded,
-        split in proportion to ``rehearsal_weights`` (evenly without them), each task at least one world;
-        what rounding leaves goes to the largest remainders, the first tasks among equal ones. {} with
-        rehearsal off or no earlier task (the first stage rehearses nothing)."""
-        if not self.rehearsal or not earlier:
+        the plan's order) and each of ``rehearsal_tasks`` after them: ``fraction`` of the batch (default
+        ``rehearsal``), rounded, split in proportion to ``rehearsal_weights`` (evenly without them), each
+        task at least one world; what rounding leaves goes to the largest remainders, the first tasks among
+        equal ones. {} with rehearsal off or no earlier task (the first stage rehearses nothing)."""
+        fraction = self.rehearsal if fraction is None else fraction
+        if not fraction or not earlier:
             return {}
         earlier = (*earlier, *self.rehearsal_tasks)
-        total = self._rehearsal_total()
+        total = round(fraction * self.dqn_config().num_envs)
         weights = [float(self.rehearsal_weights.get(task, 1.0)) for task in earlier]
         quota = [total * w / sum(weights) for w in weights]
         worlds = [max(1, int(q)) for q in quota]
@@ -320,8 +341,9 @@ class CurriculumConfig:
         d["rehearsal_tasks"] = list(self.rehearsal_tasks)
         if not d["rehearsal_tasks"]:
             del d["rehearsal_tasks"]
-        if not d["rehearsal_weights"]:
-            del d["rehearsal_weights"]
+        for key in ("rehearsal_weights", "stage_rehearsal"):
+            if not d[key]:
+                del d[key]
         return d
 
     @classmethod

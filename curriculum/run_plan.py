@@ -55,9 +55,10 @@ def stage_spec(config: CurriculumConfig, stage: Stage, expert_dir: Path | str | 
 
 def rehearsal_worlds(config: CurriculumConfig, task: str) -> dict[str, int]:
     """The worlds of ``task``'s stage that run each earlier stage's task (`CurriculumConfig.rehearsal_worlds`
-    over the tasks before it in the plan: every earlier stage, mastered or not, as retention measures)."""
+    over the tasks before it in the plan: every earlier stage, mastered or not, as retention measures), in
+    the stage's share of the worlds (`CurriculumConfig.rehearsal_of`)."""
     tasks = make_plan(config).tasks
-    return config.rehearsal_worlds(tasks[: tasks.index(task)])
+    return config.rehearsal_worlds(tasks[: tasks.index(task)], config.rehearsal_of(task))
 
 
 def planned_stages(config: CurriculumConfig, plan: Plan) -> list[Stage]:
@@ -78,7 +79,7 @@ def plan_dict(config: CurriculumConfig, plan: Plan) -> dict:
     stages = [
         {**stage_dict(s), "budget": config.budget(s.task), "t_trans": _t_trans(config, s),
          "targets": config.target_mode(s.task),
-         **({"rehearsal": rehearsal_worlds(config, s.task)} if config.rehearsal else {})}
+         **({"rehearsal": rehearsal_worlds(config, s.task)} if config.rehearses else {})}
         for s in planned_stages(config, plan)
     ]  # fmt: skip
     return {"plan": plan.to_dict(), "stages": stages}
@@ -88,12 +89,12 @@ def plan_table(config: CurriculumConfig, plan: Plan) -> str:
     """The stages as run, as a Markdown table: the plan's columns with T_trans in steps, each stage's budget,
     and what drives its target ships where the config says."""
     header = [*STAGE_HEADER, "T_trans", "budget", *(["targets"] if config.targets else []),
-              *(["rehearsal (worlds)"] if config.rehearsal else [])]  # fmt: skip
+              *(["rehearsal (worlds)"] if config.rehearses else [])]  # fmt: skip
     rows = []
     for n, s in enumerate(planned_stages(config, plan), start=1):
         t_trans = f"{_t_trans(config, s):,} ({s.t_trans_fraction:.0%} of budget)" if s.path == 3 else "-"
         targets = [config.target_mode(s.task)] if config.targets else []
         worlds = rehearsal_worlds(config, s.task)
-        rehearsal = [", ".join(f"{t} {k}" for t, k in worlds.items()) or "-"] if config.rehearsal else []
+        rehearsal = [", ".join(f"{t} {k}" for t, k in worlds.items()) or "-"] if config.rehearses else []
         rows.append([*stage_cells(n, s), t_trans, f"{config.budget(s.task):,}", *targets, *rehearsal])
     return markdown_table(header, rows)

@@ -248,8 +248,10 @@ class RunDir:
         if config.retention:
             summary["retention_drop"] = RETENTION_DROP
             summary["forgetting"] = forgetting(rows)
-        if config.rehearsal:
+        if config.rehearses:
             summary["rehearsal"] = config.rehearsal
+            if config.stage_rehearsal:
+                summary["stage_rehearsal"] = config.stage_rehearsal
         self.write_json(self.path / "summary.json", summary)
         text = self.summary_markdown(summary)
         self.write_text(self.path / "summary.md", text)
@@ -294,9 +296,11 @@ class RunDir:
         )
         if retention:
             note += "\n\n" + retention_note(summary)
-        if summary.get("rehearsal"):
-            note += (f"\n\nRehearsal: {summary['rehearsal']:g} of the worlds of every stage after the first "
-                     "trained on the earlier stages' tasks.")  # fmt: skip
+        if "rehearsal" in summary:
+            stages = summary.get("stage_rehearsal", {})
+            others = " but " + ", ".join(f"{t} ({f:g})" for t, f in stages.items()) if stages else ""
+            note += (f"\n\nRehearsal: {summary['rehearsal']:g} of the worlds of every stage after the first"
+                     f"{others} trained on the earlier stages' tasks.")  # fmt: skip
         return "# Curriculum summary\n\n" + markdown_table(header, rows) + "\n" + note + "\n"
 
 

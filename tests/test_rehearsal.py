@@ -16,6 +16,7 @@ from curriculum.config import DEFAULT_CONFIG, CurriculumConfig
 from curriculum.manager import CurriculumManager
 from curriculum.run_plan import plan_dict, plan_table, planned_stages, rehearsal_worlds, stage_spec
 from curriculum.run_spec import RunSpec
+from curriculum.rundir import RunDir
 from curriculum.runner import run, stage_env
 from marine_zoo.spec import TaskSpec
 from marine_zoo.vector_mix import MixedVectorEnv
@@ -36,14 +37,20 @@ TINY = {
         ({"rehearsal": "some"}, r"config rehearsal must be a number in \[0, 1\), got 'some'"),
         ({"rehearsal": float("nan")}, r"config rehearsal must be a number in \[0, 1\)"),
         ({"tasks": ["A", "B", "C", "D"]}, "rehearsal = 0.25 of 8 worlds is 2: it must leave the stage's own "
-                                          "task at least one world and give each of the last stage's 3"),
+                                          "task at least one world and give each of the 3 tasks that stage"),
         ({"rehearsal": 0.95}, "rehearsal = 0.95 of 8 worlds is 8: it must leave the stage's own task"),
         ({"rehearsal_tasks": ["Imazu"]}, "unknown config rehearsal_tasks task 'Imazu'; allowed: 'B', 'D', "),
         ({"rehearsal_tasks": ["A"]}, "unknown config rehearsal_tasks task 'A'"),  # a stage of the plan
         ({"rehearsal_tasks": ["Empty", "Empty"]}, r"rehearsal_tasks \['Empty', 'Empty'\] names a task "),
         ({"rehearsal": 0.0, "rehearsal_tasks": ["Empty"]}, r"rehearsal = 0 gives none: set rehearsal > 0"),
         ({"rehearsal": 0.125, "rehearsal_tasks": ["Empty"]},
-         r"of 8 worlds is 1: .* the last stage's 2 rehearsed tasks \(earlier ones and rehearsal_tasks\)"),
+         r"of 8 worlds is 1: .* the 2 tasks that stage 'C' rehearses \(earlier ones and rehearsal_tasks\)"),
+        ({"stage_rehearsal": {"C": 1.0}}, r"config stage_rehearsal.C must be a number in \[0, 1\), got 1.0"),
+        ({"stage_rehearsal": {"D": 0.5}}, r"stage_rehearsal names task 'D', which is not in tasks"),
+        ({"stage_rehearsal": 0.5}, r"config stage_rehearsal must be a table"),
+        ({"stage_rehearsal": {"C": 0.95}}, r"config stage_rehearsal.C = 0.95 of 8 worlds is 8: it must"),
+        ({"rehearsal": 0.0, "stage_rehearsal": {"C": 0.05}},  # C's share rounds to no world: none for A
+         r"config stage_rehearsal.C = 0.05 of 8 worlds is 0"),
         ({"rehearsal_weights": {"D": 2}},
          "rehearsal_weights names task 'D', which is neither in tasks nor in rehearsal_tasks; allowed: 'A'"),
         ({"rehearsal_weights": {"A": 0}}, r"config rehearsal_weights.A must be a finite number > 0, got 0"),
@@ -110,6 +117,30 @@ def test_rehearsal_weights_split_the_worlds_in_proportion_each_task_keeping_one(
     assert "rehearsal_weights" not in CurriculumConfig.load(rehearsal=0.5).to_dict()  # older runs resume
     even = CurriculumConfig.load(rehearsal=0.25, rehearsal_weights={"A": 1, "B": 1, "C": 1})
     assert even.rehearsal_worlds(["A", "B", "C"]) == {"A": 3, "B": 3, "C": 2}  # weights of 1: the even split
+
+
+def test_stage_rehearsal_sets_one_stage_share_of_the_worlds_and_the_rest_keep_rehearsal():
+    # 32 worlds: D's stage rehearses 24 (weights A 1, B 1, C 4), the others rehearsal's 8
+    config = CurriculumConfig.load(rehearsal=0.25, stage_rehearsal={"D": 0.75}, rehearsal_weights={"C": 4})
+    assert [rehearsal_worlds(config, t) for t in ("A", "B", "C", "D")] == [
+        {}, {"A": 8}, {"A": 4, "B": 4}, {"A": 4, "B": 4, "C": 16},
+    ]  # fmt: skip
+    plan = CurriculumManager(list(config.tasks)).plan()
+    envs = stage_spec(config, plan.stages[3], "expert").make_training_env()
+    assert {t: e.num_envs for t, e in envs.parts.items()} == {"D": 8, "A": 4, "B": 4, "C": 16}
+    assert "| A 4, B 4, C 16 " in plan_table(config, plan)
+    assert config.to_dict()["stage_rehearsal"] == {"D": 0.75}
+    assert "stage_rehearsal" not in CurriculumConfig.load(rehearsal=0.25).to_dict()  # older runs resume
+    # only the last stage rehearses: rehearsal 0 elsewhere, and the learner check still applies
+    last = CurriculumConfig.load(stage_rehearsal={"D": 0.5})
+    assert last.rehearses and rehearsal_worlds(last, "B") == {}
+    assert rehearsal_worlds(last, "D") == {"A": 6, "B": 5, "C": 5}
+    with pytest.raises(ValueError, match=r"config rehearsal = 0 \(stage_rehearsal \{'D': 0.5\}\) runs"):
+        CurriculumConfig.load(stage_rehearsal={"D": 0.5}, preset="cpu")
+    assert not CurriculumConfig.load(stage_rehearsal={"D": 0.0}).rehearses
+    note = RunDir.summary_markdown({"threshold": 0.9, "eval_episodes": 8, "stages": [], "rehearsal": 0.25,
+                                    "stage_rehearsal": {"D": 0.75}})  # fmt: skip
+    assert "Rehearsal: 0.25 of the worlds of every stage after the first but D (0.75) trained on" in note
 
 
 def test_rehearsal_tasks_join_the_earlier_tasks_in_every_stage_after_the_first(tmp_path):
