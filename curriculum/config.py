@@ -47,6 +47,13 @@ TARGET_MODES = (SCRIPTED, SELF, f"{EXPERT_PREFIX}<task>")
 #: the tasks a stage can learn or rehearse: those a policy trains on by name (`marine_zoo.spec.POLICY_TASKS`),
 #: in the batched env or, for ``Coast`` (polygons), as single envs in a mix (`marine_zoo.vector_singles`)
 STAGE_TASKS = REHEARSABLE = POLICY_TASKS
+#: the learner settings a stage may change (``stage_dqn``): how it optimises and explores, not the network,
+#: the algorithm or the worlds, which its expert's copied network and the rehearsal split depend on
+STAGE_DQN_KEYS = (
+    "learning_rate", "lr_final_fraction", "max_grad_norm", "exploration_steps", "eps_start", "eps_end",
+    "gamma", "q_lambda", "num_minibatches", "update_epochs", "batch_size", "train_freq",
+    "target_update_interval",
+)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -110,6 +117,9 @@ class CurriculumConfig:
     #: per-stage rehearsal fractions in place of ``rehearsal``: ``{Coast = 0.75}`` gives Coast's stage 3/4 of
     #: the worlds for the earlier tasks (the last stage has the most to keep); 0 turns a stage's off
     stage_rehearsal: dict = field(default_factory=dict)
+    #: per-stage learner settings over ``[dqn]`` (`STAGE_DQN_KEYS`): ``{Coast = {learning_rate = 2.5e-4}}``
+    #: lets the last stage learn at a lower rate than the rest
+    stage_dqn: dict = field(default_factory=dict)
     checkpoint_every: int = 5_000
 
     def __post_init__(self) -> None:
@@ -128,7 +138,7 @@ class CurriculumConfig:
         set_(self, "weights", check_weights(self.weights))
         set_(self, "policy", check_policy(self.policy))
         check_choice("config order", self.order, ORDERS)
-        tables = ("obs_options", "reward_options", "dqn", "stage_steps", "experts", "targets")
+        tables = ("obs_options", "reward_options", "dqn", "stage_steps", "experts", "targets", "stage_dqn")
         for name in (*tables, "rehearsal_weights", "stage_rehearsal"):
             value = getattr(self, name)
             if not isinstance(value, dict):
@@ -157,6 +167,16 @@ class CurriculumConfig:
         check_bool("config scratch_baseline", self.scratch_baseline)
         check_bool("config retention", self.retention)
         self.dqn_config()  # unknown preset or DQN key -> ValueError naming it
+        for task, changes in self.stage_dqn.items():
+            if task not in self.tasks:
+                raise ValueError(f"stage_dqn names task {task!r}, which is not in tasks {list(self.tasks)}")
+            if not isinstance(changes, dict):
+                raise ValueError(f"config stage_dqn.{task} must be a table of DQN settings, got {changes!r}")
+            check_keys(f"config stage_dqn.{task}", changes, STAGE_DQN_KEYS)
+            try:
+                self.dqn_config(task)
+            except ValueError as e:  # DQNConfig names the field; say where it was set
+                raise ValueError(f"config stage_dqn.{task}: {e}") from None
         self._check_rehearsal()
         self._check_env_options()
 
@@ -315,8 +335,9 @@ class CurriculumConfig:
         """The manager's plan of these tasks, with this config's weights, policy and order."""
         return CurriculumManager(list(self.tasks), self.weights, self.policy, self.order).plan()
 
-    def dqn_config(self) -> DQNConfig:
-        return DQNConfig.preset(self.preset).replace(**self.dqn)
+    def dqn_config(self, task: str | None = None) -> DQNConfig:
+        """The preset with ``[dqn]`` over it, and ``task``'s ``stage_dqn`` over that."""
+        return DQNConfig.preset(self.preset).replace(**{**self.dqn, **self.stage_dqn.get(task, {})})
 
     def budget(self, task: str) -> int:
         return int(self.stage_steps.get(task, self.steps))
@@ -341,7 +362,7 @@ class CurriculumConfig:
         d["rehearsal_tasks"] = list(self.rehearsal_tasks)
         if not d["rehearsal_tasks"]:
             del d["rehearsal_tasks"]
-        for key in ("rehearsal_weights", "stage_rehearsal"):
+        for key in ("rehearsal_weights", "stage_rehearsal", "stage_dqn"):
             if not d[key]:
                 del d[key]
         return d

@@ -39,10 +39,11 @@ def pick_expert(config: CurriculumConfig, plan: Plan, planned: Stage, mastered: 
 
 
 def stage_spec(config: CurriculumConfig, stage: Stage, expert_dir: Path | str | None = None) -> RunSpec:
-    """The run a stage trains: the config's env and learner on the stage's task and budget; T_trans is the
+    """The run a stage trains: the config's env and learner (its ``stage_dqn`` over ``[dqn]``) on the stage's
+    task and budget; T_trans is the
     policy's fraction of the stage's budget; with ``rehearsal``, some of its worlds run the earlier
     stages' tasks (`rehearsal_worlds`)."""
-    dqn, budget = config.dqn_config(), config.budget(stage.task)
+    dqn, budget = config.dqn_config(stage.task), config.budget(stage.task)
     transfer = transfer_config(
         stage.path, expert_dir, dqn, budget,
         beta0=stage.beta0, t_trans_fraction=stage.t_trans_fraction, t_trans_base="budget",
