@@ -191,6 +191,33 @@ def test_bad_config_raises_naming_the_value(tmp_path, changes, message):
         CurriculumConfig.load(path)
 
 
+def test_stage_dqn_changes_one_stage_learner_settings_over_the_dqn_table(tmp_path):
+    path = tiny_toml(tmp_path / "c.toml")
+    path.write_text("stage_dqn = { C = { learning_rate = 2.5e-5, eps_end = 0.1 } }\n" + path.read_text())
+    config = CurriculumConfig.load(path)
+    plan = make_plan(config)
+    a, c = (stage_spec(config, s, None if s.path == 1 else "expert").dqn for s in plan.stages)
+    assert (a.learning_rate, a.eps_end, a.buffer_size) == (5e-4, 0.02, 2000)  # the preset, with [dqn]
+    assert (c.learning_rate, c.eps_end, c.buffer_size) == (2.5e-5, 0.1, 2000)
+    assert config.to_dict()["stage_dqn"] == {"C": {"learning_rate": 2.5e-5, "eps_end": 0.1}}
+    assert "stage_dqn" not in CurriculumConfig.from_dict(TINY).to_dict()  # older runs resume
+
+
+@pytest.mark.parametrize(
+    ("stage_dqn", "message"),
+    [
+        ({"C": {"hidden_sizes": [64]}}, r"unknown config stage_dqn.C key\(s\) \[.hidden_sizes.\]; allowed"),
+        ({"C": {"learning_rate": -1}}, r"config stage_dqn.C: DQNConfig.learning_rate must be a finite"),
+        ({"D": {"gamma": 0.9}}, r"stage_dqn names task 'D', which is not in tasks \['A', 'C'\]"),
+        ({"C": 0.5}, r"config stage_dqn.C must be a table of DQN settings, got 0.5"),
+        ([1], r"config stage_dqn must be a table"),
+    ],
+)  # fmt: skip
+def test_a_bad_stage_dqn_is_refused_naming_the_value(stage_dqn, message):
+    with pytest.raises(ValueError, match=message):
+        CurriculumConfig.from_dict({**TINY, "stage_dqn": stage_dqn})
+
+
 def test_cli_reports_a_bad_config_clearly(tmp_path, capsys):
     path = tiny_toml(tmp_path / "bad.toml", steps=-5)
     assert cli.main(["curriculum", "run", str(path), "--out", str(tmp_path / "o")]) == 2
