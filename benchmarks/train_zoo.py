@@ -57,6 +57,9 @@ PRESET, OBS, REWARD = "pqn", "kinematics", "typical"
 #: DQNConfig overrides of the preset: a discount of 0.97 takes shorter ways round than the preset's 0.99
 #: (docs/results/efficiency); the generalist's config sets the same
 OVERRIDES = ("gamma=0.97",)
+#: and per entry: D's network is 256 x 256, with which 15M steps meet the planner's success less 0.01 on
+#: every seed (docs/results/efficiency, "gamma 0.97, 10x the steps, 256 x 256")
+NAME_OVERRIDES = {"D": ("hidden_sizes=[256,256]",)}
 #: the multi-ship learner's preset, as docs/results/multi_agent trained it (the batched env has no
 #: learning targets, so PQN cannot train them), with the preset's own discount
 SHIPS_PRESET = "cpu"
@@ -83,7 +86,8 @@ def train_command(name: str, seed: int, run: Path) -> list[str]:
     if name in SHIPS:
         settings = ["--learning-targets", str(SHIPS[name]), "--share", "all"]
     else:
-        settings = [arg for setting in OVERRIDES for arg in ("--set", setting)]
+        overrides = (*OVERRIDES, *NAME_OVERRIDES.get(name, ()))
+        settings = [arg for setting in overrides for arg in ("--set", setting)]
     return ["marine-zoo", "train", "--task", task, "--preset", preset(name), *settings, "--obs", OBS,
             "--reward", REWARD, "--steps", str(steps), "--seed", str(seed), "--out", str(run), "--threads",
             "1", "--device", "cpu", "--no-progress"]  # fmt: skip
