@@ -61,8 +61,8 @@ class Checkpoint:
     observation_space: dict  # describe_space()
     action_space: dict
     q_net: dict  # state_dict()s from here on
-    target_net: dict
-    optimizer: dict
+    target_net: dict | None  # None in a policy file (`DQNAgent.save_policy`), as is optimizer
+    optimizer: dict | None
     expert: dict | None
     counters: Counters
     rng: dict  # the numpy Generator's bit_generator.state

@@ -19,7 +19,7 @@ an increment), so re-running the same command after a crash or a load continues 
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -495,6 +495,14 @@ class DQNAgent:
         """
         checkpoint.save(path, self.record(include_replay))
 
+    def save_policy(self, path: str | Path) -> None:
+        """Write the acting network alone (no replay, target net or optimizer state; its config, spaces and
+        counters kept), atomically: what the zoo ships, a third of `save`'s file without its replay. Loaded,
+        it acts as this agent; training on from it starts with a fresh optimizer and a target net copied
+        from the network."""
+        record = replace(self.record(include_replay=False), target_net=None, optimizer=None, expert=None)
+        checkpoint.save(path, replace(record, transfer=TransferConfig().to_dict()))
+
     def record(self, include_replay: bool = True) -> checkpoint.Checkpoint:
         """This learner as a checkpoint record (what `save` writes; a multi-ship run holds several)."""
         ep = self._episode
@@ -558,8 +566,10 @@ class DQNAgent:
         if saved.expert is not None:
             agent.expert = expert_from_state_dict(saved.expert, agent.device)
         agent.q_net.load_state_dict(saved.q_net)
-        agent.target_net.load_state_dict(saved.target_net)
-        agent.optimizer.load_state_dict(saved.optimizer)
+        # a policy file (`save_policy`) holds the network alone
+        agent.target_net.load_state_dict(saved.q_net if saved.target_net is None else saved.target_net)
+        if saved.optimizer is not None:
+            agent.optimizer.load_state_dict(saved.optimizer)
         c = saved.counters
         agent.step, agent.episode, agent.updates = c.step, c.episode, c.updates
         agent.totals = {name: getattr(c, name) for name in COUNTERS}

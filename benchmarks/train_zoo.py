@@ -13,7 +13,7 @@ stage's policy shipped and also scored on every sea (`marine-zoo benchmark seas`
 replay DQN's ``cpu`` preset, one network every ship of Task D shares), its network also scored with every ship
 sailed by it (the entry's ``ships`` and ``ships_check``). They run one after another: the cores are shared.
 A run that is already complete trains no further (both commands resume), so an interrupted re-training picks
-up where it stopped. The final weights are saved without replay into OUT/NAME.pt, then evaluated by the
+up where it stopped. The final network alone is saved into OUT/NAME.pt (`DQNAgent.save_policy`), then evaluated by the
 protocol on seeds
 0..EPISODES-1 beside the planner and the straight policy on the same seeds (what ``marine-zoo evaluate
 zoo:NAME --episodes 500`` prints) and on the first CHECK_EPISODES of those seeds alone (the entry's ``check``,
@@ -134,9 +134,10 @@ def build(name: str, seed: int, runs: Path, out: Path, episodes: int) -> dict:
     env = make_env(task, obs_type=OBS, reward=reward(name))
     torch.set_num_threads(1)
     agent, steps = trained_policy(name, runs / name, env)
-    # the policy alone: a curriculum stage's student carries its expert's network, which acting never uses
+    # the policy alone: a curriculum stage's student carries its expert's network, which acting never uses,
+    # and the optimizer's moments are twice the network
     agent.expert, agent.transfer = None, TransferConfig()
-    agent.save(out / f"{name}.pt", include_replay=False)
+    agent.save_policy(out / f"{name}.pt")
     results = evaluate_with_references(agent, env, episodes, seed=0, name="policy")
     scores = {who: {s: results[who].to_dict()[s] for s in SCORES} for who in SCORED}
     entry = {"file": f"{name}.pt", "task": task, "obs": OBS, "reward": reward(name), "preset": preset(name),

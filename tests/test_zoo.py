@@ -9,7 +9,7 @@ import pytest
 import tomllib
 import torch
 
-from agents import DQNAgent, evaluate, pretrained, zoo
+from agents import DQNAgent, DQNConfig, evaluate, pretrained, zoo
 from agents.stats import Estimate
 from curriculum import seas
 from curriculum.cli import main
@@ -78,6 +78,26 @@ def test_the_files_are_small_complete_and_packaged():
         assert (zoo.ZOO_DIR / file).stat().st_size < MAX_BYTES, file
     for name in NAMES:  # weights only: a replay buffer would be megabytes
         assert pretrained(name).replay is None
+
+
+def test_a_policy_file_holds_the_network_alone_and_acts_as_the_agent(tmp_path):
+    env = make_env("D")
+    config = DQNConfig.cpu().replace(learning_starts=64, batch_size=32, hidden_sizes=(32, 32))
+    agent = DQNAgent(env.observation_space, env.action_space, config, seed=3, device="cpu")
+    agent.learn(env, 256, progress=False)
+    agent.save(tmp_path / "full.pt", include_replay=False)
+    agent.save_policy(tmp_path / "policy.pt")
+    saved = torch.load(tmp_path / "policy.pt", weights_only=True)
+    assert saved["target_net"] is None and saved["optimizer"] is None and saved["rollout"] is None
+    assert (tmp_path / "policy.pt").stat().st_size < (tmp_path / "full.pt").stat().st_size / 2
+    policy = DQNAgent.load(tmp_path / "policy.pt", env=env, device="cpu")
+    obs = [env.reset(seed=s)[0] for s in range(8)]
+    assert [policy.predict(o) for o in obs] == [agent.predict(o) for o in obs]
+    assert policy.step == agent.step and policy.config == agent.config
+    for a, b in zip(policy.target_net.parameters(), policy.q_net.parameters()):
+        assert torch.equal(a, b)  # the target starts as the network it has
+    policy.learn(env, agent.step + 64, progress=False)  # trains on, with a fresh optimizer
+    assert policy.step == agent.step + 64
 
 
 def test_evaluate_takes_a_zoo_name(capsys):
