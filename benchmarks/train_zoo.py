@@ -13,13 +13,12 @@ stage's policy shipped and also scored on every sea (`marine-zoo benchmark seas`
 replay DQN's ``cpu`` preset, one network every ship of Task D shares), its network also scored with every ship
 sailed by it (the entry's ``ships`` and ``ships_check``). They run one after another: the cores are shared.
 A run that is already complete trains no further (both commands resume), so an interrupted re-training picks
-up where it stopped. The final network alone is saved into OUT/NAME.pt (`DQNAgent.save_policy`), then evaluated by the
-protocol on seeds
-0..EPISODES-1 beside the planner and the straight policy on the same seeds (what ``marine-zoo evaluate
-zoo:NAME --episodes 500`` prints) and on the first CHECK_EPISODES of those seeds alone (the entry's ``check``,
-what tests/test_zoo.py re-evaluates), and OUT/zoo.json gets the entry. ``--checks-only`` re-derives the
-checks of the shipped weights without training. The budgets and the discount are those of
-docs/results/efficiency, where PQN from scratch comes closest to the planner on each task.
+up where it stopped. The final network alone is saved into OUT/NAME.pt (`DQNAgent.save_policy`), then
+evaluated by the protocol on seeds 0..EPISODES-1 beside the planner and the straight policy on the same
+seeds (what ``marine-zoo evaluate zoo:NAME --episodes 500`` prints) and on the first CHECK_EPISODES of those
+seeds alone (the entry's ``check``, what tests/test_zoo.py re-evaluates), and OUT/zoo.json gets the entry.
+``--checks-only`` re-derives the checks of the shipped weights without training. The budgets and the discount
+are those of docs/results/efficiency, where PQN from scratch comes closest to the planner on each task.
 """
 
 from __future__ import annotations
