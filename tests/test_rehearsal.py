@@ -242,5 +242,7 @@ def test_the_generalist_coast_config_learns_coast_last_beside_every_earlier_task
     # the most similar stage is B, whose network never saw D or the Large twins: the config names DLarge
     assert planned_stages(config, plan)[-1].expert == "DLarge"
     worlds = rehearsal_worlds(config, "Coast")
-    assert set(worlds) == {*plan.tasks[:-1], "Empty", "Encounters"} and sum(worlds.values()) == 16
-    assert worlds["D"] == worlds["DLarge"] == 1  # its weakest seas (docs/results/generalist)
+    assert set(worlds) == {*plan.tasks[:-1], "Empty", "Encounters"} and sum(worlds.values()) == 24  # of 32
+    assert worlds["DLarge"] == 10 and worlds["Encounters"] == 4  # its hardest seas (docs/results/generalist)
+    assert sum(rehearsal_worlds(config, "DLarge").values()) == 16  # the other stages rehearse half
+    assert config.dqn_config("Coast").hidden_sizes == (256, 256)
