@@ -496,12 +496,13 @@ class DQNAgent:
         checkpoint.save(path, self.record(include_replay))
 
     def save_policy(self, path: str | Path) -> None:
-        """Write the acting network alone (no replay, target net or optimizer state; its config, spaces and
-        counters kept), atomically: what the zoo ships, a third of `save`'s file without its replay. Loaded,
-        it acts as this agent; training on from it starts with a fresh optimizer and a target net copied
-        from the network."""
-        record = replace(self.record(include_replay=False), target_net=None, optimizer=None, expert=None)
-        checkpoint.save(path, replace(record, transfer=TransferConfig().to_dict()))
+        """Write the acting network alone (no replay, target net, optimizer state or expert; its config,
+        spaces and counters kept), atomically: what the zoo ships, a quarter of `save`'s file without its
+        replay. Loaded, it acts as this agent; training on from it starts with a fresh optimizer and a target
+        net copied from the network."""
+        record = self.record(include_replay=False)
+        policy = dict(target_net=None, optimizer=None, expert=None, transfer=TransferConfig().to_dict())
+        checkpoint.save(path, replace(record, **policy))
 
     def record(self, include_replay: bool = True) -> checkpoint.Checkpoint:
         """This learner as a checkpoint record (what `save` writes; a multi-ship run holds several)."""

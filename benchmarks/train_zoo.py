@@ -133,8 +133,8 @@ def build(name: str, seed: int, runs: Path, out: Path, episodes: int) -> dict:
     env = make_env(task, obs_type=OBS, reward=reward(name))
     torch.set_num_threads(1)
     agent, steps = trained_policy(name, runs / name, env)
-    # the policy alone: a curriculum stage's student carries its expert's network, which acting never uses,
-    # and the optimizer's moments are twice the network
+    # the policy alone, evaluated as it is shipped: a curriculum stage's student carries its expert's network
+    # and transfer settings, which acting never uses, and `save_policy` leaves them and the optimizer out
     agent.expert, agent.transfer = None, TransferConfig()
     agent.save_policy(out / f"{name}.pt")
     results = evaluate_with_references(agent, env, episodes, seed=0, name="policy")
