@@ -47,6 +47,8 @@ TARGET_MODES = (SCRIPTED, SELF, f"{EXPERT_PREFIX}<task>")
 #: the tasks a stage can learn or rehearse: those a policy trains on by name (`marine_zoo.spec.POLICY_TASKS`),
 #: in the batched env or, for ``Coast`` (polygons), as single envs in a mix (`marine_zoo.vector_singles`)
 STAGE_TASKS = REHEARSABLE = POLICY_TASKS
+#: the config's per-stage tables, keyed by tasks of ``tasks``
+STAGE_TABLES = ("stage_steps", "experts", "targets", "stage_rehearsal", "stage_dqn")
 #: the learner settings a stage may change (``stage_dqn``): how it optimises and explores, not the network,
 #: the algorithm or the worlds, which its expert's copied network and the rehearsal split depend on
 STAGE_DQN_KEYS = (
@@ -138,8 +140,7 @@ class CurriculumConfig:
         set_(self, "weights", check_weights(self.weights))
         set_(self, "policy", check_policy(self.policy))
         check_choice("config order", self.order, ORDERS)
-        tables = ("obs_options", "reward_options", "dqn", "stage_steps", "experts", "targets", "stage_dqn")
-        for name in (*tables, "rehearsal_weights", "stage_rehearsal"):
+        for name in ("obs_options", "reward_options", "dqn", "rehearsal_weights", *STAGE_TABLES):
             value = getattr(self, name)
             if not isinstance(value, dict):
                 raise ValueError(f"config {name} must be a table (key = value pairs), got {value!r}")
@@ -149,15 +150,15 @@ class CurriculumConfig:
         check_non_negative_int("config seed", self.seed)
         if self.seed > 2**64 - 1:  # torch.manual_seed's range
             raise ValueError(f"config seed must be an int in [0, 2**64 - 1], got {self.seed!r}")
+        for name in STAGE_TABLES:
+            for task in getattr(self, name):
+                if task not in self.tasks:
+                    raise ValueError(f"{name} names task {task!r}, which is not in tasks {list(self.tasks)}")
         for task, n in self.stage_steps.items():
-            if task not in self.tasks:
-                raise ValueError(f"stage_steps names task {task!r}, which is not in tasks {list(self.tasks)}")
             check_positive_int(f"config stage_steps.{task}", n)
         check_finite("config threshold", self.threshold, 0.0, 1.0, lo_open=True)
         check_finite("config stop_at", self.stop_at, 0.0, 1.0)
         for task, expert in self.experts.items():
-            if task not in self.tasks:
-                raise ValueError(f"experts names task {task!r}, which is not in tasks {list(self.tasks)}")
             if expert != PLANNER:
                 self._check_stage_expert(task, expert)
         for task, mode in self.targets.items():
@@ -168,8 +169,6 @@ class CurriculumConfig:
         check_bool("config retention", self.retention)
         self.dqn_config()  # unknown preset or DQN key -> ValueError naming it
         for task, changes in self.stage_dqn.items():
-            if task not in self.tasks:
-                raise ValueError(f"stage_dqn names task {task!r}, which is not in tasks {list(self.tasks)}")
             if not isinstance(changes, dict):
                 raise ValueError(f"config stage_dqn.{task} must be a table of DQN settings, got {changes!r}")
             check_keys(f"config stage_dqn.{task}", changes, STAGE_DQN_KEYS)
@@ -192,8 +191,6 @@ class CurriculumConfig:
 
     def _check_targets(self, task: str, mode) -> None:
         where = f"targets.{task}"
-        if task not in self.tasks:
-            raise ValueError(f"targets names task {task!r}, which is not in tasks {list(self.tasks)}")
         if not isinstance(mode, str) or not (mode in (SCRIPTED, SELF) or mode.startswith(EXPERT_PREFIX)):
             raise ValueError(f"unknown {where} {mode!r}; allowed: {', '.join(map(repr, TARGET_MODES))}")
         if mode == SCRIPTED:
@@ -233,10 +230,6 @@ class CurriculumConfig:
                 )
             check_finite(f"config rehearsal_weights.{task}", weight, 0.0, lo_open=True)
         for task, fraction in self.stage_rehearsal.items():
-            if task not in self.tasks:
-                raise ValueError(
-                    f"config stage_rehearsal names task {task!r}, which is not in tasks {list(self.tasks)}"
-                )
             check_finite(f"config stage_rehearsal.{task}", fraction, 0.0, 1.0, hi_open=True)
         if not self.rehearses:
             if self.rehearsal_weights:
@@ -262,7 +255,7 @@ class CurriculumConfig:
         order = self.plan().tasks
         for n, task in enumerate(order[1:], start=1):  # each stage against its own count of earlier tasks
             fraction = self.rehearsal_of(task)
-            worlds, earlier = round(fraction * dqn.num_envs), n + len(self.rehearsal_tasks)
+            worlds, earlier = self._rehearsal_total(fraction), n + len(self.rehearsal_tasks)
             if fraction and (worlds >= dqn.num_envs or worlds < earlier):
                 name = "rehearsal" if task not in self.stage_rehearsal else f"stage_rehearsal.{task}"
                 raise ValueError(
@@ -276,6 +269,9 @@ class CurriculumConfig:
     def rehearses(self) -> bool:
         """Whether any stage rehearses (``rehearsal`` or a ``stage_rehearsal`` above 0)."""
         return bool(self.rehearsal) or any(self.stage_rehearsal.values())
+
+    def _rehearsal_total(self, fraction: float) -> int:
+        return round(fraction * self.dqn_config().num_envs)
 
     def rehearsal_of(self, task: str) -> float:
         """The share of ``task``'s worlds that rehearse: its ``stage_rehearsal``, else ``rehearsal``."""
@@ -291,7 +287,7 @@ class CurriculumConfig:
         if not fraction or not earlier:
             return {}
         earlier = (*earlier, *self.rehearsal_tasks)
-        total = round(fraction * self.dqn_config().num_envs)
+        total = self._rehearsal_total(fraction)
         weights = [float(self.rehearsal_weights.get(task, 1.0)) for task in earlier]
         quota = [total * w / sum(weights) for w in weights]
         worlds = [max(1, int(q)) for q in quota]
@@ -320,16 +316,17 @@ class CurriculumConfig:
             raise ValueError(f"config obs_options or reward_options: {e}") from None
 
     def on_tasks(self, tasks) -> CurriculumConfig:
-        """This config on ``tasks`` instead of its own: its per-task settings (``stage_steps``, ``experts``,
-        ``targets``) for those of them it names."""
+        """This config on ``tasks`` instead of its own: its per-task settings (`STAGE_TABLES`,
+        ``rehearsal_weights``) for those of them it names."""
         tasks = tuple(tasks)
 
-        def kept(table: dict) -> dict:
-            return {task: value for task, value in table.items() if task in tasks}
+        def kept(table: dict, also=()) -> dict:
+            return {task: value for task, value in table.items() if task in tasks or task in also}
 
-        experts = {task: e for task, e in kept(self.experts).items() if e == PLANNER or e in tasks}
-        return replace(self, tasks=tasks, stage_steps=kept(self.stage_steps), experts=experts,
-                       targets=kept(self.targets))  # fmt: skip
+        tables = {name: kept(getattr(self, name)) for name in STAGE_TABLES}
+        tables["experts"] = {t: e for t, e in tables["experts"].items() if e == PLANNER or e in tasks}
+        weights = kept(self.rehearsal_weights, self.rehearsal_tasks)
+        return replace(self, tasks=tasks, rehearsal_weights=weights, **tables)
 
     def plan(self) -> Plan:
         """The manager's plan of these tasks, with this config's weights, policy and order."""

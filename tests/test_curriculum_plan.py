@@ -92,6 +92,18 @@ def test_tasks_and_weights_replace_the_configs(capsys):
     }  # D's own budget; ALarge has none
 
 
+def test_tasks_keep_the_per_stage_settings_of_the_tasks_they_name(capsys):
+    generalist = "curriculum/configs/generalist-coast.toml"  # every per-stage table, naming DLarge and Coast
+    assert main(["curriculum", "plan", generalist, "--tasks", "A,B,Coast", "--json"]) == 0
+    stages = {s["task"]: s for s in json.loads(capsys.readouterr().out)["stages"]}
+    assert stages["Coast"]["budget"] == 2_000_000 and stages["Coast"]["expert"] == "B"  # DLarge is not there
+    assert sum(stages["Coast"]["rehearsal"].values()) == 24  # its stage_rehearsal, 0.75 of 32
+    config = CurriculumConfig.load(generalist).on_tasks(["A", "B", "Coast"])
+    assert config.rehearsal_weights == {"Encounters": 3} and config.experts == {}
+    assert config.stage_rehearsal == {"Coast": 0.75} and config.dqn_config("Coast").hidden_sizes == (256, 256)
+    assert CurriculumConfig.load(generalist).on_tasks(["A", "B"]).stage_rehearsal == {}
+
+
 def test_bad_tasks_are_refused(capsys):
     assert main(["curriculum", "plan", "--tasks", "A,B,B"]) == 2
     assert "duplicate task(s) ['B']" in capsys.readouterr().err
