@@ -8,6 +8,8 @@ with the stage's expert, path and mastery beside it), evaluated the same way.
         --label pqn-pixels --preset pqn-pixels --out docs/results/pixels
     .venv/bin/python benchmarks/pixel_results.py runs/pixcur-s0 runs/pixcur-s1 --label curriculum \\
         --preset pqn-pixels --out docs/results/pixels
+    .venv/bin/python benchmarks/pixel_results.py runs/pixg97-s2 --tasks D --label curriculum-g97 \\
+        --preset pqn-pixels --out docs/results/pixels
 
 Each run is evaluated greedily (its final.pt) on seeds 0..episodes-1; ``train_seconds`` is the wall time the
 run's log printed (``--log`` files in the same order), else null. A run's curve is its training success over a
@@ -42,8 +44,9 @@ def curve(run: Path) -> tuple[list[int], list[float]]:
     return steps, rates
 
 
-def export(run: Path, label: str, preset: str, episodes: int, log: Path | None) -> list[dict]:
-    """The run's results: one for a train run, one per finished stage of a curriculum run."""
+def export(run: Path, label: str, preset: str, episodes: int, log: Path | None, tasks=None) -> list[dict]:
+    """The run's results: one for a train run, one per finished stage of a curriculum run (of ``tasks`` only,
+    when given: a run whose earlier stages were copied from another exports its own)."""
     from marine_zoo.fileio import read_json
 
     config = read_json(run / "config.json", "run config")
@@ -56,12 +59,13 @@ def export(run: Path, label: str, preset: str, episodes: int, log: Path | None) 
                        episodes)]  # fmt: skip
     from curriculum.config import CurriculumConfig
 
-    dqn = CurriculumConfig.from_dict(config).dqn_config().to_dict()
+    curriculum = CurriculumConfig.from_dict(config)
     stages = read_json(run / "state.json", "curriculum state")["stages"]
     out = []
     for task, stage in stages.items():
-        if not stage.get("done"):
+        if not stage.get("done") or (tasks is not None and task not in tasks):
             continue
+        dqn = curriculum.dqn_config(task).to_dict()  # the stage's own learner settings (stage_dqn)
         r = result(run / "stages" / task, config, task, stage["steps"], dqn, stage["wall_s"], label, preset,
                    episodes)  # fmt: skip
         plan = stage["stage"]
@@ -132,6 +136,8 @@ def main() -> None:
     p.add_argument("--log", nargs="*", type=Path, default=[], help="each run's printed log, in order")
     p.add_argument("--episodes", type=int, default=500)
     p.add_argument("--out", type=Path, default=Path("docs/results/pixels"))
+    p.add_argument("--tasks", type=lambda s: s.split(","), default=None,
+                   help="curriculum runs: export only these stages (comma-separated), e.g. D")  # fmt: skip
     args = p.parse_args()
     from marine_zoo.fileio import read_json, write_json
 
@@ -139,7 +145,7 @@ def main() -> None:
     logs = args.log + [None] * (len(args.runs) - len(args.log))
     results = []
     for run, log in zip(args.runs, logs, strict=True):
-        for r in export(run, args.label, args.preset, args.episodes, log):
+        for r in export(run, args.label, args.preset, args.episodes, log, args.tasks):
             write_json(args.out / f"{args.label}-{r['task']}-s{r['seed']}.json", r)
             results.append(r)
             print(f"{run} {r['task']}: success {r['final']['success_rate']['value']:.3f}, efficiency "

@@ -106,10 +106,20 @@ def test_a_pixel_curriculum_runs_its_stages_and_a_pixel_expert_is_copied_and_con
         "tasks": ["A", "C"], "preset": "pqn", "obs_type": "pixels", "steps": 512, "eval_episodes": 2,
         "checkpoint_every": 256, "probe_every": 256, "probe_episodes": 2, "stop_at": 0.0,
         "dqn": {"num_envs": 4, "rollout_steps": 8, "num_minibatches": 2, "exploration_steps": 300},
+        "stage_dqn": {"C": {"gamma": 0.97}},
     })  # fmt: skip
     summary = run(config, tmp_path, progress=False)
     assert [row["task"] for row in summary["stages"]] == ["A", "C"]
     assert run(config, tmp_path, progress=False)["stages"] == summary["stages"]  # done stages stay done
+    # the results exporter: the stages asked for, each with its own learner settings, evaluated from pixels
+    sys.path.insert(0, os.fspath(os.path.dirname(os.path.dirname(__file__))))
+    from benchmarks import pixel_results
+
+    (exported,) = pixel_results.export(tmp_path, "tiny", "pqn", 2, None, tasks=["C"])
+    assert exported["task"] == "C" and exported["obs"] == "pixels" and exported["steps"] == 512
+    assert exported["dqn"]["gamma"] == 0.97 and exported["stage"]["run"] == tmp_path.name
+    assert exported["final"]["episodes"] == 2 and 0.0 <= exported["success_rate"] <= 1.0
+    assert [r["dqn"]["gamma"] for r in pixel_results.export(tmp_path, "tiny", "pqn", 2, None)] == [0.99, 0.97]
     # a tiny stage masters nothing, so the runner transfers nothing: the paths themselves, from its A policy
     expert = tmp_path / "stages" / "A" / "final.pt"
     transfer = TransferConfig(path=3, expert=str(expert), beta0=0.9, t_trans=200, t_expl=300)
