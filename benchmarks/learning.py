@@ -110,6 +110,11 @@ def train_one(job: dict) -> dict:
     return result
 
 
+def _per_seed(runs: list[dict], key: str, spec: str) -> str:
+    """Each run's ``key``, "-" where a run has none (no probes; a wall time lost to an older checkpoint)."""
+    return " / ".join("-" if r.get(key) is None else format(r[key], spec) for r in runs)
+
+
 def report(folder: Path) -> str:
     from agents.stats import mean_interval
     from benchmarks.common import markdown_table
@@ -127,10 +132,9 @@ def report(folder: Path) -> str:
             label, task, f"{runs[0]['steps']:,}", " / ".join(f"{v:.3f}" for v in finals),
             _over_seeds(finals, mean_interval), " / ".join(f"{v:.3f}" for v in efficiencies),
             _over_seeds(efficiencies, mean_interval),
-            " / ".join("-" if r.get("best_probe") is None else f"{r['best_probe']:.3f}" for r in runs),
-            " / ".join("-" if r.get("collapse") is None else f"{r['collapse']:+.3f}" for r in runs),
+            _per_seed(runs, "best_probe", ".3f"), _per_seed(runs, "collapse", "+.3f"),
             " / ".join(f"{r['final']['goal_time']['value']:.1f}" for r in runs),
-            " / ".join(f"{r['train_seconds']:.0f}" for r in runs),
+            _per_seed(runs, "train_seconds", ".0f"),
         ])  # fmt: skip
     header = ["label", "task", "steps", "success per seed (0..499)", "mean [95% over seeds]",
               "efficiency per seed", "mean [95% over seeds]", "best probe", "collapse", "goal time",

@@ -166,3 +166,23 @@ def test_the_packaged_pixel_curriculum_is_the_default_plan_from_pixels_with_the_
     assert dqn.network == "mnih2013" and dqn == DQNConfig.pqn_pixels() and dqn.pixel_input == "ink"
     plan = CurriculumManager(list(config.tasks), config.weights, config.policy).plan()
     check_stages(config, plan)  # every stage's run spec and batched pixel env build
+
+
+def test_the_documented_results_table_reads_every_committed_pixel_result():
+    """`benchmarks/learning.py --report docs/results/pixels` (docs/agents.md): a run whose wall time an older
+    checkpoint lost is shown as "-", not a crash, and each row's seeds are the committed JSONs'."""
+    import json
+    from pathlib import Path
+
+    sys.path.insert(0, os.fspath(Path(__file__).resolve().parent.parent))
+    from benchmarks import learning
+
+    folder = Path(__file__).resolve().parent.parent / "docs" / "results" / "pixels"
+    table = learning.report(folder)
+    runs = [json.loads(f.read_text()) for f in sorted(folder.glob("pqn-pixels-curriculum-D-s*.json"))]
+    assert any(r["train_seconds"] is None for r in runs)  # the case the table must survive
+    (row,) = [line for line in table.splitlines() if line.startswith("| pqn-pixels-curriculum | D |")]
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[3] == " / ".join(f"{r['final']['success_rate']['value']:.3f}" for r in runs)
+    assert cells[-1].split(" / ") == ["-" if r["train_seconds"] is None else f"{r['train_seconds']:.0f}"
+                                      for r in runs]  # fmt: skip
