@@ -5,7 +5,9 @@ their median step, how many came in the first 8 steps, and how many collisions w
 reflected off the boundary in the 8 steps before (TCPA/DCPA in the observation assume straight motion).
 It also says how the ship steers: the share of steps on the one full-speed action (straight ahead; every
 turn is at half speed, so a ship that weaves reaches the goal later and spends longer among the targets),
-the turn reversals an episode (a turn to one side after the last turn to the other) and the mean goal time.
+the turn reversals an episode (a turn to one side after the last turn to the other), the mean goal time, and
+the median spread of the Q-values over the actions (how much the network thinks the choice matters; the
+reward scale's units).
 Run:
 
     .venv/bin/python benchmarks/failure_modes.py runs/agents/cpu-D-s0.pt --task D --episodes 500
@@ -38,13 +40,15 @@ def main() -> None:
     env = gym.make(f"marine_zoo/Task{args.task}-v0", obs_type=args.obs)
     for path in args.checkpoints:
         agent = DQNAgent.load(path, env=env, device="cpu")
-        failures, steps_taken, straight, reversals, goal_times = [], 0, 0, 0, []
+        failures, steps_taken, straight, reversals, goal_times, spreads = [], 0, 0, 0, [], []
         for seed in range(args.episodes):
             obs, _ = env.reset(seed=seed)
             headings, done, side = [], False, 0
             while not done:
                 headings.append([s.heading for s in env.unwrapped.snapshot().ships])
-                action = agent.predict(obs)
+                q = agent.q_values(torch.as_tensor(obs[None]))[0]
+                action = int(q.argmax())  # what agent.predict(obs) plays
+                spreads.append(float(q.max() - q.min()))
                 turn = int(np.sign(ACTIONS[action, 1]))
                 straight += turn == 0
                 reversals += turn != 0 and side != 0 and turn != side
@@ -71,7 +75,8 @@ def main() -> None:
         goal_time = np.mean(goal_times) if goal_times else float("nan")
         print(
             f"{path}: straight ahead on {straight / steps_taken:.1%} of {steps_taken} steps; "
-            f"{reversals / args.episodes:.2f} turn reversals an episode; goal time {goal_time:.1f}"
+            f"{reversals / args.episodes:.2f} turn reversals an episode; goal time {goal_time:.1f}; "
+            f"median spread of its Q-values over the actions {np.median(spreads):.3f}"
         )
 
 
