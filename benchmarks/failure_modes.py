@@ -46,7 +46,7 @@ def main() -> None:
             headings, done, side = [], False, 0
             while not done:
                 headings.append([s.heading for s in env.unwrapped.snapshot().ships])
-                q = agent.q_values(torch.as_tensor(obs[None]))[0]
+                q = agent.q_values(agent.inputs([obs]))[0]
                 action = int(q.argmax())  # what agent.predict(obs) plays
                 spreads.append(float(q.max() - q.min()))
                 turn = int(np.sign(ACTIONS[action, 1]))
