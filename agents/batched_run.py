@@ -57,7 +57,7 @@ def choose(agent, q: torch.Tensor, x: torch.Tensor, episodes: Episodes) -> np.nd
             actions[asked] = expert
             episodes.counts[asked, DISAGREE] += expert != greedy[asked]
     elif agent.expert is not None:
-        expert = agent.expert.greedy(x).cpu().numpy()
+        expert = agent.expert.greedy(agent.expert.view(x)).cpu().numpy()
         actions = np.where(source == TRANSFER, expert, actions)
         episodes.counts[:, DISAGREE] += expert != greedy
     return actions
@@ -133,16 +133,16 @@ class BatchedRun(RunShell):
                 run.report(ended, infos)
                 run.checkpoint()     # at the learner's boundary between steps
 
-    It binds a planner expert to the worlds, starts them (from the agent's checkpointed ``rollout``, else
-    ``envs.reset(seed=agent.seed)``), writes a metrics row per finished episode, and saves a resumable
-    checkpoint at the first boundary past each ``checkpoint_every`` steps and at a clean end, the worlds and
-    their episodes in progress included.
+    It binds a planner expert (or one across observations) to the worlds, starts them (from the agent's
+    checkpointed ``rollout``, else ``envs.reset(seed=agent.seed)``), writes a metrics row per finished
+    episode, and saves a resumable checkpoint at the first boundary past each ``checkpoint_every`` steps and
+    at a clean end, the worlds and their episodes in progress included.
     ``extra()`` gives the learner's own part of a checkpoint (tensors, numbers, lists and dicts of them)."""
 
     def __init__(self, agent, envs, total_steps, run_dir, callback, progress, checkpoint_every, extra=dict):
         self.envs, self.extra = envs, extra
-        if agent.expert is not None and agent.expert.costly:
-            agent.expert.bind(envs)  # the planner reads the worlds' states (`MarineZooVectorEnv.snapshot`)
+        if agent.expert is not None:  # the planner reads the worlds' states (`MarineZooVectorEnv.snapshot`),
+            agent.expert.bind(envs)  # an expert across observations their kinematics rows
         self.episodes = Episodes(envs.num_envs)
         restored = agent.rollout is not None
         self.obs = self.episodes.restore(envs, agent.rollout) if restored else envs.reset(seed=agent.seed)[0]

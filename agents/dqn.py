@@ -150,12 +150,23 @@ class DQNAgent:
         self.schedule: BeliefSchedule = self.transfer.schedule(cfg)
         self.expert: Expert | PlannerExpert | None = None
         if self.transfer.path > 1:
-            self.expert = load_expert(self.transfer.expert, self.device)
+            self.expert = load_expert(self.transfer, self.device)
+        if self.transfer.expert_obs is not None and not cfg.learns_batched:
+            raise ValueError(
+                f"expert_obs={self.transfer.expert_obs!r}: the expert reads a batched env's kinematics_view, "
+                f"so the student learns batched (algo='pqn' or batched=True), got algo={cfg.algo!r}"
+            )
+        if self.transfer.distill and cfg.algo != "pqn":
+            raise ValueError(
+                f"TransferConfig.distill {self.transfer.distill!r} is a term of PQN's update: algo='pqn', "
+                f"got {cfg.algo!r}"
+            )
         if isinstance(self.expert, Expert):
             self.expert.check_student(observation_space, action_space, cfg)
-            self.expert.copy_into(
-                self.q_net, self.target_net if self.two_networks else None, self.transfer.copy_layers
-            )
+            if not self.expert.across:  # a kinematics MLP has no layer a pixel CNN could take
+                self.expert.copy_into(
+                    self.q_net, self.target_net if self.two_networks else None, self.transfer.copy_layers
+                )
         if not self.two_networks:
             self.target_net.load_state_dict(self.q_net.state_dict())
             self.target_net.requires_grad_(False)
@@ -565,7 +576,7 @@ class DQNAgent:
         agent.transfer = TransferConfig.from_dict(saved.transfer)
         agent.schedule = BeliefSchedule.from_dict(saved.schedule)
         if saved.expert is not None:
-            agent.expert = expert_from_state_dict(saved.expert, agent.device)
+            agent.expert = expert_from_state_dict(saved.expert, agent.transfer, agent.device)
         agent.q_net.load_state_dict(saved.q_net)
         # a policy file (`save_policy`) holds the network alone
         agent.target_net.load_state_dict(saved.q_net if saved.target_net is None else saved.target_net)

@@ -15,7 +15,9 @@ same run directory (metrics.csv, checkpoint.pt) and the same evaluation (`predic
    lambda G_{t+1} + (1 - lambda) max_a Q(s_{t+1}).
 3. ``update_epochs`` epochs over the rollout's transitions in ``num_minibatches`` shuffled minibatches:
    Adam (fused) on 0.5 (Q(s_t, a_t) - G_t)^2, the gradient norm clipped, the learning rate annealed by the
-   global step as DQN's.
+   global step as DQN's. With ``TransferConfig.distill`` (until T_trans), plus the distillation term
+   w 0.5 mean_a (Q(s_t, a) - Q_expert(s_t, a))^2 on the expert's Q-values, recorded as the rollout ran
+   (`agents.transfer`, "experts across observations"), w the config's weight at the round's first step.
 
 The batched env autoresets in its ``"same_step"`` mode, so every step is a real transition. Everything
 random comes from the agent's Generator (actions, shuffles) and the env's, seeded once from the agent's
@@ -51,7 +53,7 @@ def lambda_returns(rewards, terminated, ended, boot, gamma: float, lam: float) -
 class _Rollout:
     """The rollout buffers, reused round after round."""
 
-    def __init__(self, n: int, t: int, space, device) -> None:
+    def __init__(self, n: int, t: int, space, device, n_actions: int = 0) -> None:
         # pixels stay bytes (the network scales them): a (32, 32, 4, 84, 84) rollout is 29 MB, not 116
         dtype = torch.uint8 if space.dtype == np.uint8 else torch.float32
         self.obs = torch.zeros((t, n, *space.shape), dtype=dtype, device=device)
@@ -60,6 +62,8 @@ class _Rollout:
         self.terminated = torch.zeros((t, n), dtype=torch.bool, device=device)
         self.ended = torch.zeros((t, n), dtype=torch.bool, device=device)
         self.boot = torch.zeros((t, n), device=device)
+        #: the expert's Q-values of each step's states, for the distillation term (n_actions 0: none)
+        self.expert_q = torch.zeros((t, n, n_actions), device=device)
 
 
 def learn_pqn(
@@ -72,13 +76,17 @@ def learn_pqn(
     if envs.num_envs != cfg.num_envs:
         raise ValueError(f"the env has {envs.num_envs} worlds; DQNConfig.num_envs is {cfg.num_envs}")
     n, t_len = envs.num_envs, cfg.rollout_steps
-    roll = _Rollout(n, t_len, agent.observation_space, device)
+    distills = agent.transfer.distill > 0
+    roll = _Rollout(n, t_len, agent.observation_space, device, agent.n_actions if distills else 0)
     with BatchedRun(agent, envs, total_steps, run_dir, callback, progress, checkpoint_every) as run:
         while run.going():
+            weight = agent.transfer.distill_weight(agent.step)
             x = torch.from_numpy(run.obs).to(device)
             with torch.inference_mode():
                 q = net(x)
             for t in range(t_len):
+                if weight:  # read before the step: the rows are the worlds where x shows them
+                    roll.expert_q[t] = agent.expert.q(agent.expert.view(x))
                 actions = choose(agent, q, x, run.episodes)
                 run.obs, rewards, terminated, truncated, infos = envs.step(actions)
                 ended = terminated | truncated
@@ -98,16 +106,18 @@ def learn_pqn(
                 run.episodes.step(rewards)
                 agent.step += n
                 run.report(ended, infos)
-            run.episodes.add_loss(_update(agent, roll, total_steps))
+            run.episodes.add_loss(_update(agent, roll, total_steps, weight))
             run.checkpoint()
     return agent
 
 
-def _update(agent, roll: _Rollout, total_steps: int) -> float:
-    """The round's update: Q(lambda) returns, then epochs of shuffled minibatches; the mean loss."""
+def _update(agent, roll: _Rollout, total_steps: int, weight: float = 0.0) -> float:
+    """The round's update: Q(lambda) returns, then epochs of shuffled minibatches (with the distillation
+    term at ``weight``); the mean loss."""
     cfg = agent.config
     returns = lambda_returns(roll.rewards, roll.terminated, roll.ended, roll.boot, cfg.gamma, cfg.q_lambda)
     obs, actions, returns = roll.obs.flatten(0, 1), roll.actions.flatten(), returns.flatten()
+    expert_q = roll.expert_q.flatten(0, 1)
     size = len(actions) // cfg.num_minibatches
     if cfg.lr_final_fraction != 1.0:
         done = min(agent.step / max(total_steps, 1), 1.0)
@@ -118,6 +128,10 @@ def _update(agent, roll: _Rollout, total_steps: int) -> float:
         order = torch.from_numpy(agent.rng.permutation(len(actions)))
         for k in range(cfg.num_minibatches):
             mb = order[k * size : (k + 1) * size]
-            q = agent.q_net(obs[mb]).gather(1, actions[mb].unsqueeze(1)).squeeze(1)
-            losses.append(agent.descend(0.5 * ((q - returns[mb]) ** 2).mean()))
+            q_all = agent.q_net(obs[mb])
+            q = q_all.gather(1, actions[mb].unsqueeze(1)).squeeze(1)
+            loss = 0.5 * ((q - returns[mb]) ** 2).mean()
+            if weight:
+                loss = loss + weight * 0.5 * ((q_all - expert_q[mb]) ** 2).mean()
+            losses.append(agent.descend(loss))
     return float(torch.stack(losses).mean())

@@ -13,6 +13,14 @@ checkpoints, so a student resumes without the expert's file.
 ``expert="planner"`` consults the privileged `agents.PlannerPolicy` instead (L-Path3 only: there is no
 network to copy). The learner binds it to the env it trains on; as it costs milliseconds a decision, it
 is asked only on transfer steps, so its disagreement count covers those steps.
+
+Experts across observations: ``expert_obs="kinematics"`` consults a network expert that reads the
+kinematics rows (``zoo:D``, say) while the student reads pixels (L-Path3 on a batched env made with
+``kinematics_view``: the expert reads each world's rows, the student its frames; nothing is copied, as a
+kinematics MLP has no layer a CNN could take). ``distill`` > 0 (PQN) adds to every update the regression of
+all the student's Q-values onto the expert's on the rollout's states, weighted ``distill (1 - t / T_trans)``
+at the round's global step t, so the expert's function is copied where its weights cannot be: policy
+distillation (Rusu et al. 2016) on the student's own states, as DAgger gathers them (Ross et al. 2011).
 """
 
 from __future__ import annotations
@@ -28,11 +36,13 @@ from agents import checkpoint
 from agents.dqn_config import DQNConfig
 from agents.networks import QNetwork, acting_q, build_q_network, copy_layers
 from agents.schedule import BETA0, T_TRANS_FRACTION, BeliefSchedule
-from marine_zoo.validation import check_positive_int
+from marine_zoo.validation import check_choice, check_finite, check_positive_int
 
 PATHS = (1, 2, 3)
 #: the expert name of the privileged planner (consult only)
 PLANNER = "planner"
+#: what an expert may read when it is not the student's observation (`TransferConfig.expert_obs`)
+EXPERT_OBS = ("kinematics",)
 
 
 @dataclass(frozen=True)
@@ -50,6 +60,11 @@ class TransferConfig:
     t_trans: int = round(T_TRANS_FRACTION * DQNConfig.exploration_steps)
     t_expl: int = DQNConfig.exploration_steps  # the paper's exploration period (Table 3)
     concavity: float = 2.0
+    #: None: the expert reads the student's observation; "kinematics": it reads the kinematics rows of the
+    #: worlds the student sees as pixels (path 3, nothing copied)
+    expert_obs: str | None = None
+    #: the weight of the regression of the student's Q-values onto the expert's (PQN; 0: none)
+    distill: float = 0.0
 
     def __post_init__(self) -> None:
         if self.path not in PATHS:
@@ -69,6 +84,25 @@ class TransferConfig:
         if self.beta0 > 1:
             raise ValueError(f"TransferConfig.beta0 is a probability, must be in [0, 1], got {self.beta0!r}")
         BeliefSchedule(self.beta0, self.t_trans, self.t_expl, concavity=self.concavity)  # validates the rest
+        if self.expert_obs is not None:
+            check_choice("TransferConfig.expert_obs", self.expert_obs, EXPERT_OBS)
+            if self.path != 3 or self.expert == PLANNER:
+                raise ValueError(
+                    f"expert_obs={self.expert_obs!r} consults a network that reads another observation: it "
+                    f"takes path 3 and a checkpoint (nothing can be copied), got path {self.path} and expert "
+                    f"{self.expert!r}"
+                )
+        check_finite("TransferConfig.distill", self.distill, 0.0)
+        if self.distill and (self.path != 3 or self.expert == PLANNER or self.t_trans == 0):
+            raise ValueError(
+                f"TransferConfig.distill {self.distill!r} regresses onto a network expert's Q-values during "
+                f"T_trans: it takes path 3, a checkpoint and t_trans > 0, got path {self.path}, expert "
+                f"{self.expert!r}, t_trans {self.t_trans}"
+            )
+
+    def distill_weight(self, step: int) -> float:
+        """The distillation loss's weight at global step ``step``: ``distill``, falling to 0 at T_trans."""
+        return self.distill * max(0.0, 1.0 - step / self.t_trans) if self.distill else 0.0
 
     def schedule(self, config: DQNConfig) -> BeliefSchedule:
         """Eq. 11 for path 3; the config's linear epsilon (no transfer actions) for paths 1 and 2."""
@@ -87,9 +121,13 @@ class TransferConfig:
 
 
 class Expert:
-    """A trained agent's Q-network(s), frozen. ``greedy(x)`` is its greedy action for an input batch."""
+    """A trained agent's Q-network(s), frozen. ``greedy(x)`` is its greedy action for an input batch,
+    ``q(x)`` its Q-values; ``view(x)`` is its input for the student's input ``x`` (``x`` itself, or for an
+    expert ``across`` observations the bound batch's kinematics rows of the same worlds)."""
 
     costly = False  # cheap: asked every step, so disagreement covers every step
+    across = False  # reads the student's observation (True: the kinematics rows, `bind`)
+    _rows = None
 
     def __init__(
         self,
@@ -155,20 +193,51 @@ class Expert:
         )
 
     @torch.inference_mode()
+    def q(self, x: torch.Tensor) -> torch.Tensor:
+        return acting_q(self.nets, x)
+
     def greedy(self, x: torch.Tensor) -> torch.Tensor:
-        return acting_q(self.nets, x).argmax(dim=1)
+        return self.q(x).argmax(dim=1)
+
+    def bind(self, envs) -> None:
+        """An expert ``across`` observations reads ``envs``' kinematics rows (`MarineZooVectorEnv
+        .kinematics_rows`), which must be the observation it was trained on; any other needs nothing."""
+        if not self.across:
+            return
+        space = getattr(envs, "kinematics_space", None)
+        if space is None:
+            raise ValueError(
+                f"expert {self.source!r} reads kinematics rows: train on a batched pixel env made with "
+                f"kinematics_view (the env given has none: {type(envs).__name__})"
+            )
+        problem = checkpoint.space_mismatch("observation space", self.observation_space, space)
+        if problem:
+            raise ValueError(f"expert {self.source!r} does not read the env's kinematics_view: {problem}")
+        self._rows = envs.kinematics_rows
+
+    def view(self, x: torch.Tensor) -> torch.Tensor:
+        if not self.across:
+            return x
+        if self._rows is None:
+            raise RuntimeError(
+                "an expert across observations is bound to its env by learn(); bind(envs) first"
+            )
+        return torch.from_numpy(self._rows()).to(x.device)
 
     def check_student(
         self, observation_space: spaces.Space, action_space: spaces.Space, config: DQNConfig
     ) -> None:
-        """Refuse a student whose env spaces or network shape differ from the expert's."""
+        """Refuse a student whose env spaces or network shape differ from the expert's (across
+        observations: its action space; `bind` checks what the expert reads)."""
         for what, stored, actual in (
-            ("observation space", self.observation_space, observation_space),
+            *([] if self.across else [("observation space", self.observation_space, observation_space)]),
             ("action space", self.action_space, action_space),
         ):
             problem = checkpoint.space_mismatch(what, stored, actual)
             if problem:
                 raise ValueError(f"expert {self.source!r} does not fit the student's env: {problem}")
+        if self.across:
+            return
         image = len(observation_space.shape) == 3  # a CNN: its layers and input; else an MLP: its sizes
         for field in ("network", "pixel_input") if image else ("hidden_sizes",):
             mine, theirs = getattr(config, field), getattr(self.config, field)
@@ -214,10 +283,21 @@ class PlannerExpert:
         return {"source": PLANNER}
 
 
-def load_expert(source: str, device: str | torch.device = "cpu") -> Expert | PlannerExpert:
-    """The expert named by a TransferConfig: ``"planner"``, else a checkpoint file or run directory."""
-    return PlannerExpert() if source == PLANNER else Expert.load(source, device)
+def load_expert(transfer: TransferConfig, device: str | torch.device = "cpu") -> Expert | PlannerExpert:
+    """The expert a TransferConfig names: ``"planner"``, else a checkpoint file or run directory."""
+    if transfer.expert == PLANNER:
+        return PlannerExpert()
+    return _across(Expert.load(transfer.expert, device), transfer)
 
 
-def expert_from_state_dict(state: dict, device: str | torch.device = "cpu") -> Expert | PlannerExpert:
-    return PlannerExpert() if state["source"] == PLANNER else Expert.from_state_dict(state, device)
+def expert_from_state_dict(
+    state: dict, transfer: TransferConfig, device: str | torch.device = "cpu"
+) -> Expert | PlannerExpert:
+    if state["source"] == PLANNER:
+        return PlannerExpert()
+    return _across(Expert.from_state_dict(state, device), transfer)
+
+
+def _across(expert: Expert, transfer: TransferConfig) -> Expert:
+    expert.across = transfer.expert_obs is not None
+    return expert

@@ -51,6 +51,8 @@ def transfer_config(
     t_expl: int | None = None,
     copy_layers: int | None = None,
     concavity: float = 2.0,
+    expert_obs: str | None = None,
+    distill: float = 0.0,
 ) -> TransferConfig | None:
     """The learner's path: None for scratch (path 1); else its `TransferConfig`, with T_trans as
     ``t_trans_fraction`` of the base (or ``t_trans`` steps when given) and T_expl the learner's exploration
@@ -72,6 +74,8 @@ def transfer_config(
         t_trans=t_trans,
         t_expl=max(t_expl, t_trans),
         concavity=concavity,
+        expert_obs=expert_obs,
+        distill=distill,
     )
 
 
@@ -140,7 +144,10 @@ class RunSpec:
         batched env of ``dqn.num_envs`` worlds, ``rehearsal``'s of them running other tasks (probes and
         evaluations use `make_env` for both: the run's own task)."""
         if self.dqn.learns_batched:
-            return make_vector_env(self.task, self.dqn.num_envs, self.rehearsal, **self.env_kwargs())
+            kwargs = self.env_kwargs()
+            if self.transfer is not None and self.transfer.expert_obs is not None:
+                kwargs["kinematics_view"] = {}  # what the expert reads: the default kinematics rows
+            return make_vector_env(self.task, self.dqn.num_envs, self.rehearsal, **kwargs)
         if self.rehearsal:
             raise ValueError(
                 f"rehearsal {dict(self.rehearsal)} runs other tasks in a batched env's worlds; algo="

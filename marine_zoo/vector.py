@@ -25,7 +25,10 @@ those the single env's circle worlds step through (`marine_zoo.kernels`: `_start
   world holds ``n_targets`` target slots and a start with fewer leaves the rest empty (radius 0).
 - **Observation**: ``kinematics`` (``obs_options`` as the single env's), batched: ``(num_envs, 8 + 9 K)``;
   or ``pixels`` (the ``fast`` pipeline, `marine_zoo.pixel_stacks`): ``(num_envs, frame_stack, 84, 84)``
-  uint8, the frames drawn by the single env's routine and stacked as the own-ship env stacks them.
+  uint8, the frames drawn by the single env's routine and stacked as the own-ship env stacks them. A pixel
+  batch made with ``kinematics_view={...}`` (kinematics ``obs_options``; ``{}`` for the defaults) observes
+  every world that way too, read by ``kinematics_rows()``: what an expert that reads kinematics sees of the
+  worlds a pixel learner steers (`agents.transfer`, "experts across observations").
 - **Action**: ``discrete`` (a ``(num_envs,)`` int array) or ``continuous`` (``(num_envs, 2)``).
 - **Reward**: ``typical`` or ``enhanced`` (without its COLREG term).
 - **Random starts**: each world draws from a generator of its own: ``reset(seed=s)`` seeds world i as
@@ -111,6 +114,7 @@ class MarineZooVectorEnv(VectorEnv):
         max_cycles: int | None = None,
         autoreset_mode: str = "next_step",
         frame_stack: int | None = None,
+        kinematics_view: dict | None = None,
         **unknown,
     ) -> None:
         if unknown:  # `gymnasium.make_vec` passes its keywords on: say which ones, not a bare TypeError
@@ -141,9 +145,17 @@ class MarineZooVectorEnv(VectorEnv):
             if not (check_positive_int("frame_stack", stack) <= MAX_FRAME_STACK):
                 raise ValueError(f"frame_stack must be an int in 1..{MAX_FRAME_STACK}, got {frame_stack!r}")
             self._pixels = PixelStacks(self.obs_type, self.num_envs, stack, (t.width, t.height, t.goal_band))
-            kinematic = make_observation("kinematics", t.width, t.height, {"k_nearest": 1})
+            # a kinematics view: the loops observe every world that way too, for an expert reading them
+            view = {"k_nearest": 1} if kinematics_view is None else kinematics_view
+            kinematic = make_observation("kinematics", t.width, t.height, view)
         elif frame_stack not in (None, 1):
             raise ValueError(f"frame_stack {frame_stack!r}: the batched env stacks pixel frames only")
+        elif kinematics_view is not None:
+            raise ValueError(
+                f"kinematics_view {kinematics_view!r}: a second view is for obs_type='pixels'; with "
+                f"obs_type={obs_type!r} the observation is the kinematics rows already"
+            )
+        self._viewed = kinematic if self._pixels is None or kinematics_view is not None else None
         self.reward_fn = make_reward(reward, **check_options("reward_options", reward_options))
         if self.reward_fn.uses_colreg:
             raise ValueError("the batched env has no COLREG encounters: use w_colreg=0 or the single env")
@@ -188,7 +200,7 @@ class MarineZooVectorEnv(VectorEnv):
         self.constants = kernels.Constants(
             t.goal_band / t.height,
             MAX_SPEED,
-            self._pixels is None,
+            self._viewed is not None,
             kinematic.k,
             kinematic.scales,
             *kernels.starts(t),
@@ -333,6 +345,20 @@ class MarineZooVectorEnv(VectorEnv):
     def _drawn(self) -> tuple:
         """What a frame shows of every ship: x, y, heading and radius (`marine_zoo.pixel_stacks`)."""
         return self.x, self.y, self.heading, self.radius
+
+    @property
+    def kinematics_space(self):
+        """One world's kinematics row space: the observation's, or the pixel batch's ``kinematics_view``
+        (None without one)."""
+        return None if self._viewed is None else self._viewed.space
+
+    def kinematics_rows(self) -> np.ndarray:
+        """Every world's kinematics observation of where it stands now, (num_envs, 8 + 9 K) float32: the
+        batch's own rows, or for pixels the ``kinematics_view``'s (an expert reading kinematics while a
+        learner reads pixels). The batch's buffer, rewritten by the next step: copy it to keep it."""
+        if self._viewed is None:
+            raise ValueError("this pixel batch has no kinematics rows: make it with kinematics_view={...}")
+        return self._obs
 
     def _observation(self) -> np.ndarray:
         """Every world's current observation, a new array (the loops' kinematics rows, or pixel stacks)."""

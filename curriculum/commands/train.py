@@ -43,7 +43,7 @@ from agents.dqn_config import PRESETS
 from agents.metrics_log import read_metrics
 from agents.multi import multi_ship_env
 from agents.schedule import BETA0, T_TRANS_FRACTION
-from agents.transfer import PLANNER
+from agents.transfer import EXPERT_OBS, PLANNER
 from curriculum.commands import (
     add_device,
     add_obs,
@@ -53,6 +53,7 @@ from curriculum.commands import (
     checkpoint_argument,
     learner_seed,
     non_negative_int,
+    non_negative_number,
     positive_int,
     positive_number,
     probability,
@@ -112,6 +113,19 @@ def register(subparsers) -> None:
     p.add_argument("--t-expl", type=non_negative_int, help="exploration period T_expl (default: preset's)")
     p.add_argument(
         "--concavity", type=positive_number, default=2.0, help="epsilon curve exponent (default: 2)"
+    )
+    p.add_argument(
+        "--expert-obs",
+        choices=EXPERT_OBS,
+        help="the expert reads this observation, not the student's (--path 3 on a batched env: a kinematics "
+        "expert such as zoo:D consulted by a pixel student; nothing is copied)",
+    )
+    p.add_argument(
+        "--distill",
+        type=non_negative_number,
+        default=0.0,
+        help="PQN: weight of the regression of the student's Q-values onto the expert's, falling to 0 at "
+        "T_trans (default 0: none)",
     )
     p.add_argument("--checkpoint-every", type=positive_int, default=10_000, help="steps between checkpoints")
     p.add_argument(
@@ -184,6 +198,7 @@ def run_spec(args: argparse.Namespace) -> RunSpec:
         path, args.expert, dqn, args.steps,
         beta0=args.beta0, t_trans_fraction=T_TRANS_FRACTION, t_trans_base="exploration",
         t_trans=args.t_trans, t_expl=args.t_expl, copy_layers=args.copy_layers, concavity=args.concavity,
+        expert_obs=args.expert_obs, distill=args.distill,
     )  # fmt: skip
     return RunSpec(args.task, args.steps, args.seed, obs_type=args.obs, reward=args.reward, dqn=dqn,
                    transfer=transfer)  # fmt: skip
