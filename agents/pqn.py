@@ -15,9 +15,9 @@ same run directory (metrics.csv, checkpoint.pt) and the same evaluation (`predic
    lambda G_{t+1} + (1 - lambda) max_a Q(s_{t+1}).
 3. ``update_epochs`` epochs over the rollout's transitions in ``num_minibatches`` shuffled minibatches:
    Adam (fused) on 0.5 (Q(s_t, a_t) - G_t)^2, the gradient norm clipped, the learning rate annealed by the
-   global step as DQN's. With ``TransferConfig.distill`` (until T_trans), plus the distillation term
-   w 0.5 mean_a (Q(s_t, a) - Q_expert(s_t, a))^2 on the expert's Q-values, recorded as the rollout ran
-   (`agents.transfer`, "experts across observations"), w the config's weight at the round's first step.
+   global step as DQN's. With ``TransferConfig.distill`` (until T_trans) the loss is (1 - w) times that
+   plus w 0.5 mean_a (Q(s_t, a) - Q_expert(s_t, a))^2 on the expert's Q-values, recorded as the rollout ran
+   (`agents.transfer`, "experts across observations"), w the config's share at the round's first step.
 
 The batched env autoresets in its ``"same_step"`` mode, so every step is a real transition. Everything
 random comes from the agent's Generator (actions, shuffles) and the env's, seeded once from the agent's
@@ -131,7 +131,7 @@ def _update(agent, roll: _Rollout, total_steps: int, weight: float = 0.0) -> flo
             q_all = agent.q_net(obs[mb])
             q = q_all.gather(1, actions[mb].unsqueeze(1)).squeeze(1)
             loss = 0.5 * ((q - returns[mb]) ** 2).mean()
-            if weight:
-                loss = loss + weight * 0.5 * ((q_all - expert_q[mb]) ** 2).mean()
+            if weight:  # the belief hands the update over from the expert's values to the TD returns
+                loss = (1 - weight) * loss + weight * 0.5 * ((q_all - expert_q[mb]) ** 2).mean()
             losses.append(agent.descend(loss))
     return float(torch.stack(losses).mean())

@@ -17,10 +17,12 @@ is asked only on transfer steps, so its disagreement count covers those steps.
 Experts across observations: ``expert_obs="kinematics"`` consults a network expert that reads the
 kinematics rows (``zoo:D``, say) while the student reads pixels (L-Path3 on a batched env made with
 ``kinematics_view``: the expert reads each world's rows, the student its frames; nothing is copied, as a
-kinematics MLP has no layer a CNN could take). ``distill`` > 0 (PQN) adds to every update the regression of
-all the student's Q-values onto the expert's on the rollout's states, weighted ``distill (1 - t / T_trans)``
-at the round's global step t, so the expert's function is copied where its weights cannot be: policy
-distillation (Rusu et al. 2016) on the student's own states, as DAgger gathers them (Ross et al. 2011).
+kinematics MLP has no layer a CNN could take). ``distill`` in (0, 1] (PQN) makes every update's loss
+``(1 - w) TD + w D``, ``w = distill (1 - t / T_trans)`` at the round's global step t, where D regresses all
+the student's Q-values onto the expert's on the rollout's states: the belief hands the update over from the
+expert's values to the student's own returns, as it hands the actions over. So the expert's function is
+copied where its weights cannot be: policy distillation (Rusu et al. 2016) on the student's own states, as
+DAgger gathers them (Ross et al. 2011).
 """
 
 from __future__ import annotations
@@ -63,7 +65,8 @@ class TransferConfig:
     #: None: the expert reads the student's observation; "kinematics": it reads the kinematics rows of the
     #: worlds the student sees as pixels (path 3, nothing copied)
     expert_obs: str | None = None
-    #: the weight of the regression of the student's Q-values onto the expert's (PQN; 0: none)
+    #: the share of the update given to regressing the student's Q-values onto the expert's at step 0,
+    #: falling to 0 at T_trans (PQN; 0: none, 1: the expert's values alone at first)
     distill: float = 0.0
 
     def __post_init__(self) -> None:
@@ -92,7 +95,7 @@ class TransferConfig:
                     f"takes path 3 and a checkpoint (nothing can be copied), got path {self.path} and expert "
                     f"{self.expert!r}"
                 )
-        check_finite("TransferConfig.distill", self.distill, 0.0)
+        check_finite("TransferConfig.distill", self.distill, 0.0, 1.0)
         if self.distill and (self.path != 3 or self.expert == PLANNER or self.t_trans == 0):
             raise ValueError(
                 f"TransferConfig.distill {self.distill!r} regresses onto a network expert's Q-values during "
@@ -101,7 +104,8 @@ class TransferConfig:
             )
 
     def distill_weight(self, step: int) -> float:
-        """The distillation loss's weight at global step ``step``: ``distill``, falling to 0 at T_trans."""
+        """The distillation's share of the loss at global step ``step``: ``distill``, falling to 0 at
+        T_trans."""
         return self.distill * max(0.0, 1.0 - step / self.t_trans) if self.distill else 0.0
 
     def schedule(self, config: DQNConfig) -> BeliefSchedule:

@@ -60,7 +60,7 @@ def test_a_kinematics_view_is_refused_where_it_means_nothing():
     [({"expert_obs": "lidar"}, "unknown TransferConfig.expert_obs .lidar.; allowed: .kinematics."),
      ({"expert_obs": "kinematics", "path": 2}, "takes path 3 and a checkpoint"),
      ({"expert_obs": "kinematics", "expert": "planner"}, "takes path 3 and a checkpoint"),
-     ({"distill": -1.0}, "distill"),
+     ({"distill": -1.0}, "distill"), ({"distill": 1.5}, "distill"),
      ({"distill": 1.0, "path": 2}, "regresses onto a network expert's Q-values"),
      ({"distill": 1.0, "expert": "planner"}, "regresses onto a network expert's Q-values")],
 )  # fmt: skip

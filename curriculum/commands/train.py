@@ -53,7 +53,6 @@ from curriculum.commands import (
     checkpoint_argument,
     learner_seed,
     non_negative_int,
-    non_negative_number,
     positive_int,
     positive_number,
     probability,
@@ -122,10 +121,10 @@ def register(subparsers) -> None:
     )
     p.add_argument(
         "--distill",
-        type=non_negative_number,
+        type=probability,
         default=0.0,
-        help="PQN: weight of the regression of the student's Q-values onto the expert's, falling to 0 at "
-        "T_trans (default 0: none)",
+        help="PQN: the share of the update that regresses the student's Q-values onto the expert's, "
+        "falling to 0 at T_trans (the rest: the TD loss; default 0: none)",
     )
     p.add_argument("--checkpoint-every", type=positive_int, default=10_000, help="steps between checkpoints")
     p.add_argument(
