@@ -146,6 +146,11 @@ class RunSpec:
         if self.dqn.learns_batched:
             kwargs = self.env_kwargs()
             if self.transfer is not None and self.transfer.expert_obs is not None:
+                if self.obs_type != "pixels":
+                    raise ValueError(
+                        f"expert_obs={self.transfer.expert_obs!r} is for a pixel student; this run reads "
+                        f"{self.obs_type!r}: leave expert_obs out, an expert reading it fits as it is"
+                    )
                 kwargs["kinematics_view"] = {}  # what the expert reads: the default kinematics rows
             return make_vector_env(self.task, self.dqn.num_envs, self.rehearsal, **kwargs)
         if self.rehearsal:

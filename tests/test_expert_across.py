@@ -82,6 +82,16 @@ def test_a_student_across_observations_needs_a_batched_learner_and_a_viewed_env(
         across().learn(fewer, 64, progress=False)  # rows of 2 nearest objects: 26 values, zoo:D reads 44
 
 
+def test_the_train_command_refuses_an_expert_across_observations_for_a_kinematics_student(tmp_path, capsys):
+    from curriculum.cli import main
+
+    code = main(["train", "--task", "D", "--obs", "kinematics", "--preset", "pqn", "--expert", "zoo:D",
+                 "--expert-obs", "kinematics", "--steps", "64", "--out", str(tmp_path / "r"),
+                 "--no-progress"])  # fmt: skip
+    error = capsys.readouterr().err
+    assert code != 0 and "expert_obs='kinematics' is for a pixel student; this run reads 'kinematics'" in error
+
+
 def test_a_pixel_student_consults_the_kinematics_expert_and_keeps_its_own_network(tmp_path):
     student = across(beta0=1.0)
     scratch = DQNAgent(student.observation_space, student.action_space, PQN, seed=0, device="cpu")
