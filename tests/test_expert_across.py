@@ -89,7 +89,8 @@ def test_the_train_command_refuses_an_expert_across_observations_for_a_kinematic
                  "--expert-obs", "kinematics", "--steps", "64", "--out", str(tmp_path / "r"),
                  "--no-progress"])  # fmt: skip
     error = capsys.readouterr().err
-    assert code != 0 and "expert_obs='kinematics' is for a pixel student; this run reads 'kinematics'" in error
+    assert code != 0
+    assert "expert_obs='kinematics' is for a pixel student; this run reads 'kinematics'" in error
 
 
 def test_a_pixel_student_consults_the_kinematics_expert_and_keeps_its_own_network(tmp_path):
