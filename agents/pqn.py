@@ -16,8 +16,8 @@ same run directory (metrics.csv, checkpoint.pt) and the same evaluation (`predic
 3. ``update_epochs`` epochs over the rollout's transitions in ``num_minibatches`` shuffled minibatches:
    Adam (fused) on 0.5 (Q(s_t, a_t) - G_t)^2, the gradient norm clipped, the learning rate annealed by the
    global step as DQN's. With ``TransferConfig.distill`` (until T_trans) the loss is (1 - w) times that
-   plus w 0.5 mean_a (Q(s_t, a) - Q_expert(s_t, a))^2 on the expert's Q-values, recorded as the rollout ran
-   (`agents.transfer`, "experts across observations"), w the config's share at the round's first step.
+   plus w times the distillation onto the expert's Q-values, recorded as the rollout ran (`_distillation`;
+   `agents.transfer`, "experts across observations"), w the config's share at the round's first step.
 
 The batched env autoresets in its ``"same_step"`` mode, so every step is a real transition. Everything
 random comes from the agent's Generator (actions, shuffles) and the env's, seeded once from the agent's
@@ -117,7 +117,7 @@ def _update(agent, roll: _Rollout, total_steps: int, weight: float = 0.0) -> flo
     cfg = agent.config
     returns = lambda_returns(roll.rewards, roll.terminated, roll.ended, roll.boot, cfg.gamma, cfg.q_lambda)
     obs, actions, returns = roll.obs.flatten(0, 1), roll.actions.flatten(), returns.flatten()
-    expert_q = roll.expert_q.flatten(0, 1)
+    expert_q, margin = roll.expert_q.flatten(0, 1), agent.transfer.distill_margin
     size = len(actions) // cfg.num_minibatches
     if cfg.lr_final_fraction != 1.0:
         done = min(agent.step / max(total_steps, 1), 1.0)
@@ -132,6 +132,17 @@ def _update(agent, roll: _Rollout, total_steps: int, weight: float = 0.0) -> flo
             q = q_all.gather(1, actions[mb].unsqueeze(1)).squeeze(1)
             loss = 0.5 * ((q - returns[mb]) ** 2).mean()
             if weight:  # the belief hands the update over from the expert's values to the TD returns
-                loss = (1 - weight) * loss + weight * 0.5 * ((q_all - expert_q[mb]) ** 2).mean()
+                loss = (1 - weight) * loss + weight * _distillation(q_all, expert_q[mb], margin)
             losses.append(agent.descend(loss))
     return float(torch.stack(losses).mean())
+
+
+def _distillation(q: torch.Tensor, expert_q: torch.Tensor, margin: float) -> torch.Tensor:
+    """0.5 mean_a (Q - Q_expert)^2, and with ``margin`` DQfD's large-margin term: the expert's greedy action
+    a_E must lead every other by ``margin``, max_a [Q(s, a) + margin (a != a_E)] - Q(s, a_E)."""
+    loss = 0.5 * ((q - expert_q) ** 2).mean()
+    if margin:
+        best = expert_q.argmax(dim=1, keepdim=True)
+        lead = torch.full_like(q, margin).scatter_(1, best, 0.0)
+        loss = loss + ((q + lead).max(dim=1).values - q.gather(1, best).squeeze(1)).mean()
+    return loss

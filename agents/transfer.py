@@ -19,7 +19,9 @@ kinematics rows (``zoo:D``, say) while the student reads pixels (L-Path3 on a ba
 ``kinematics_view``: the expert reads each world's rows, the student its frames; nothing is copied, as a
 kinematics MLP has no layer a CNN could take). ``distill`` in (0, 1] (PQN) makes every update's loss
 ``(1 - w) TD + w D``, ``w = distill (1 - t / T_trans)`` at the round's global step t, where D regresses all
-the student's Q-values onto the expert's on the rollout's states: the belief hands the update over from the
+the student's Q-values onto the expert's on the rollout's states (with ``distill_margin`` m, plus DQfD's
+large-margin term max_a [Q(s, a) + m (a != a_E)] - Q(s, a_E), a_E the expert's greedy action, since
+an expert's near-equal Q-values lose their order in a regression): the belief hands the update over from the
 expert's values to the student's own returns, as it hands the actions over. So the expert's function is
 copied where its weights cannot be: policy distillation (Rusu et al. 2016) on the student's own states, as
 DAgger gathers them (Ross et al. 2011).
@@ -68,6 +70,9 @@ class TransferConfig:
     #: the share of the update given to regressing the student's Q-values onto the expert's at step 0,
     #: falling to 0 at T_trans (PQN; 0: none, 1: the expert's values alone at first)
     distill: float = 0.0
+    #: with ``distill``, the margin by which the expert's greedy action must lead the student's others
+    #: (DQfD's large-margin loss, Hester et al. 2018), in Q units; 0: the regression alone
+    distill_margin: float = 0.0
 
     def __post_init__(self) -> None:
         if self.path not in PATHS:
@@ -96,6 +101,12 @@ class TransferConfig:
                     f"{self.expert!r}"
                 )
         check_finite("TransferConfig.distill", self.distill, 0.0, 1.0)
+        check_finite("TransferConfig.distill_margin", self.distill_margin, 0.0)
+        if self.distill_margin and not self.distill:
+            raise ValueError(
+                f"TransferConfig.distill_margin {self.distill_margin!r} is part of the distillation: give "
+                "distill > 0 too"
+            )
         if self.distill and (self.path != 3 or self.expert == PLANNER or self.t_trans == 0):
             raise ValueError(
                 f"TransferConfig.distill {self.distill!r} regresses onto a network expert's Q-values during "

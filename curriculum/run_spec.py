@@ -53,6 +53,7 @@ def transfer_config(
     concavity: float = 2.0,
     expert_obs: str | None = None,
     distill: float = 0.0,
+    distill_margin: float = 0.0,
 ) -> TransferConfig | None:
     """The learner's path: None for scratch (path 1); else its `TransferConfig`, with T_trans as
     ``t_trans_fraction`` of the base (or ``t_trans`` steps when given) and T_expl the learner's exploration
@@ -76,6 +77,7 @@ def transfer_config(
         concavity=concavity,
         expert_obs=expert_obs,
         distill=distill,
+        distill_margin=distill_margin,
     )
 
 

@@ -62,7 +62,9 @@ def test_a_kinematics_view_is_refused_where_it_means_nothing():
      ({"expert_obs": "kinematics", "expert": "planner"}, "takes path 3 and a checkpoint"),
      ({"distill": -1.0}, "distill"), ({"distill": 1.5}, "distill"),
      ({"distill": 1.0, "path": 2}, "regresses onto a network expert's Q-values"),
-     ({"distill": 1.0, "expert": "planner"}, "regresses onto a network expert's Q-values")],
+     ({"distill": 1.0, "expert": "planner"}, "regresses onto a network expert's Q-values"),
+     ({"distill_margin": 0.05}, "is part of the distillation: give distill > 0 too"),
+     ({"distill": 1.0, "distill_margin": -0.1}, "distill_margin")],
 )  # fmt: skip
 def test_transfer_configs_across_observations_that_cannot_work_are_refused(kwargs, message):
     with pytest.raises(ValueError, match=message):
@@ -136,3 +138,15 @@ def test_a_distilling_run_saved_and_loaded_goes_on_as_the_uninterrupted_run(tmp_
     for a, b in zip(straight.q_net.parameters(), resumed.q_net.parameters(), strict=True):
         assert torch.equal(a, b)
     assert (tmp_path / "a" / "metrics.csv").read_text() == (tmp_path / "b" / "metrics.csv").read_text()
+
+
+def test_the_margin_term_asks_the_experts_greedy_action_to_lead_by_the_margin():
+    from agents.pqn import _distillation
+
+    expert = torch.tensor([[0.50, 0.45, 0.10], [0.20, 0.90, 0.88]])  # leads of 0.05 and 0.02
+    assert float(_distillation(expert, expert, 0.0)) == 0.0
+    # the first row's lead meets a 0.05 margin; the second falls 0.03 short: mean (0 + 0.03) / 2
+    assert float(_distillation(expert, expert, 0.05)) == pytest.approx(0.015, abs=1e-6)
+    student = torch.tensor([[0.40, 0.45, 0.10], [0.20, 0.90, 0.88]])  # row 0 prefers action 1 by 0.05
+    margin_part = float(_distillation(student, expert, 0.05)) - float(_distillation(student, expert, 0.0))
+    assert margin_part == pytest.approx((0.10 + 0.03) / 2, abs=1e-6)

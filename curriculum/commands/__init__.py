@@ -56,6 +56,7 @@ learner_seed = _arg_type(int, _check_seed)
 non_negative_int = _arg_type(int, check_int, 0)
 probability = _arg_type(float, check_finite, 0.0, 1.0)
 positive_number = _arg_type(float, check_finite, 0.0, lo_open=True)
+non_negative_number = _arg_type(float, check_finite, 0.0)
 success_rate = _arg_type(float, check_finite, 0.0, 1.0, lo_open=True)
 
 

@@ -53,6 +53,7 @@ from curriculum.commands import (
     checkpoint_argument,
     learner_seed,
     non_negative_int,
+    non_negative_number,
     positive_int,
     positive_number,
     probability,
@@ -126,6 +127,13 @@ def register(subparsers) -> None:
         help="PQN: the share of the update that regresses the student's Q-values onto the expert's, "
         "falling to 0 at T_trans (the rest: the TD loss; default 0: none)",
     )
+    p.add_argument(
+        "--distill-margin",
+        type=non_negative_number,
+        default=0.0,
+        help="with --distill: the margin by which the expert's greedy action must lead the student's others, "
+        "in Q units (DQfD's large-margin loss; default 0: none)",
+    )
     p.add_argument("--checkpoint-every", type=positive_int, default=10_000, help="steps between checkpoints")
     p.add_argument(
         "--stop-at",
@@ -197,7 +205,7 @@ def run_spec(args: argparse.Namespace) -> RunSpec:
         path, args.expert, dqn, args.steps,
         beta0=args.beta0, t_trans_fraction=T_TRANS_FRACTION, t_trans_base="exploration",
         t_trans=args.t_trans, t_expl=args.t_expl, copy_layers=args.copy_layers, concavity=args.concavity,
-        expert_obs=args.expert_obs, distill=args.distill,
+        expert_obs=args.expert_obs, distill=args.distill, distill_margin=args.distill_margin,
     )  # fmt: skip
     return RunSpec(args.task, args.steps, args.seed, obs_type=args.obs, reward=args.reward, dqn=dqn,
                    transfer=transfer)  # fmt: skip
