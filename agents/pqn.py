@@ -139,15 +139,10 @@ def _update(agent, roll: _Rollout, total_steps: int, weight: float = 0.0) -> flo
 
 def _distillation(q: torch.Tensor, expert_q: torch.Tensor, margin: float) -> torch.Tensor:
     """0.5 mean_a (Q - Q_expert)^2, and with ``margin`` DQfD's large-margin term: the expert's greedy action
-    a_E must lead every other by ``margin``, max_a [Q(s, a) + margin (a != a_E)] - Q(s, a_E), each state
-    weighted so that every action the expert takes in the minibatch weighs the same in all (an expert that
-    sails straight ahead on 95% of its steps would otherwise teach straight ahead, and not its turns)."""
+    a_E must lead every other by ``margin``, max_a [Q(s, a) + margin (a != a_E)] - Q(s, a_E)."""
     loss = 0.5 * ((q - expert_q) ** 2).mean()
     if margin:
         best = expert_q.argmax(dim=1, keepdim=True)
         lead = torch.full_like(q, margin).scatter_(1, best, 0.0)
-        short = (q + lead).max(dim=1).values - q.gather(1, best).squeeze(1)
-        counts = torch.bincount(best.squeeze(1), minlength=q.shape[1])
-        weights = 1.0 / counts[best.squeeze(1)]
-        loss = loss + (short * weights).sum() / int((counts > 0).sum())
+        loss = loss + ((q + lead).max(dim=1).values - q.gather(1, best).squeeze(1)).mean()
     return loss
