@@ -73,7 +73,8 @@ def main() -> None:
     frames, rows = expert_states(expert, args.task, args.worlds, args.steps, args.seed)
     expert_q = expert.q_values(rows)
     spread = float((expert_q.max(dim=1).values - expert_q.min(dim=1).values).median())
-    print(f"{len(frames)} states of {args.expert}'s own episodes; its Q spread (median max - min) {spread:.3f}")
+    print(f"{len(frames)} states of {args.expert}'s own episodes; its Q spread (median max - min) "
+          f"{spread:.3f}")
     for path in args.students:
         r = agreement(DQNAgent.load(path, device="cpu"), expert_q, frames)
         print(f"{path}: step {r['step']:,}  agreement {r['agreement']:.3f}  Q mse {r['q_mse']:.4f}  "
