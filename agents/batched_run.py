@@ -37,11 +37,14 @@ def check_batched_env(agent, envs, needs: str) -> None:
         )
 
 
-def choose(agent, q: torch.Tensor, x: torch.Tensor, episodes: Episodes) -> np.ndarray:
+def choose(
+    agent, q: torch.Tensor, x: torch.Tensor, episodes: Episodes, expert_q: torch.Tensor | None = None
+) -> np.ndarray:
     """Every world's action from one draw each (Eq. 11 at the global step): the expert's greedy action with
     probability p1, a random one with p2, else the greedy one of ``q``; tallied in ``episodes``. A network
     expert is asked for every world (disagreement counts every step); a costly one, the planner, only for
-    the worlds it steers (disagreement counts those), as on one env."""
+    the worlds it steers (disagreement counts those), as on one env. ``expert_q``: a network expert's
+    Q-values of ``x`` where the learner has them already (PQN while it distils), so it is not asked twice."""
     n = len(q)
     p1, p2, _ = agent.schedule.probabilities(agent.step)
     u = agent.rng.random(n)
@@ -57,7 +60,9 @@ def choose(agent, q: torch.Tensor, x: torch.Tensor, episodes: Episodes) -> np.nd
             actions[asked] = expert
             episodes.counts[asked, DISAGREE] += expert != greedy[asked]
     elif agent.expert is not None:
-        expert = agent.expert.greedy(agent.expert.view(x)).cpu().numpy()
+        if expert_q is None:
+            expert_q = agent.expert.q(agent.expert.view(x))
+        expert = expert_q.argmax(dim=1).cpu().numpy()
         actions = np.where(source == TRANSFER, expert, actions)
         episodes.counts[:, DISAGREE] += expert != greedy
     return actions

@@ -85,9 +85,10 @@ def learn_pqn(
             with torch.inference_mode():
                 q = net(x)
             for t in range(t_len):
+                expert_q = None
                 if weight:  # read before the step: the rows are the worlds where x shows them
-                    roll.expert_q[t] = agent.expert.q(agent.expert.view(x))
-                actions = choose(agent, q, x, run.episodes)
+                    expert_q = roll.expert_q[t] = agent.expert.q(agent.expert.view(x))
+                actions = choose(agent, q, x, run.episodes, expert_q)
                 run.obs, rewards, terminated, truncated, infos = envs.step(actions)
                 ended = terminated | truncated
                 roll.obs[t] = x

@@ -9,6 +9,7 @@ import torch
 import marine_zoo
 from agents import DQNAgent, DQNConfig, TransferConfig
 from agents.zoo import weights
+from marine_zoo.vector import MarineZooVectorEnv
 
 EXPERT = str(weights("D"))  # zoo:D, PQN on kinematics: success 0.99 on Task D's evaluation seeds
 PQN = DQNConfig.pqn_pixels().replace(num_envs=4, rollout_steps=8, num_minibatches=2, exploration_steps=500,
@@ -52,7 +53,7 @@ def test_a_kinematics_view_is_refused_where_it_means_nothing():
     with pytest.raises(ValueError, match="no kinematics rows: make it with kinematics_view"):
         plain.kinematics_rows()
     with pytest.raises(ValueError, match="k_nearest"):
-        pixels(2).__class__(2, "D", obs_type="pixels", kinematics_view={"k_nearest": 0})
+        MarineZooVectorEnv(2, "D", obs_type="pixels", kinematics_view={"k_nearest": 0})
 
 
 @pytest.mark.parametrize(
