@@ -31,7 +31,7 @@ from agents import checkpoint, zoo
 from agents.dqn_batched import learn_dqn_batched
 from agents.dqn_config import DQNConfig
 from agents.metrics_log import MetricsLog
-from agents.networks import acting_q, build_q_network, double_dqn_target
+from agents.networks import acting_q, double_dqn_target, q_network_for
 from agents.pqn import learn_pqn
 from agents.replay import make_replay
 from agents.run_shell import RunShell
@@ -135,15 +135,7 @@ class DQNAgent:
         with torch.random.fork_rng(devices=[]):  # seed the init without touching the caller's torch RNG
             torch.manual_seed(seed)
             self.q_net, self.target_net = (
-                build_q_network(
-                    observation_space,
-                    self.n_actions,
-                    cfg.hidden_sizes,
-                    cfg.layer_norm,
-                    cfg.network,
-                    cfg.pixel_input,
-                ).to(self.device)
-                for _ in range(2)
+                q_network_for(cfg, observation_space, self.n_actions).to(self.device) for _ in range(2)
             )
         self.two_networks = cfg.double == "two_networks"
         self.transfer = transfer or TransferConfig()

@@ -96,6 +96,12 @@ class DQNConfig:
     update_epochs: int = 2
     #: a LayerNorm after each hidden layer of the MLP (pqn's default; dqn's is off)
     layer_norm: bool = False
+    #: pqn from pixels: weight c of an auxiliary loss, c * 0.5 * mean (k - k_true)^2, where a linear head
+    #: on the CNN's last hidden layer estimates each state's kinematics rows k_true (the batched env's
+    #: ``kinematics_view``: the 44 numbers `marine_zoo.observations.kinematics` would give). Training only:
+    #: acting reads the frames alone. 0 (the default) has no such head (ours; docs/agents.md, "Learning
+    #: from pixels", says why)
+    aux_kinematics: float = 0.0
 
     def __post_init__(self) -> None:
         if isinstance(self.hidden_sizes, list):
@@ -131,6 +137,12 @@ class DQNConfig:
         check_finite("DQNConfig.q_lambda", self.q_lambda, 0.0, 1.0)
         check_bool("DQNConfig.layer_norm", self.layer_norm)
         check_bool("DQNConfig.batched", self.batched)
+        check_finite("DQNConfig.aux_kinematics", self.aux_kinematics, 0.0)
+        if self.aux_kinematics and self.algo != "pqn":
+            raise ValueError(
+                f"DQNConfig.aux_kinematics {self.aux_kinematics!r} is a term of PQN's update: algo='pqn', "
+                f"got {self.algo!r}"
+            )
         if self.algo == "pqn":
             if self.double != "target":
                 raise ValueError("DQNConfig.double='two_networks' is a dqn mode; pqn has one network")

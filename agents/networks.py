@@ -41,18 +41,38 @@ PIXEL_INPUTS = {"ink": (-255.0, -1.0 / 255.0), "raw": (0.0, 1.0 / 255.0)}
 
 
 class QNetwork(nn.Module):
-    def __init__(self, torso: nn.Sequential, features: int, n_actions: int, pixel_input: str | None = None):
+    """A torso and a dueling head; with ``aux_outputs`` also a linear head beside the dueling one
+    (``aux``), read by `forward_with_aux` only (`DQNConfig.aux_kinematics`: it learns to estimate the
+    kinematics rows from the torso's features, so acting never needs it)."""
+
+    def __init__(
+        self,
+        torso: nn.Sequential,
+        features: int,
+        n_actions: int,
+        pixel_input: str | None = None,
+        aux_outputs: int = 0,
+    ):
         super().__init__()
         self.torso = torso
         self.head = DuelingHead(features, n_actions)
+        self.aux = nn.Linear(features, aux_outputs) if aux_outputs else None
         # uint8 pixels are mapped to floats here, so that replay can keep them as bytes
         self.offset, self.scale = PIXEL_INPUTS[pixel_input] if pixel_input is not None else (0.0, None)
 
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+    def _features(self, obs: torch.Tensor) -> torch.Tensor:
         x = obs.float()
         if self.scale is not None:
             x = (x + self.offset) * self.scale
-        return self.head(self.torso(x))
+        return self.torso(x)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.head(self._features(obs))
+
+    def forward_with_aux(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The Q-values and the auxiliary head's outputs from one pass through the torso."""
+        features = self._features(obs)
+        return self.head(features), self.aux(features)
 
     def layers(self) -> list[nn.Module]:
         """The parameterised layers in forward order; the dueling head is the last."""
@@ -84,11 +104,13 @@ def build_q_network(
     layer_norm: bool = False,
     network: str = "mnih2013",
     pixel_input: str = "ink",
+    aux_outputs: int = 0,
 ) -> QNetwork:
     """The ``network`` CNN (`CNNS`) for a uint8 (C, H, W) Box, an MLP with ``hidden_sizes`` for a 1-D Box.
     ``layer_norm`` puts a LayerNorm after each hidden layer (PQN's: it keeps TD learning stable without a
     target network; a conv layer's normalises over its channels and positions); `QNetwork.layers` still
-    lists the Linear and Conv2d layers, so copy expert works across both."""
+    lists the Linear and Conv2d layers, so copy expert works across both. ``aux_outputs`` > 0 adds the
+    auxiliary head of a CNN (`QNetwork`)."""
     if not isinstance(observation_space, spaces.Box):
         raise ValueError(f"observation space must be a gymnasium Box, got {observation_space!r}")
     shape = observation_space.shape
@@ -111,7 +133,11 @@ def build_q_network(
         with torch.no_grad():
             flat = torso(torch.zeros(1, *shape)).shape[1]
         torso.extend([nn.Linear(flat, width), *([nn.LayerNorm(width)] if layer_norm else []), nn.ReLU()])
-        return QNetwork(torso, width, n_actions, pixel_input)
+        return QNetwork(torso, width, n_actions, pixel_input, aux_outputs)
+    if aux_outputs:
+        raise ValueError(
+            f"an auxiliary head is for a CNN reading pixels, not observation space {observation_space}"
+        )
     if len(shape) == 1:
         layers: list[nn.Module] = []
         width = shape[0]
@@ -123,6 +149,28 @@ def build_q_network(
         f"observation space {observation_space} is not supported: "
         "allowed are a 1-D Box (vector, MLP) or a uint8 (C, H, W) Box (pixels, a CNN)"
     )
+
+
+def q_network_for(config, observation_space: spaces.Space, n_actions: int) -> QNetwork:
+    """`build_q_network` with a `agents.dqn_config.DQNConfig`'s fields (``aux_kinematics``: an auxiliary
+    head as wide as the default kinematics rows, what a pixel batch's ``kinematics_view={}`` writes)."""
+    aux = kinematics_view_width() if config.aux_kinematics else 0
+    return build_q_network(
+        observation_space,
+        n_actions,
+        config.hidden_sizes,
+        config.layer_norm,
+        config.network,
+        config.pixel_input,
+        aux,
+    )
+
+
+def kinematics_view_width() -> int:
+    """The length of the default kinematics row (`marine_zoo.observations.kinematics`)."""
+    from marine_zoo.observations.kinematics import KinematicsObservation
+
+    return KinematicsObservation(1.0, 1.0).space.shape[0]
 
 
 def copy_layers(source: QNetwork, target: QNetwork, n: int | None = None) -> None:

@@ -18,6 +18,9 @@ same run directory (metrics.csv, checkpoint.pt) and the same evaluation (`predic
    global step as DQN's. With ``TransferConfig.distill`` (until T_trans) the loss is (1 - w) times that
    plus w times the distillation onto the expert's Q-values, recorded as the rollout ran (`_distillation`;
    `agents.transfer`, "experts across observations"), w the config's share at the round's first step.
+   With ``DQNConfig.aux_kinematics`` c > 0 (pixels) each minibatch adds c * 0.5 * mean (k - k_true)^2:
+   the network's auxiliary head estimates each state's kinematics rows k_true, which the batch's
+   ``kinematics_view`` wrote as the rollout ran, from the CNN's features (`check_kinematics_view`).
 
 The batched env autoresets in its ``"same_step"`` mode, so every step is a real transition. Everything
 random comes from the agent's Generator (actions, shuffles) and the env's, seeded once from the agent's
@@ -53,7 +56,7 @@ def lambda_returns(rewards, terminated, ended, boot, gamma: float, lam: float) -
 class _Rollout:
     """The rollout buffers, reused round after round."""
 
-    def __init__(self, n: int, t: int, space, device, n_actions: int = 0) -> None:
+    def __init__(self, n: int, t: int, space, device, n_actions: int = 0, view: int = 0) -> None:
         # pixels stay bytes (the network scales them): a (32, 32, 4, 84, 84) rollout is 29 MB, not 116
         dtype = torch.uint8 if space.dtype == np.uint8 else torch.float32
         self.obs = torch.zeros((t, n, *space.shape), dtype=dtype, device=device)
@@ -64,6 +67,8 @@ class _Rollout:
         self.boot = torch.zeros((t, n), device=device)
         #: the expert's Q-values of each step's states, for the distillation term (n_actions 0: none)
         self.expert_q = torch.zeros((t, n, n_actions), device=device)
+        #: the kinematics rows of each step's states, the auxiliary head's targets (view 0: none)
+        self.rows = torch.zeros((t, n, view), device=device)
 
 
 def learn_pqn(
@@ -77,7 +82,8 @@ def learn_pqn(
         raise ValueError(f"the env has {envs.num_envs} worlds; DQNConfig.num_envs is {cfg.num_envs}")
     n, t_len = envs.num_envs, cfg.rollout_steps
     distills = agent.transfer.distill > 0
-    roll = _Rollout(n, t_len, agent.observation_space, device, agent.n_actions if distills else 0)
+    view = check_kinematics_view(net, envs)
+    roll = _Rollout(n, t_len, agent.observation_space, device, agent.n_actions if distills else 0, view)
     with BatchedRun(agent, envs, total_steps, run_dir, callback, progress, checkpoint_every) as run:
         while run.going():
             weight = agent.transfer.distill_weight(agent.step)
@@ -88,6 +94,8 @@ def learn_pqn(
                 expert_q = None
                 if weight:  # read before the step: the rows are the worlds where x shows them
                     expert_q = roll.expert_q[t] = agent.expert.q(agent.expert.view(x))
+                if view:
+                    roll.rows[t] = torch.from_numpy(envs.kinematics_rows())
                 actions = choose(agent, q, x, run.episodes, expert_q)
                 run.obs, rewards, terminated, truncated, infos = envs.step(actions)
                 ended = terminated | truncated
@@ -112,6 +120,20 @@ def learn_pqn(
     return agent
 
 
+def check_kinematics_view(net, envs) -> int:
+    """The width of the rows the network's auxiliary head estimates (0 without one); refuses an env that
+    does not write them (`DQNConfig.aux_kinematics`)."""
+    if net.aux is None:
+        return 0
+    width, space = net.aux.out_features, getattr(envs, "kinematics_space", None)
+    if space is None or space.shape != (width,):
+        raise ValueError(
+            f"DQNConfig.aux_kinematics estimates {width} kinematics numbers a state: train on a batched "
+            f"pixel env made with kinematics_view={{}} (this one's view: {space})"
+        )
+    return width
+
+
 def _update(agent, roll: _Rollout, total_steps: int, weight: float = 0.0) -> float:
     """The round's update: Q(lambda) returns, then epochs of shuffled minibatches (with the distillation
     term at ``weight``); the mean loss."""
@@ -119,6 +141,7 @@ def _update(agent, roll: _Rollout, total_steps: int, weight: float = 0.0) -> flo
     returns = lambda_returns(roll.rewards, roll.terminated, roll.ended, roll.boot, cfg.gamma, cfg.q_lambda)
     obs, actions, returns = roll.obs.flatten(0, 1), roll.actions.flatten(), returns.flatten()
     expert_q, margin = roll.expert_q.flatten(0, 1), agent.transfer.distill_margin
+    rows, aux = roll.rows.flatten(0, 1), cfg.aux_kinematics
     size = len(actions) // cfg.num_minibatches
     if cfg.lr_final_fraction != 1.0:
         done = min(agent.step / max(total_steps, 1), 1.0)
@@ -129,9 +152,14 @@ def _update(agent, roll: _Rollout, total_steps: int, weight: float = 0.0) -> flo
         order = torch.from_numpy(agent.rng.permutation(len(actions)))
         for k in range(cfg.num_minibatches):
             mb = order[k * size : (k + 1) * size]
-            q_all = agent.q_net(obs[mb])
+            if aux:
+                q_all, estimate = agent.q_net.forward_with_aux(obs[mb])
+            else:
+                q_all = agent.q_net(obs[mb])
             q = q_all.gather(1, actions[mb].unsqueeze(1)).squeeze(1)
             loss = 0.5 * ((q - returns[mb]) ** 2).mean()
+            if aux:  # an estimate of what the frames show, shaping the features the Q-values read
+                loss = loss + aux * 0.5 * ((estimate - rows[mb]) ** 2).mean()
             if weight:  # the belief hands the update over from the expert's values to the TD returns
                 loss = (1 - weight) * loss + weight * _distillation(q_all, expert_q[mb], margin)
             losses.append(agent.descend(loss))

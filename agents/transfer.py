@@ -38,7 +38,7 @@ from gymnasium import spaces
 
 from agents import checkpoint
 from agents.dqn_config import DQNConfig
-from agents.networks import QNetwork, acting_q, build_q_network, copy_layers
+from agents.networks import QNetwork, acting_q, copy_layers, q_network_for
 from agents.schedule import BETA0, T_TRANS_FRACTION, BeliefSchedule
 from marine_zoo.validation import check_choice, check_finite, check_positive_int
 
@@ -175,14 +175,7 @@ class Expert:
         obs_space = checkpoint.space_from_description(observation_space)
         nets = []
         for sd in state_dicts:
-            net = build_q_network(
-                obs_space,
-                action_space["n"],
-                config.hidden_sizes,
-                config.layer_norm,
-                config.network,
-                config.pixel_input,
-            ).to(device)
+            net = q_network_for(config, obs_space, action_space["n"]).to(device)
             net.load_state_dict(sd)
             nets.append(net)
         return cls(nets, observation_space, action_space, config, source)

@@ -8,6 +8,10 @@ the student's greedy action is the expert's, the mean squared error of its Q-val
     .venv/bin/python benchmarks/expert_agreement.py RUN/final.pt --expert zoo:D --task D
 
 It measures imitation only; `benchmarks/failure_modes.py --obs pixels` says how the student steers on its own.
+A student with an auxiliary kinematics head (`DQNConfig.aux_kinematics`) also gets its estimate's R^2 on the
+same states, pooled over groups of the row's numbers (own state; the objects' offsets, relative velocities,
+and TCPA / DCPA), and the share of states where the expert, reading the estimate, picks the action it picks
+reading the true rows.
 """
 
 from __future__ import annotations
@@ -54,6 +58,29 @@ def agreement(student, expert_q, frames) -> dict:
     }
 
 
+def estimate_fit(student, expert, frames, rows) -> dict:
+    """R^2 of the auxiliary head's estimate of ``rows`` by group, and the expert's agreement with itself
+    when it reads the estimate."""
+    import torch
+
+    from marine_zoo.observations.base import OWN_FEATURES
+    from marine_zoo.observations.kinematics import OBJECT_FEATURES
+
+    with torch.no_grad():
+        estimate = torch.cat([student.q_net.forward_with_aux(frames[i : i + 512])[1]
+                              for i in range(0, len(frames), 512)])  # fmt: skip
+    own, width = len(OWN_FEATURES), len(OBJECT_FEATURES)
+    column = {name: i for i, name in enumerate(OBJECT_FEATURES)}
+    objects = range((rows.shape[1] - own) // width)
+    groups = {"own": list(range(own))}
+    for group, names in (("offsets", "dx dy"), ("velocities", "dvx dvy"), ("cpa", "tcpa dcpa")):
+        groups[group] = [own + k * width + column[n] for k in objects for n in names.split()]
+    error, spread = ((estimate - rows) ** 2).sum(dim=0), ((rows - rows.mean(dim=0)) ** 2).sum(dim=0)
+    fit = {f"r2_{g}": float(1 - error[c].sum() / spread[c].sum()) for g, c in groups.items()}
+    same = expert.q_values(estimate).argmax(dim=1) == expert.q_values(rows).argmax(dim=1)
+    return {**fit, "expert_on_estimate": float(same.float().mean())}
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("students", nargs="+", type=Path, help="pixel checkpoints (or run directories)")
@@ -76,9 +103,13 @@ def main() -> None:
     print(f"{len(frames)} states of {args.expert}'s own episodes; its Q spread (median max - min) "
           f"{spread:.3f}")
     for path in args.students:
-        r = agreement(DQNAgent.load(path, device="cpu"), expert_q, frames)
+        student = DQNAgent.load(path, device="cpu")
+        r = agreement(student, expert_q, frames)
         print(f"{path}: step {r['step']:,}  agreement {r['agreement']:.3f}  Q mse {r['q_mse']:.4f}  "
               f"advantage mse {r['advantage_mse']:.5f}  Q spread {r['student_spread']:.3f}")  # fmt: skip
+        if student.q_net.aux is not None:
+            fit = estimate_fit(student, expert, frames, rows)
+            print("  its kinematics estimate: " + "  ".join(f"{k} {v:.3f}" for k, v in fit.items()))
 
 
 if __name__ == "__main__":

@@ -154,6 +154,13 @@ class RunSpec:
                         f"{self.obs_type!r}: leave expert_obs out, an expert reading it fits as it is"
                     )
                 kwargs["kinematics_view"] = {}  # what the expert reads: the default kinematics rows
+            if self.dqn.aux_kinematics:
+                if self.obs_type != "pixels":
+                    raise ValueError(
+                        f"DQNConfig.aux_kinematics {self.dqn.aux_kinematics!r} estimates the kinematics rows "
+                        f"from pixels; this run reads {self.obs_type!r}"
+                    )
+                kwargs["kinematics_view"] = {}  # the auxiliary head's targets
             return make_vector_env(self.task, self.dqn.num_envs, self.rehearsal, **kwargs)
         if self.rehearsal:
             raise ValueError(
