@@ -39,9 +39,28 @@ def one_torch_thread():
     torch.set_num_threads(before)
 
 
+def assert_resumes_exactly(make_agent, make_envs, tmp_path, total: int, every: int):
+    """``make_agent()`` on ``make_envs()``: ``total`` steps straight equal ``total // 2``, a save, a load and
+    the rest, to the bit (weights, counters, metrics.csv); checkpoints every ``every`` steps. Returns the
+    resumed agent."""
+    from agents import DQNAgent
+
+    straight = make_agent()
+    straight.learn(make_envs(), total, tmp_path / "a", progress=False, checkpoint_every=every)
+    make_agent().learn(make_envs(), total // 2, tmp_path / "b", progress=False, checkpoint_every=every)
+    resumed = DQNAgent.load(tmp_path / "b" / "checkpoint.pt", device="cpu")
+    resumed.learn(make_envs(), total, tmp_path / "b", progress=False, checkpoint_every=every)
+    for a, b in zip(straight.q_net.state_dict().values(), resumed.q_net.state_dict().values(), strict=True):
+        assert torch.equal(a, b)
+    counters = ("step", "episode", "updates")
+    assert [getattr(straight, c) for c in counters] == [getattr(resumed, c) for c in counters]
+    assert straight.episode > 0 and straight.updates > 0
+    assert (tmp_path / "a" / "metrics.csv").read_text() == (tmp_path / "b" / "metrics.csv").read_text()
+    return resumed
+
+
 def assert_pqn_resumes_exactly(make_envs, tmp_path, total: int, every: int, exploration_steps: int) -> None:
-    """PQN on ``make_envs()``: ``total`` steps straight equal ``total // 2``, a save, a load and the rest, to
-    the bit (weights, counters, metrics.csv); checkpoints every ``every`` steps."""
+    """`assert_resumes_exactly` for a small PQN learner on ``make_envs()``."""
     from agents import DQNAgent, DQNConfig
 
     envs = make_envs()
@@ -51,12 +70,4 @@ def assert_pqn_resumes_exactly(make_envs, tmp_path, total: int, every: int, expl
     def agent():
         return DQNAgent(envs.single_observation_space, envs.single_action_space, config, seed=0, device="cpu")
 
-    straight = agent()
-    straight.learn(make_envs(), total, tmp_path / "a", progress=False, checkpoint_every=every)
-    agent().learn(make_envs(), total // 2, tmp_path / "b", progress=False, checkpoint_every=every)
-    resumed = DQNAgent.load(tmp_path / "b" / "checkpoint.pt", device="cpu")
-    resumed.learn(make_envs(), total, tmp_path / "b", progress=False, checkpoint_every=every)
-    for a, b in zip(straight.q_net.parameters(), resumed.q_net.parameters(), strict=True):
-        assert torch.equal(a, b)
-    assert (straight.step, straight.episode) == (resumed.step, resumed.episode) and straight.episode > 0
-    assert (tmp_path / "a" / "metrics.csv").read_text() == (tmp_path / "b" / "metrics.csv").read_text()
+    assert_resumes_exactly(agent, make_envs, tmp_path, total, every)

@@ -5,6 +5,7 @@ resumes exactly, acting never reads it, and what cannot work is refused by name.
 import numpy as np
 import pytest
 import torch
+from conftest import assert_resumes_exactly
 
 import marine_zoo
 from agents import DQNAgent, DQNConfig
@@ -60,17 +61,8 @@ def test_the_auxiliary_term_teaches_the_head_the_rows_of_unseen_worlds():
 
 
 def test_an_auxiliary_run_saved_and_loaded_goes_on_as_the_uninterrupted_run(tmp_path):
-    straight = agent()
-    straight.learn(pixels(), 512, tmp_path / "a", progress=False, checkpoint_every=256)
-    split = agent()
-    split.learn(pixels(), 256, tmp_path / "b", progress=False, checkpoint_every=256)
-    resumed = DQNAgent.load(tmp_path / "b" / "checkpoint.pt", device="cpu")
+    resumed = assert_resumes_exactly(agent, pixels, tmp_path, 512, 256)
     assert resumed.config.aux_kinematics == 1.0 and resumed.q_net.aux is not None
-    resumed.learn(pixels(), 512, tmp_path / "b", progress=False, checkpoint_every=256)
-    assert straight.updates == resumed.updates > 0
-    for a, b in zip(straight.q_net.state_dict().values(), resumed.q_net.state_dict().values(), strict=True):
-        assert torch.equal(a, b)
-    assert (tmp_path / "a" / "metrics.csv").read_text() == (tmp_path / "b" / "metrics.csv").read_text()
 
 
 def test_a_run_spec_with_the_head_trains_on_a_viewed_batch():

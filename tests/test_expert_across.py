@@ -5,6 +5,7 @@ its Q-values (PQN), resumes exactly with it, and what cannot work is refused by 
 import numpy as np
 import pytest
 import torch
+from conftest import assert_resumes_exactly
 
 import marine_zoo
 from agents import DQNAgent, DQNConfig, TransferConfig
@@ -129,16 +130,7 @@ def test_distillation_pulls_the_pixel_students_q_values_onto_the_experts():
 
 
 def test_a_distilling_run_saved_and_loaded_goes_on_as_the_uninterrupted_run(tmp_path):
-    straight = across(distill=1.0, t_trans=400)
-    straight.learn(pixels(), 512, tmp_path / "a", progress=False, checkpoint_every=256)
-    split = across(distill=1.0, t_trans=400)
-    split.learn(pixels(), 256, tmp_path / "b", progress=False, checkpoint_every=256)
-    resumed = DQNAgent.load(tmp_path / "b" / "checkpoint.pt", device="cpu")
-    resumed.learn(pixels(), 512, tmp_path / "b", progress=False, checkpoint_every=256)
-    assert straight.updates == resumed.updates > 0
-    for a, b in zip(straight.q_net.parameters(), resumed.q_net.parameters(), strict=True):
-        assert torch.equal(a, b)
-    assert (tmp_path / "a" / "metrics.csv").read_text() == (tmp_path / "b" / "metrics.csv").read_text()
+    assert_resumes_exactly(lambda: across(distill=1.0, t_trans=400), pixels, tmp_path, 512, 256)
 
 
 def test_the_margin_term_asks_the_experts_greedy_action_to_lead_by_the_margin():
