@@ -37,6 +37,20 @@ def check_batched_env(agent, envs, needs: str) -> None:
         )
 
 
+def check_kinematics_view(envs, expected: dict, who: str) -> None:
+    """Refuse ``envs`` unless it writes kinematics rows in the ``expected`` space (a
+    `checkpoint.describe_space` dict): what an expert across observations and PQN's auxiliary head read."""
+    space = getattr(envs, "kinematics_space", None)
+    if space is None:
+        raise ValueError(
+            f"{who} reads kinematics rows: train on a batched pixel env made with kinematics_view={{}} "
+            f"(the env given has none: {type(envs).__name__})"
+        )
+    problem = checkpoint.space_mismatch("observation space", expected, space)
+    if problem:
+        raise ValueError(f"{who} does not read the env's kinematics_view: {problem}")
+
+
 def choose(
     agent, q: torch.Tensor, x: torch.Tensor, episodes: Episodes, expert_q: torch.Tensor | None = None
 ) -> np.ndarray:

@@ -154,7 +154,7 @@ def build_q_network(
 def q_network_for(config, observation_space: spaces.Space, n_actions: int) -> QNetwork:
     """`build_q_network` with a `agents.dqn_config.DQNConfig`'s fields (``aux_kinematics``: an auxiliary
     head as wide as the default kinematics rows, what a pixel batch's ``kinematics_view={}`` writes)."""
-    aux = kinematics_view_width() if config.aux_kinematics else 0
+    aux = kinematics_view_space().shape[0] if config.aux_kinematics else 0
     return build_q_network(
         observation_space,
         n_actions,
@@ -166,11 +166,12 @@ def q_network_for(config, observation_space: spaces.Space, n_actions: int) -> QN
     )
 
 
-def kinematics_view_width() -> int:
-    """The length of the default kinematics row (`marine_zoo.observations.kinematics`)."""
+def kinematics_view_space() -> spaces.Box:
+    """The space of the default kinematics row (`marine_zoo.observations.kinematics`), what a pixel batch's
+    ``kinematics_view={}`` writes."""
     from marine_zoo.observations.kinematics import KinematicsObservation
 
-    return KinematicsObservation(1.0, 1.0).space.shape[0]
+    return KinematicsObservation(1.0, 1.0).space
 
 
 def copy_layers(source: QNetwork, target: QNetwork, n: int | None = None) -> None:

@@ -20,7 +20,7 @@ same run directory (metrics.csv, checkpoint.pt) and the same evaluation (`predic
    `agents.transfer`, "experts across observations"), w the config's share at the round's first step.
    With ``DQNConfig.aux_kinematics`` c > 0 (pixels) each minibatch adds c * 0.5 * mean (k - k_true)^2:
    the network's auxiliary head estimates each state's kinematics rows k_true, which the batch's
-   ``kinematics_view`` wrote as the rollout ran, from the CNN's features (`check_kinematics_view`).
+   ``kinematics_view`` wrote as the rollout ran, from the CNN's features.
 
 The batched env autoresets in its ``"same_step"`` mode, so every step is a real transition. Everything
 random comes from the agent's Generator (actions, shuffles) and the env's, seeded once from the agent's
@@ -33,7 +33,9 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from agents.batched_run import BatchedRun, check_batched_env, choose
+from agents.batched_run import BatchedRun, check_batched_env, check_kinematics_view, choose
+from agents.checkpoint import describe_space
+from agents.networks import kinematics_view_space
 
 
 def lambda_returns(rewards, terminated, ended, boot, gamma: float, lam: float) -> torch.Tensor:
@@ -82,7 +84,9 @@ def learn_pqn(
         raise ValueError(f"the env has {envs.num_envs} worlds; DQNConfig.num_envs is {cfg.num_envs}")
     n, t_len = envs.num_envs, cfg.rollout_steps
     distills = agent.transfer.distill > 0
-    view = check_kinematics_view(net, envs)
+    view = 0 if net.aux is None else net.aux.out_features  # the auxiliary head's targets, each step's rows
+    if view:
+        check_kinematics_view(envs, describe_space(kinematics_view_space()), "DQNConfig.aux_kinematics")
     roll = _Rollout(n, t_len, agent.observation_space, device, agent.n_actions if distills else 0, view)
     with BatchedRun(agent, envs, total_steps, run_dir, callback, progress, checkpoint_every) as run:
         while run.going():
@@ -118,20 +122,6 @@ def learn_pqn(
             run.episodes.add_loss(_update(agent, roll, total_steps, weight))
             run.checkpoint()
     return agent
-
-
-def check_kinematics_view(net, envs) -> int:
-    """The width of the rows the network's auxiliary head estimates (0 without one); refuses an env that
-    does not write them (`DQNConfig.aux_kinematics`)."""
-    if net.aux is None:
-        return 0
-    width, space = net.aux.out_features, getattr(envs, "kinematics_space", None)
-    if space is None or space.shape != (width,):
-        raise ValueError(
-            f"DQNConfig.aux_kinematics estimates {width} kinematics numbers a state: train on a batched "
-            f"pixel env made with kinematics_view={{}} (this one's view: {space})"
-        )
-    return width
 
 
 def _update(agent, roll: _Rollout, total_steps: int, weight: float = 0.0) -> float:

@@ -37,6 +37,7 @@ import torch
 from gymnasium import spaces
 
 from agents import checkpoint
+from agents.batched_run import check_kinematics_view
 from agents.dqn_config import DQNConfig
 from agents.networks import QNetwork, acting_q, copy_layers, q_network_for
 from agents.schedule import BETA0, T_TRANS_FRACTION, BeliefSchedule
@@ -212,15 +213,7 @@ class Expert:
         .kinematics_rows`), which must be the observation it was trained on; any other needs nothing."""
         if not self.across:
             return
-        space = getattr(envs, "kinematics_space", None)
-        if space is None:
-            raise ValueError(
-                f"expert {self.source!r} reads kinematics rows: train on a batched pixel env made with "
-                f"kinematics_view (the env given has none: {type(envs).__name__})"
-            )
-        problem = checkpoint.space_mismatch("observation space", self.observation_space, space)
-        if problem:
-            raise ValueError(f"expert {self.source!r} does not read the env's kinematics_view: {problem}")
+        check_kinematics_view(envs, self.observation_space, f"expert {self.source!r}")
         self._rows = envs.kinematics_rows
 
     def view(self, x: torch.Tensor) -> torch.Tensor:

@@ -9,7 +9,7 @@ from conftest import assert_resumes_exactly
 
 import marine_zoo
 from agents import DQNAgent, DQNConfig
-from agents.networks import build_q_network, kinematics_view_width
+from agents.networks import build_q_network, kinematics_view_space
 from curriculum.run_spec import RunSpec
 
 PQN = DQNConfig.pqn_pixels().replace(
@@ -36,7 +36,7 @@ def estimate_error(student, frames, rows) -> float:
 def test_the_head_is_as_wide_as_the_kinematics_rows_and_acting_does_not_read_it():
     student, plain = agent(1.0), agent(0.0)
     width = student.q_net.aux.out_features
-    assert width == kinematics_view_width() == pixels().kinematics_space.shape[0] == 44
+    assert kinematics_view_space() == pixels().kinematics_space and width == 44
     assert plain.q_net.aux is None
     frames = torch.from_numpy(pixels().reset(seed=5)[0])
     q, estimate = student.q_net.forward_with_aux(frames)
@@ -83,5 +83,5 @@ def test_what_the_auxiliary_head_cannot_serve_is_refused_by_name():
         build_q_network(marine_zoo.vector_env("D", 2).single_observation_space, 7, (64,), aux_outputs=44)
     with pytest.raises(ValueError, match="rows from pixels; this run reads 'kinematics'"):
         RunSpec(task="D", steps=64, dqn=DQNConfig.pqn().replace(aux_kinematics=1.0)).make_training_env()
-    with pytest.raises(ValueError, match=r"kinematics_view=\{\} \(this one's view: None\)"):
+    with pytest.raises(ValueError, match="aux_kinematics reads kinematics rows: train on a batched pixel"):
         agent().learn(pixels(view=False), 64, progress=False)
