@@ -57,6 +57,11 @@ class DQNConfig:
     #: the CNN for pixel observations (`agents.networks.CNNS`): the paper's "same network as the original
     #: DQN paper", Mnih et al. 2013 ("mnih2013"), or the Nature DQN's ("nature", Mnih et al. 2015)
     network: str = "mnih2013"
+    #: hidden layer sizes of an MLP between the CNN's fully connected layer and the dueling head (ours;
+    #: empty, the default, is the paper's network, whose head is linear on the CNN's features). With
+    #: ``aux_kinematics`` the auxiliary head reads the CNN's features, and this MLP turns the
+    #: ship positions and motions they encode into action values, as an MLP does from kinematics rows
+    cnn_head_sizes: tuple[int, ...] = ()
     #: how the CNN reads a pixel (ours; the paper does not say): "ink", (255 - p) / 255, so open water is
     #: 0 and only ships, obstacles and the goal band excite the first layer; "raw", p / 255. The two are one
     #: affine map apart, but with the white water at 1 every filter's response is dominated by the
@@ -104,8 +109,9 @@ class DQNConfig:
     aux_kinematics: float = 0.0
 
     def __post_init__(self) -> None:
-        if isinstance(self.hidden_sizes, list):
-            object.__setattr__(self, "hidden_sizes", tuple(self.hidden_sizes))
+        for name in ("hidden_sizes", "cnn_head_sizes"):
+            if isinstance(getattr(self, name), list):
+                object.__setattr__(self, name, tuple(getattr(self, name)))
         positive = ("buffer_size", "batch_size", "train_freq", "target_update_interval", "n_step")
         for name in (*positive, "num_envs", "rollout_steps", "num_minibatches", "update_epochs"):
             check_positive_int(f"DQNConfig.{name}", getattr(self, name))
@@ -130,6 +136,13 @@ class DQNConfig:
             )
         for i, size in enumerate(self.hidden_sizes):
             check_positive_int(f"DQNConfig.hidden_sizes[{i}]", size)
+        if not isinstance(self.cnn_head_sizes, tuple):
+            raise ValueError(
+                "DQNConfig.cnn_head_sizes must be a tuple of ints >= 1 (empty: none), "
+                f"got {self.cnn_head_sizes!r}"
+            )
+        for i, size in enumerate(self.cnn_head_sizes):
+            check_positive_int(f"DQNConfig.cnn_head_sizes[{i}]", size)
         check_choice("DQNConfig.double", self.double, DOUBLE_MODES)
         check_choice("DQNConfig.network", self.network, NETWORKS)
         check_choice("DQNConfig.pixel_input", self.pixel_input, PIXEL_INPUTS)

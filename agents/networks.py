@@ -5,7 +5,9 @@ Deep Reinforcement Learning": conv 16 8x8 stride 4, conv 32 4x4 stride 2, fully 
 ReLU (``network="mnih2013"``, the default). The Nature DQN's (Mnih et al. 2015: conv 32 8x8/4, conv 64
 4x4/2, conv 64 3x3/1, fc 512) is ``network="nature"``.
 
-A network is a torso (its hidden layers) and a `DuelingHead`. ``QNetwork.layers()`` lists the layers
+A network is a torso (its hidden layers) and a `DuelingHead`. A CNN's torso may end in an MLP
+(``cnn_head_sizes``) between its fully connected layer and the head; the auxiliary head reads the fully
+connected layer, before that MLP. ``QNetwork.layers()`` lists the layers
 in forward order, the head counting as the last one; "copy expert, first n layers" copies exactly
 the first n entries of that list.
 """
@@ -41,9 +43,10 @@ PIXEL_INPUTS = {"ink": (-255.0, -1.0 / 255.0), "raw": (0.0, 1.0 / 255.0)}
 
 
 class QNetwork(nn.Module):
-    """A torso and a dueling head; with ``aux_outputs`` also a linear head beside the dueling one
-    (``aux``), read by `forward_with_aux` only (`DQNConfig.aux_kinematics`: it learns to estimate the
-    kinematics rows from the torso's features, so acting never needs it)."""
+    """A torso and a dueling head; with ``aux_outputs`` also a linear head (``aux``) on the output of
+    the torso's first ``aux_at`` modules (all of them by default), read by `forward_with_aux` only
+    (`DQNConfig.aux_kinematics`: it learns to estimate the kinematics rows from the CNN's features, so
+    acting never needs it)."""
 
     def __init__(
         self,
@@ -52,27 +55,30 @@ class QNetwork(nn.Module):
         n_actions: int,
         pixel_input: str | None = None,
         aux_outputs: int = 0,
+        aux_at: int | None = None,
+        aux_features: int | None = None,
     ):
         super().__init__()
         self.torso = torso
         self.head = DuelingHead(features, n_actions)
-        self.aux = nn.Linear(features, aux_outputs) if aux_outputs else None
+        self.aux_at = len(torso) if aux_at is None else aux_at
+        self.aux = nn.Linear(aux_features or features, aux_outputs) if aux_outputs else None
         # uint8 pixels are mapped to floats here, so that replay can keep them as bytes
         self.offset, self.scale = PIXEL_INPUTS[pixel_input] if pixel_input is not None else (0.0, None)
 
-    def _features(self, obs: torch.Tensor) -> torch.Tensor:
+    def _input(self, obs: torch.Tensor) -> torch.Tensor:
         x = obs.float()
         if self.scale is not None:
             x = (x + self.offset) * self.scale
-        return self.torso(x)
+        return x
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.head(self._features(obs))
+        return self.head(self.torso(self._input(obs)))
 
     def forward_with_aux(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The Q-values and the auxiliary head's outputs from one pass through the torso."""
-        features = self._features(obs)
-        return self.head(features), self.aux(features)
+        perceived = self.torso[: self.aux_at](self._input(obs))
+        return self.head(self.torso[self.aux_at :](perceived)), self.aux(perceived)
 
     def layers(self) -> list[nn.Module]:
         """The parameterised layers in forward order; the dueling head is the last."""
@@ -105,12 +111,14 @@ def build_q_network(
     network: str = "mnih2013",
     pixel_input: str = "ink",
     aux_outputs: int = 0,
+    cnn_head_sizes: tuple[int, ...] = (),
 ) -> QNetwork:
     """The ``network`` CNN (`CNNS`) for a uint8 (C, H, W) Box, an MLP with ``hidden_sizes`` for a 1-D Box.
     ``layer_norm`` puts a LayerNorm after each hidden layer (PQN's: it keeps TD learning stable without a
     target network; a conv layer's normalises over its channels and positions); `QNetwork.layers` still
     lists the Linear and Conv2d layers, so copy expert works across both. ``aux_outputs`` > 0 adds the
-    auxiliary head of a CNN (`QNetwork`)."""
+    auxiliary head of a CNN (`QNetwork`), on its fully connected layer; ``cnn_head_sizes`` are the hidden
+    layers of an MLP between that layer and the dueling head (none: the paper's network)."""
     if not isinstance(observation_space, spaces.Box):
         raise ValueError(f"observation space must be a gymnasium Box, got {observation_space!r}")
     shape = observation_space.shape
@@ -132,23 +140,31 @@ def build_q_network(
         torso.append(nn.Flatten())
         with torch.no_grad():
             flat = torso(torch.zeros(1, *shape)).shape[1]
-        torso.extend([nn.Linear(flat, width), *([nn.LayerNorm(width)] if layer_norm else []), nn.ReLU()])
-        return QNetwork(torso, width, n_actions, pixel_input, aux_outputs)
-    if aux_outputs:
-        raise ValueError(
-            f"an auxiliary head is for a CNN reading pixels, not observation space {observation_space}"
-        )
+        torso.extend(_mlp(flat, (width,), layer_norm))
+        aux_at, aux_features = len(torso), width
+        torso.extend(_mlp(width, cnn_head_sizes, layer_norm))
+        features = cnn_head_sizes[-1] if cnn_head_sizes else width
+        return QNetwork(torso, features, n_actions, pixel_input, aux_outputs, aux_at, aux_features)
+    for what, value in (("an auxiliary head", aux_outputs), ("cnn_head_sizes", cnn_head_sizes)):
+        if value:
+            raise ValueError(f"{what} is for a CNN reading pixels, not observation space {observation_space}")
     if len(shape) == 1:
-        layers: list[nn.Module] = []
-        width = shape[0]
-        for h in hidden_sizes:
-            layers += [nn.Linear(width, h), *([nn.LayerNorm(h)] if layer_norm else []), nn.ReLU()]
-            width = h
-        return QNetwork(nn.Sequential(*layers), width, n_actions)
+        layers = _mlp(shape[0], hidden_sizes, layer_norm)
+        return QNetwork(nn.Sequential(*layers), hidden_sizes[-1] if hidden_sizes else shape[0], n_actions)
     raise ValueError(
         f"observation space {observation_space} is not supported: "
         "allowed are a 1-D Box (vector, MLP) or a uint8 (C, H, W) Box (pixels, a CNN)"
     )
+
+
+def _mlp(width: int, sizes: tuple[int, ...], layer_norm: bool) -> list[nn.Module]:
+    """Linear layers of ``sizes`` from ``width`` inputs, each followed by its LayerNorm (``layer_norm``)
+    and a ReLU."""
+    layers: list[nn.Module] = []
+    for h in sizes:
+        layers += [nn.Linear(width, h), *([nn.LayerNorm(h)] if layer_norm else []), nn.ReLU()]
+        width = h
+    return layers
 
 
 def q_network_for(config, observation_space: spaces.Space, n_actions: int) -> QNetwork:
@@ -163,6 +179,7 @@ def q_network_for(config, observation_space: spaces.Space, n_actions: int) -> QN
         config.network,
         config.pixel_input,
         aux,
+        config.cnn_head_sizes,
     )
 
 

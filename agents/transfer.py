@@ -240,7 +240,7 @@ class Expert:
         if self.across:
             return
         image = len(observation_space.shape) == 3  # a CNN: its layers and input; else an MLP: its sizes
-        for field in ("network", "pixel_input") if image else ("hidden_sizes",):
+        for field in ("network", "pixel_input", "cnn_head_sizes") if image else ("hidden_sizes",):
             mine, theirs = getattr(config, field), getattr(self.config, field)
             if mine != theirs:
                 raise ValueError(f"expert {self.source!r} has {field} {theirs!r}, the student {mine!r}: copy "

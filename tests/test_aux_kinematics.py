@@ -85,3 +85,37 @@ def test_what_the_auxiliary_head_cannot_serve_is_refused_by_name():
         RunSpec(task="D", steps=64, dqn=DQNConfig.pqn().replace(aux_kinematics=1.0)).make_training_env()
     with pytest.raises(ValueError, match="aux_kinematics reads kinematics rows: train on a batched pixel"):
         agent().learn(pixels(view=False), 64, progress=False)
+
+
+def test_a_cnn_head_sits_between_the_head_and_the_features_the_estimate_reads(tmp_path):
+    student = agent(1.0, config=PQN.replace(cnn_head_sizes=(32, 16)))
+    net = student.q_net
+    assert net.aux.in_features == 256 and net.head.value.in_features == 16
+    assert [m.out_features for m in net.layers()[2:-1]] == [256, 32, 16]  # fc, then the MLP
+    frames = torch.from_numpy(pixels().reset(seed=5)[0])
+    q, estimate = net.forward_with_aux(frames)
+    features = net.torso[: net.aux_at](net._input(frames))
+    assert features.shape == (4, 256) and torch.equal(estimate, net.aux(features))
+    assert torch.equal(q, net(frames))
+    student.save(tmp_path / "head.pt")
+    loaded = DQNAgent.load(tmp_path / "head.pt")
+    assert loaded.config.cnn_head_sizes == (32, 16) and torch.equal(loaded.q_net(frames), q)
+
+
+def test_a_cnn_head_is_refused_where_it_cannot_be_built():
+    with pytest.raises(ValueError, match=r"cnn_head_sizes\[1\] must be"):
+        PQN.replace(cnn_head_sizes=(32, 0))
+    with pytest.raises(ValueError, match="cnn_head_sizes is for a CNN reading pixels"):
+        build_q_network(marine_zoo.vector_env("D", 2).single_observation_space, 7, (64,), cnn_head_sizes=(8,))
+
+
+def test_copy_expert_refuses_a_student_whose_cnn_head_differs(tmp_path):
+    from agents.transfer import Expert
+
+    expert_agent = agent(0.0, config=PQN.replace(cnn_head_sizes=(8,)))
+    expert_agent.save(tmp_path / "expert.pt")
+    expert, student = Expert.load(tmp_path / "expert.pt"), agent(0.0)
+    space, actions = pixels().single_observation_space, pixels().single_action_space
+    expert.check_student(space, actions, expert_agent.config)  # the same network: accepted
+    with pytest.raises(ValueError, match=r"has cnn_head_sizes \(8,\), the student \(\)"):
+        expert.check_student(space, actions, student.config)
