@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields, replace
 
+from marine_zoo.observations.kinematics import ROW_FRAMES
 from marine_zoo.validation import (
     check_bool,
     check_choice,
@@ -107,6 +108,11 @@ class DQNConfig:
     #: acting reads the frames alone. 0 (the default) has no such head (ours; docs/agents.md, "Learning
     #: from pixels", says why)
     aux_kinematics: float = 0.0
+    #: the frame of the auxiliary head's offsets and relative velocities (`marine_zoo.observations.kinematics
+    #: .turn_rows`): "ship", the rows as the kinematics observation gives them (forward, left), or "goal",
+    #: the own ship's goal frame, the axes of the north-up frames the CNN reads, where they are linear in
+    #: what the frames show (ours)
+    aux_frame: str = "ship"
 
     def __post_init__(self) -> None:
         for name in ("hidden_sizes", "cnn_head_sizes"):
@@ -151,6 +157,7 @@ class DQNConfig:
         check_bool("DQNConfig.layer_norm", self.layer_norm)
         check_bool("DQNConfig.batched", self.batched)
         check_finite("DQNConfig.aux_kinematics", self.aux_kinematics, 0.0)
+        check_choice("DQNConfig.aux_frame", self.aux_frame, ROW_FRAMES)
         if self.aux_kinematics and self.algo != "pqn":
             raise ValueError(
                 f"DQNConfig.aux_kinematics {self.aux_kinematics!r} is a term of PQN's update: algo='pqn', "

@@ -20,7 +20,8 @@ same run directory (metrics.csv, checkpoint.pt) and the same evaluation (`predic
    `agents.transfer`, "experts across observations"), w the config's share at the round's first step.
    With ``DQNConfig.aux_kinematics`` c > 0 (pixels) each minibatch adds c * 0.5 * mean (k - k_true)^2:
    the network's auxiliary head estimates each state's kinematics rows k_true, which the batch's
-   ``kinematics_view`` wrote as the rollout ran, from the CNN's features.
+   ``kinematics_view`` wrote as the rollout ran, from the CNN's features (with ``aux_frame="goal"``, their
+   offsets and relative velocities turned into the goal frame, `turn_rows`).
 
 The batched env autoresets in its ``"same_step"`` mode, so every step is a real transition. Everything
 random comes from the agent's Generator (actions, shuffles) and the env's, seeded once from the agent's
@@ -36,6 +37,7 @@ import torch
 from agents.batched_run import BatchedRun, check_batched_env, check_kinematics_view, choose
 from agents.checkpoint import describe_space
 from agents.networks import kinematics_view_space
+from marine_zoo.observations.kinematics import turn_rows
 
 
 def lambda_returns(rewards, terminated, ended, boot, gamma: float, lam: float) -> torch.Tensor:
@@ -132,6 +134,8 @@ def _update(agent, roll: _Rollout, total_steps: int, weight: float = 0.0) -> flo
     obs, actions, returns = roll.obs.flatten(0, 1), roll.actions.flatten(), returns.flatten()
     expert_q, margin = roll.expert_q.flatten(0, 1), agent.transfer.distill_margin
     rows, aux = roll.rows.flatten(0, 1), cfg.aux_kinematics
+    if aux:
+        rows = turn_rows(rows, "ship", cfg.aux_frame)
     size = len(actions) // cfg.num_minibatches
     if cfg.lr_final_fraction != 1.0:
         done = min(agent.step / max(total_steps, 1), 1.0)

@@ -59,25 +59,28 @@ def agreement(student, expert_q, frames) -> dict:
 
 
 def estimate_fit(student, expert, frames, rows) -> dict:
-    """R^2 of the auxiliary head's estimate of ``rows`` by group, and the expert's agreement with itself
-    when it reads the estimate."""
+    """R^2 of the auxiliary head's estimate of ``rows`` by group (in the head's ``aux_frame``), and the
+    expert's agreement with itself when it reads the estimate (turned back into the ship's frame)."""
     import torch
 
     from marine_zoo.observations.base import OWN_FEATURES
-    from marine_zoo.observations.kinematics import OBJECT_FEATURES
+    from marine_zoo.observations.kinematics import OBJECT_FEATURES, turn_rows
 
     with torch.no_grad():
         estimate = torch.cat([student.q_net.forward_with_aux(frames[i : i + 512])[1]
                               for i in range(0, len(frames), 512)])  # fmt: skip
+    frame = student.config.aux_frame
+    truth = turn_rows(rows, "ship", frame)
     own, width = len(OWN_FEATURES), len(OBJECT_FEATURES)
     column = {name: i for i, name in enumerate(OBJECT_FEATURES)}
     objects = range((rows.shape[1] - own) // width)
     groups = {"own": list(range(own))}
     for group, names in (("offsets", "dx dy"), ("velocities", "dvx dvy"), ("cpa", "tcpa dcpa")):
         groups[group] = [own + k * width + column[n] for k in objects for n in names.split()]
-    error, spread = ((estimate - rows) ** 2).sum(dim=0), ((rows - rows.mean(dim=0)) ** 2).sum(dim=0)
+    error, spread = ((estimate - truth) ** 2).sum(dim=0), ((truth - truth.mean(dim=0)) ** 2).sum(dim=0)
     fit = {f"r2_{g}": float(1 - error[c].sum() / spread[c].sum()) for g, c in groups.items()}
-    same = expert.q_values(estimate).argmax(dim=1) == expert.q_values(rows).argmax(dim=1)
+    as_read = turn_rows(estimate, frame, "ship")
+    same = expert.q_values(as_read).argmax(dim=1) == expert.q_values(rows).argmax(dim=1)
     return {**fit, "expert_on_estimate": float(same.float().mean())}
 
 

@@ -11,6 +11,7 @@ import marine_zoo
 from agents import DQNAgent, DQNConfig
 from agents.networks import build_q_network, kinematics_view_space
 from curriculum.run_spec import RunSpec
+from marine_zoo.observations.kinematics import turn_rows
 
 PQN = DQNConfig.pqn_pixels().replace(
     num_envs=4, rollout_steps=8, num_minibatches=2, exploration_steps=500, lr_final_fraction=1.0
@@ -46,14 +47,15 @@ def test_the_head_is_as_wide_as_the_kinematics_rows_and_acting_does_not_read_it(
         assert torch.equal(value, student.q_net.state_dict()[name]), name
 
 
-def test_the_auxiliary_term_teaches_the_head_the_rows_of_unseen_worlds():
+@pytest.mark.parametrize("frame", ["ship", "goal"])
+def test_the_auxiliary_term_teaches_the_head_the_rows_of_unseen_worlds(frame):
     probe, frames, rows = pixels(32), [], []
     probe.reset(seed=99)
     for step in range(6):  # states from the first steps of 32 worlds it never trained in
         frames.append(torch.from_numpy(probe.step(np.full(32, step % 7))[0]))
         rows.append(torch.from_numpy(probe.kinematics_rows().copy()))
-    frames, rows = torch.cat(frames), torch.cat(rows)
-    student = agent(10.0, config=PQN.replace(update_epochs=4))
+    frames, rows = torch.cat(frames), turn_rows(torch.cat(rows), "ship", frame)  # the head's targets
+    student = agent(10.0, config=PQN.replace(update_epochs=4, aux_frame=frame))
     before = estimate_error(student, frames, rows)
     student.learn(pixels(), 2048, progress=False)
     after = estimate_error(student, frames, rows)
@@ -75,6 +77,8 @@ def test_a_run_spec_with_the_head_trains_on_a_viewed_batch():
 def test_what_the_auxiliary_head_cannot_serve_is_refused_by_name():
     with pytest.raises(ValueError, match="aux_kinematics"):
         PQN.replace(aux_kinematics=-1.0)
+    with pytest.raises(ValueError, match="unknown DQNConfig.aux_frame 'north'; allowed: 'ship', 'goal'"):
+        PQN.replace(aux_frame="north")
     with pytest.raises(
         ValueError, match="aux_kinematics 1.0 is a term of PQN's update: algo='pqn', got 'dqn"
     ):

@@ -13,7 +13,7 @@ import marine_zoo
 from marine_zoo.kernels import compiled
 from marine_zoo.observations import make_observation
 from marine_zoo.observations.base import OWN_FEATURES
-from marine_zoo.observations.kinematics import OBJECT_FEATURES
+from marine_zoo.observations.kinematics import OBJECT_FEATURES, turn_rows
 from marine_zoo.observations.pixels import AGREEMENT
 from marine_zoo.rendering import GRAY_PALETTE
 from marine_zoo.rules import reflected_cpa
@@ -326,6 +326,27 @@ def test_reflected_cpa_is_the_closest_approach_on_the_folded_path():
     # the rule as numba compiles it for the batched env gives the same bits
     batched = compiled(reflected_cpa)
     assert [batched(*case) for case, _, _ in cases] == [(t, d) for _, t, d in cases]
+
+
+def test_rows_turned_into_the_goal_frame_are_the_world_offsets_and_velocities_and_turn_back():
+    """The own ship's goal frame is the world's axes: a turned row's offsets and relative velocities are
+    the targets' world ones over the scales, whatever the own ship's heading (it turned for 5 steps)."""
+    env = marine_zoo.parallel_env(task="D")
+    env.reset(seed=3)
+    for step in range(5):
+        obs = env.step({"own_ship": step % 7})[0]["own_ship"]
+    world = env.world
+    me, diag = world.ships[0], math.hypot(world.width, world.height)
+    goal = turn_rows(obs[None], "ship", "goal")[0]
+    by_gap = sorted(world.ships[1:], key=lambda o: math.hypot(o.x - me.x, o.y - me.y) - o.radius)
+    for k, o in enumerate(by_gap):
+        dx, dy, dvx, dvy = (8 + 9 * k + OBJECT_FEATURES.index(n) for n in ("dx", "dy", "dvx", "dvy"))
+        assert goal[[dx, dy]] == pytest.approx([(o.x - me.x) / diag, (o.y - me.y) / diag], abs=1e-6)
+        assert goal[[dvx, dvy]] == pytest.approx([(o.vx - me.vx) / 40, (o.vy - me.vy) / 40], abs=1e-6)
+    assert not np.allclose(goal, obs)  # the turn made the two frames differ
+    assert np.allclose(turn_rows(goal[None], "goal", "ship")[0], obs, atol=1e-6)
+    with pytest.raises(ValueError, match="turn_rows target 'north'; allowed: 'ship', 'goal'"):
+        turn_rows(obs[None], "ship", "north")
 
 
 def test_kinematics_scales_are_checked():

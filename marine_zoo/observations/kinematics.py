@@ -49,7 +49,7 @@ from marine_zoo.observations.base import (
     register,
 )
 from marine_zoo.rules import clip, closest_point_of_approach, reflected_cpa, rule
-from marine_zoo.validation import check_finite, check_positive_int
+from marine_zoo.validation import check_choice, check_finite, check_positive_int
 
 _gap = itemgetter(0)
 
@@ -154,6 +154,33 @@ class KinematicsObservation(ObservationType):
         else:
             tcpa, dcpa = closest_point_of_approach(dx, dy, dvx, dvy, r + ship.radius)
         return (1.0, *object_row(dx, dy, dvx, dvy, r, moving, tcpa, dcpa, c, s, *self.scales))
+
+
+#: the frames `turn_rows` turns a row's offsets and relative velocities into
+ROW_FRAMES = ("ship", "goal")
+
+
+def turn_rows(rows, source: str, target: str):
+    """Kinematics rows (N, 8 + 9 K; numpy or torch) with each object's offset and relative velocity turned
+    from frame ``source`` into frame ``target`` (`ROW_FRAMES`): "ship", the observing ship's (forward,
+    left: the observation's), or "goal", its goal frame (for the own ship, the world's axes, east and north,
+    as a north-up frame shows them), by the own-state heading (``cos_heading``, ``sin_heading``, in the
+    goal frame). A new array; the rest of each row is copied. In the goal frame, offsets and velocities are
+    linear in what a frame shows; in the ship's frame they are products of it with the heading."""
+    check_choice("turn_rows source", source, ROW_FRAMES)
+    check_choice("turn_rows target", target, ROW_FRAMES)
+    out = rows * 1
+    if source == target:
+        return out
+    c, s = rows[:, OWN_FEATURES.index("cos_heading")], rows[:, OWN_FEATURES.index("sin_heading")]
+    sign = 1.0 if target == "goal" else -1.0  # the inverse of a turn by the heading: by minus the heading
+    own, width, dx = len(OWN_FEATURES), len(OBJECT_FEATURES), OBJECT_FEATURES.index("dx")
+    for k in range((rows.shape[1] - own) // width):
+        for first in (dx, OBJECT_FEATURES.index("dvx")):  # (dx, dy), then (dvx, dvy)
+            i = own + k * width + first
+            a, b = rows[:, i], rows[:, i + 1]
+            out[:, i], out[:, i + 1] = c * a - sign * s * b, sign * s * a + c * b
+    return out
 
 
 @rule
