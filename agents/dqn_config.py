@@ -249,7 +249,8 @@ class DQNConfig:
 
     def to_dict(self) -> dict:
         d = asdict(self)
-        d["hidden_sizes"] = list(self.hidden_sizes)
+        for name in ("hidden_sizes", "cnn_head_sizes"):  # JSON has lists, so a written dict reads back equal
+            d[name] = list(getattr(self, name))
         return d
 
     @classmethod

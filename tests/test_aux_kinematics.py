@@ -2,6 +2,8 @@
 the batched env's kinematics rows from the frames, the term shapes the CNN, a checkpoint keeps the head and
 resumes exactly, acting never reads it, and what cannot work is refused by name."""
 
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -104,6 +106,8 @@ def test_a_cnn_head_sits_between_the_head_and_the_features_the_estimate_reads(tm
     student.save(tmp_path / "head.pt")
     loaded = DQNAgent.load(tmp_path / "head.pt")
     assert loaded.config.cnn_head_sizes == (32, 16) and torch.equal(loaded.q_net(frames), q)
+    written = json.loads(json.dumps(student.config.to_dict()))  # a run's config.json compares equal on resume
+    assert written == student.config.to_dict() and DQNConfig.from_dict(written) == student.config
 
 
 def test_a_cnn_head_is_refused_where_it_cannot_be_built():
