@@ -158,6 +158,11 @@ class DQNConfig:
         check_bool("DQNConfig.batched", self.batched)
         check_finite("DQNConfig.aux_kinematics", self.aux_kinematics, 0.0)
         check_choice("DQNConfig.aux_frame", self.aux_frame, ROW_FRAMES)
+        if self.aux_frame != "ship" and not self.aux_kinematics:
+            raise ValueError(
+                f"DQNConfig.aux_frame {self.aux_frame!r} is the frame of the auxiliary head's targets: "
+                "set aux_kinematics > 0, or leave aux_frame 'ship'"
+            )
         if self.aux_kinematics and self.algo != "pqn":
             raise ValueError(
                 f"DQNConfig.aux_kinematics {self.aux_kinematics!r} is a term of PQN's update: algo='pqn', "

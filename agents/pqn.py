@@ -134,7 +134,7 @@ def _update(agent, roll: _Rollout, total_steps: int, weight: float = 0.0) -> flo
     obs, actions, returns = roll.obs.flatten(0, 1), roll.actions.flatten(), returns.flatten()
     expert_q, margin = roll.expert_q.flatten(0, 1), agent.transfer.distill_margin
     rows, aux = roll.rows.flatten(0, 1), cfg.aux_kinematics
-    if aux:
+    if aux and cfg.aux_frame != "ship":  # the rows are the ship's frame as recorded
         rows = turn_rows(rows, "ship", cfg.aux_frame)
     size = len(actions) // cfg.num_minibatches
     if cfg.lr_final_fraction != 1.0:

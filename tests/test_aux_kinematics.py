@@ -57,7 +57,7 @@ def test_the_auxiliary_term_teaches_the_head_the_rows_of_unseen_worlds(frame):
         frames.append(torch.from_numpy(probe.step(np.full(32, step % 7))[0]))
         rows.append(torch.from_numpy(probe.kinematics_rows().copy()))
     frames, rows = torch.cat(frames), turn_rows(torch.cat(rows), "ship", frame)  # the head's targets
-    student = agent(10.0, config=PQN.replace(update_epochs=4, aux_frame=frame))
+    student = agent(10.0, config=PQN.replace(update_epochs=4, aux_kinematics=10.0, aux_frame=frame))
     before = estimate_error(student, frames, rows)
     student.learn(pixels(), 2048, progress=False)
     after = estimate_error(student, frames, rows)
@@ -81,6 +81,8 @@ def test_what_the_auxiliary_head_cannot_serve_is_refused_by_name():
         PQN.replace(aux_kinematics=-1.0)
     with pytest.raises(ValueError, match="unknown DQNConfig.aux_frame 'north'; allowed: 'ship', 'goal'"):
         PQN.replace(aux_frame="north")
+    with pytest.raises(ValueError, match="aux_frame 'goal' is the frame of the auxiliary head's targets"):
+        PQN.replace(aux_frame="goal")  # no head: the frame would be silently ignored
     with pytest.raises(
         ValueError, match="aux_kinematics 1.0 is a term of PQN's update: algo='pqn', got 'dqn"
     ):
